@@ -1,0 +1,157 @@
+"""In-process closed loop of plant, E-SSPC and H∞ (no FMI): the reference for co-simulation.
+
+Step semantics (DESIGN.md §1): at each base step t_k = k·h the E-SSPC (every T/h steps) and
+then the H∞ controller compute from the plant state at t_k, their outputs are held over
+[t_k, t_k + h), and the plant integrates over [t_k, t_k + h] with its inputs held. This is
+Gauss–Seidel in the order mpc → hinf → plant: a digital controller without computation
+delay.
+
+Recording: row k holds t_k, the plant state at t_k and the controller outputs applied over
+[t_k, t_k + h); the last row (t = stop time) repeats the held outputs. Columns are named
+``instance.variable`` with the instances ``plant``, ``mpc``, ``hinf`` (DESIGN.md §2).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .esspc import ESSPCController
+from .hinf import HinfAttitudeController
+from .parameters import (
+    DISTURBANCE_CHANNELS,
+    STATE_NAMES,
+    DisturbanceStep,
+    ESSPCParameters,
+    HinfParameters,
+    InitialState,
+    ParameterError,
+    QuadrotorParameters,
+    RotorLimits,
+    paper_disturbances,
+)
+from .plant import QuadrotorPlant
+from .trajectories import Helix, Trajectory
+
+MPC_OUTPUTS = ("U1", "phi_ref", "theta_ref", "psi_ref", "x_ref", "y_ref", "z_ref")
+HINF_OUTPUTS = ("tau_phi", "tau_theta", "tau_psi", "phi_d", "theta_d", "psi_d")
+
+
+@dataclass(frozen=True)
+class ClosedLoopConfig:
+    """Everything that defines one in-process run.
+
+    Attributes
+    ----------
+    plant : QuadrotorParameters
+        The true vehicle.
+    initial_state : InitialState
+        Plant state at t = 0.
+    esspc : ESSPCParameters
+        E-SSPC tuning and nominal mass.
+    hinf : HinfParameters
+        H∞ tuning and nominal inertia.
+    trajectory : Trajectory
+        Reference.
+    disturbances : tuple of DisturbanceStep
+        Persistent steps of the plant's disturbance inputs.
+    step : float
+        Base step: the H∞ sample time and the plant's exchange step (s).
+    plant_internal_step : float
+        Largest RK4 step inside the plant (s).
+    stop_time : float
+        End of the run (s).
+    rotor_limits : RotorLimits or None
+        Rotor-level mode of the plant (off by default).
+    """
+
+    plant: QuadrotorParameters = QuadrotorParameters()
+    initial_state: InitialState = InitialState()
+    esspc: ESSPCParameters = ESSPCParameters()
+    hinf: HinfParameters = HinfParameters()
+    trajectory: Trajectory = field(default_factory=Helix)
+    disturbances: tuple[DisturbanceStep, ...] = field(default_factory=paper_disturbances)
+    step: float = 1e-3
+    plant_internal_step: float = 1e-3
+    stop_time: float = 40.0
+    rotor_limits: RotorLimits | None = None
+
+
+@dataclass
+class ClosedLoopResult:
+    """Recorded run: ``time`` (s) and one array per ``instance.variable`` column."""
+
+    time: np.ndarray
+    columns: dict[str, np.ndarray]
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.columns[name]
+
+
+def steps_per_sample(sample_time: float, step: float, name: str = "sample_time") -> int:
+    """Integer ratio sample_time / step, or a ParameterError naming the parameter."""
+    ratio = round(sample_time / step)
+    if ratio < 1 or abs(ratio * step - sample_time) > 1e-9 * sample_time:
+        raise ParameterError(f"parameter '{name}' = {sample_time} s must be an integer multiple "
+                             f"of the step {step} s")
+    return ratio
+
+
+def simulate(config: ClosedLoopConfig = ClosedLoopConfig()) -> ClosedLoopResult:
+    """Run the closed loop of ``config`` and return the recorded table."""
+    h = config.step
+    mpc_every = steps_per_sample(config.esspc.sample_time, h)
+    n_steps = steps_per_sample(config.stop_time, h, "stop_time")
+    for d in config.disturbances:
+        if d.channel not in DISTURBANCE_CHANNELS:
+            raise ParameterError(f"disturbance channel must be one of {DISTURBANCE_CHANNELS}, "
+                                 f"got {d.channel!r}")
+    plant = QuadrotorPlant(config.plant, config.initial_state, config.plant_internal_step,
+                           config.rotor_limits)
+    mpc = ESSPCController(config.esspc, config.trajectory)
+    hinf = HinfAttitudeController(config.hinf, h)
+    events = sorted(config.disturbances, key=lambda d: d.time)
+    disturbance = dict.fromkeys(DISTURBANCE_CHANNELS, 0.0)
+    next_event = 0
+    rows = []
+    out = None
+    for k in range(n_steps + 1):
+        t = k * h
+        while next_event < len(events) and events[next_event].time <= t + 1e-9 * h:
+            disturbance[events[next_event].channel] = events[next_event].value
+            next_event += 1
+        s = plant.state
+        if k < n_steps:
+            if k % mpc_every == 0:
+                out = mpc.compute(t, s)
+            tau = hinf.compute((out.phi_ref, out.theta_ref, out.psi_ref), s[6:9], s[9:12])
+        eta_d = hinf.last_reference[0]
+        rows.append((t, *s, out.U1, out.phi_ref, out.theta_ref, out.psi_ref, out.x_ref,
+                     out.y_ref, out.z_ref, *tau, *eta_d,
+                     *(disturbance[c] for c in DISTURBANCE_CHANNELS)))
+        if k < n_steps:
+            plant.step(h, out.U1, tau,
+                       (disturbance["dist_fx"], disturbance["dist_fy"], disturbance["dist_fz"]),
+                       (disturbance["dist_tau_phi"], disturbance["dist_tau_theta"],
+                        disturbance["dist_tau_psi"]))
+    names = (["plant." + n for n in STATE_NAMES] + ["mpc." + n for n in MPC_OUTPUTS]
+             + ["hinf." + n for n in HINF_OUTPUTS]
+             + ["plant." + n for n in DISTURBANCE_CHANNELS])
+    data = np.array(rows)
+    if not np.all(np.isfinite(data)):
+        bad = int(np.argmax(~np.all(np.isfinite(data), axis=1)))
+        raise FloatingPointError(f"closed loop diverged at t = {data[bad, 0]:.4f} s")
+    return ClosedLoopResult(data[:, 0], {name: data[:, i + 1] for i, name in enumerate(names)})
+
+
+def paper_variants() -> dict[str, ClosedLoopConfig]:
+    """The paper's scenario with the plant's inertia at nominal, +20 % and −20 %."""
+    base = ClosedLoopConfig()
+    return {label: ClosedLoopConfig(plant=base.plant.with_inertia_scale(scale))
+            for label, scale in (("nominal", 1.0), ("inertia +20%", 1.2),
+                                 ("inertia -20%", 0.8))}
+
+
+__all__ = ["ClosedLoopConfig", "ClosedLoopResult", "HINF_OUTPUTS", "MPC_OUTPUTS",
+           "paper_variants", "simulate", "steps_per_sample"]

@@ -1,0 +1,207 @@
+"""Error-model state-space predictive controller, E-SSPC (paper §3, eqs. 18–27).
+
+Two unconstrained receding-horizon controllers act on the error between the vehicle and a
+*virtual reference vehicle* that flies the reference trajectory exactly:
+
+* height: error x̃_z = (z − z_d, w0 − ż_d), input Ũ1 = U1 − U1_ref (eq. 22, with the
+  Euler-discretisation A = [[1, T], [0, 1]]; the paper prints [[1, 1], [0, T]], a typo);
+* x–y: error x̃_xy = (x − x_d, u0 − ẋ_d, y − y_d, v0 − ẏ_d), virtual inputs
+  ũ = (u_x − u_x,ref, u_y − u_y,ref), with U1 as a time-varying parameter (eq. 23).
+
+The virtual vehicle's inputs come from eq. 18 with the reference accelerations and the
+current angles as parameters: U1_ref = m (g + z̈_d) / (cθ cφ), u_ref = m (ẍ_d, ÿ_d) / U1.
+The error is driven to zero: the error references x̃_r and Ũ_r of eqs. 24–27 are zero
+(see docs/paper-notes.md for why the printed definitions are not used).
+Roll and pitch references follow from (u_x, u_y) and the current ψ by inverting eq. 19.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .parameters import ESSPCParameters
+from .trajectories import Trajectory
+
+
+def height_error_model(T: float, m: float, phi: float, theta: float) -> tuple[np.ndarray, ...]:
+    """(A, B) of the height error model, eq. 22 corrected; T in s, m in kg, angles in rad."""
+    A = np.array([[1.0, T], [0.0, 1.0]])
+    B = np.array([[0.0], [T / m * math.cos(theta) * math.cos(phi)]])
+    return A, B
+
+
+def xy_error_model(T: float, m: float, U1: float) -> tuple[np.ndarray, ...]:
+    """(A, B) of the x–y error model, eq. 23; U1 in N is the time-varying parameter."""
+    A = np.array([[1.0, T, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0],
+                  [0.0, 0.0, 1.0, T], [0.0, 0.0, 0.0, 1.0]])
+    b = T / m * U1
+    B = np.array([[0.0, 0.0], [b, 0.0], [0.0, 0.0], [0.0, b]])
+    return A, B
+
+
+def prediction_matrices(A: np.ndarray, B: np.ndarray, N2: int,
+                        Nu: int) -> tuple[np.ndarray, np.ndarray]:
+    """Stacked predictions X = P x̃(k) + H Ũ of eq. 25.
+
+    X stacks x̃(k+1) … x̃(k+N2); Ũ stacks ũ(k) … ũ(k+Nu−1) and the input is held at
+    ũ(k+Nu−1) after the control horizon. B is frozen at its value at k.
+
+    Returns
+    -------
+    P : array of shape (N2·n, n)
+    H : array of shape (N2·n, Nu·p)
+    """
+    n, p = B.shape
+    P = np.zeros((N2 * n, n))
+    H = np.zeros((N2 * n, Nu * p))
+    powers = [np.eye(n)]
+    for _ in range(N2):
+        powers.append(A @ powers[-1])
+    for j in range(1, N2 + 1):
+        P[(j - 1) * n:j * n] = powers[j]
+        for i in range(j):  # input applied at k+i reaches x̃(k+j) through A^(j-1-i)
+            column = min(i, Nu - 1)
+            H[(j - 1) * n:j * n, column * p:(column + 1) * p] += powers[j - 1 - i] @ B
+    return P, H
+
+
+def receding_horizon_moves(P: np.ndarray, H: np.ndarray, Q: np.ndarray, R: np.ndarray,
+                           x0: np.ndarray, x_ref: np.ndarray | None = None,
+                           u_ref: np.ndarray | None = None) -> np.ndarray:
+    """Minimiser Ũ of eq. 24, (X − X_r)ᵀQ(X − X_r) + (Ũ − Ũ_r)ᵀR(Ũ − Ũ_r) — eq. 26/27.
+
+    Parameters
+    ----------
+    P, H : arrays
+        Prediction matrices from :func:`prediction_matrices`.
+    Q, R : arrays
+        Block-diagonal stacked weights, shapes (N2·n, N2·n) and (Nu·p, Nu·p).
+    x0 : array of shape (n,)
+        Current error x̃(k).
+    x_ref, u_ref : arrays, optional
+        Stacked error and input references (zero if omitted).
+
+    Returns
+    -------
+    array of shape (Nu·p,)
+        The optimal sequence; only its first p entries are applied.
+    """
+    x_ref = np.zeros(P.shape[0]) if x_ref is None else x_ref
+    u_ref = np.zeros(H.shape[1]) if u_ref is None else u_ref
+    HtQ = H.T @ Q
+    return np.linalg.solve(HtQ @ H + R, HtQ @ (x_ref - P @ x0) + R @ u_ref)
+
+
+def stacked_weights(q_diag, r_diag, N2: int, Nu: int) -> tuple[np.ndarray, np.ndarray]:
+    """Block-diagonal Q = I_N2 ⊗ diag(q), R = I_Nu ⊗ diag(r)."""
+    return (np.kron(np.eye(N2), np.diag(np.atleast_1d(np.asarray(q_diag, dtype=float)))),
+            np.kron(np.eye(Nu), np.diag(np.atleast_1d(np.asarray(r_diag, dtype=float)))))
+
+
+def first_move_gain(P: np.ndarray, H: np.ndarray, Q: np.ndarray, R: np.ndarray,
+                    inputs: int) -> np.ndarray:
+    """State-feedback gain K with ũ(k) = −K x̃(k) equivalent to the unconstrained law."""
+    HtQ = H.T @ Q
+    return np.linalg.solve(HtQ @ H + R, HtQ @ P)[:inputs]
+
+
+def tilt_from_virtual_inputs(ux: float, uy: float, psi: float,
+                             max_tilt: float) -> tuple[float, float]:
+    """Invert eq. 19: (φ_ref, θ_ref) in rad from the virtual inputs and the current ψ.
+
+    u_x = cψ sθ cφ + sψ sφ and u_y = sψ sθ cφ − cψ sφ give sφ = sψ u_x − cψ u_y and
+    sθ cφ = cψ u_x + sψ u_y. Both angles are limited to ±max_tilt.
+    """
+    sphi = math.sin(psi) * ux - math.cos(psi) * uy
+    smax = math.sin(max_tilt)
+    phi = math.asin(min(max(sphi, -smax), smax))
+    stheta = (math.cos(psi) * ux + math.sin(psi) * uy) / math.cos(phi)
+    theta = math.asin(min(max(stheta, -smax), smax))
+    return phi, theta
+
+
+@dataclass(frozen=True)
+class ESSPCOutput:
+    """One sample of the E-SSPC.
+
+    Attributes
+    ----------
+    U1 : float
+        Thrust command (N).
+    phi_ref, theta_ref, psi_ref : float
+        Attitude references for the H∞ loop (rad).
+    x_ref, y_ref, z_ref : float
+        Position of the virtual reference vehicle (m).
+    U1_ref, ux_ref, uy_ref : float
+        Reference inputs of the virtual vehicle (N, -, -).
+    ux, uy : float
+        Applied virtual inputs (dimensionless).
+    """
+
+    U1: float
+    phi_ref: float
+    theta_ref: float
+    psi_ref: float
+    x_ref: float
+    y_ref: float
+    z_ref: float
+    U1_ref: float
+    ux_ref: float
+    uy_ref: float
+    ux: float
+    uy: float
+
+
+class ESSPCController:
+    """The E-SSPC of §3 as a sampled-data controller.
+
+    Parameters
+    ----------
+    params : ESSPCParameters
+        Tuning and nominal model (T, horizons, weights, m, g).
+    trajectory : Trajectory
+        The reference the virtual vehicle flies.
+    """
+
+    def __init__(self, params: ESSPCParameters, trajectory: Trajectory):
+        self.params = params.validate()
+        self.trajectory = trajectory
+        p = params
+        self._Qz, self._Rz = stacked_weights(p.Qz, [p.Rz], p.N2_z, p.Nu_z)
+        self._Qxy, self._Rxy = stacked_weights(p.Qxy, p.Rxy, p.N2_xy, p.Nu_xy)
+
+    def compute(self, t: float, state) -> ESSPCOutput:
+        """Control at sample time t (s) from the measured 12-state (see models.plant)."""
+        p = self.params
+        x, y, z, vx, vy, vz, phi, theta, psi = (float(v) for v in state[:9])
+        ref = self.trajectory.evaluate(t)
+        (xd, yd, zd), (vxd, vyd, vzd) = ref.position, ref.velocity
+        # The virtual vehicle obeys the same Euler-discretised model as the error model
+        # (eq. 21), so its input over [t, t + T) is the one that takes it from the reference
+        # velocity at t to the reference velocity at t + T: the mean reference acceleration
+        # over the hold interval, not the acceleration at t (which lags by T/2).
+        v_next = self.trajectory.evaluate(t + p.sample_time).velocity
+        axd, ayd, azd = ((v_next[i] - ref.velocity[i]) / p.sample_time for i in range(3))
+        # Height loop (eq. 22, 26).
+        tilt = math.cos(theta) * math.cos(phi)
+        U1_ref = p.m * (p.g + azd) / tilt
+        A, B = height_error_model(p.sample_time, p.m, phi, theta)
+        P, H = prediction_matrices(A, B, p.N2_z, p.Nu_z)
+        moves = receding_horizon_moves(P, H, self._Qz, self._Rz, np.array([z - zd, vz - vzd]))
+        U1 = float(moves[0]) + U1_ref
+        # x-y loop (eq. 23, 27) with U1 as the time-varying parameter; a floor of a tenth
+        # of the hover thrust keeps u_ref = m a / U1 defined when the height loop asks for
+        # (near) free fall.
+        thrust = max(U1, 0.1 * p.m * p.g)
+        A, B = xy_error_model(p.sample_time, p.m, thrust)
+        P, H = prediction_matrices(A, B, p.N2_xy, p.Nu_xy)
+        ux_ref, uy_ref = p.m * axd / thrust, p.m * ayd / thrust
+        moves = receding_horizon_moves(P, H, self._Qxy, self._Rxy,
+                                       np.array([x - xd, vx - vxd, y - yd, vy - vyd]))
+        ux, uy = float(moves[0]) + ux_ref, float(moves[1]) + uy_ref
+        phi_ref, theta_ref = tilt_from_virtual_inputs(ux, uy, psi, p.max_tilt)
+        return ESSPCOutput(U1, phi_ref, theta_ref, ref.yaw, xd, yd, zd, U1_ref, ux_ref, uy_ref,
+                           ux, uy)

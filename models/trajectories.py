@@ -1,0 +1,219 @@
+"""Reference trajectories: position, velocity and acceleration at any time, plus yaw.
+
+Every trajectory answers ``evaluate(t)`` for any t (the E-SSPC asks for its future
+horizon), returning a :class:`TrajectoryPoint`. Units: m, m/s, m/s², rad.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .parameters import ParameterError
+
+
+@dataclass(frozen=True)
+class TrajectoryPoint:
+    """Reference at one instant.
+
+    Attributes
+    ----------
+    position, velocity, acceleration : tuple of 3 floats
+        Inertial-frame reference (m, m/s, m/s²).
+    yaw : float
+        Yaw reference ψ_d (rad).
+    """
+
+    position: tuple[float, float, float]
+    velocity: tuple[float, float, float]
+    acceleration: tuple[float, float, float]
+    yaw: float
+
+
+class Trajectory:
+    """Base class: subclasses implement :meth:`evaluate`."""
+
+    def evaluate(self, t: float) -> TrajectoryPoint:  # pragma: no cover - interface
+        raise NotImplementedError
+
+
+@dataclass(frozen=True)
+class Helix(Trajectory):
+    """The paper's vertical helix (§5).
+
+    x = r cos(ω t), y = r sin(ω t), z = z0 + c t, ψ = yaw; paper: r = 0.5 m,
+    ω = 0.5 rad/s, z0 = 1 m, c = 0.1 m/s, ψ = π/3.
+    """
+
+    radius: float = 0.5
+    omega: float = 0.5
+    z0: float = 1.0
+    climb_rate: float = 0.1
+    yaw: float = math.pi / 3
+
+    def evaluate(self, t: float) -> TrajectoryPoint:
+        r, w = self.radius, self.omega
+        c, s = math.cos(w * t), math.sin(w * t)
+        return TrajectoryPoint((r * c, r * s, self.z0 + self.climb_rate * t),
+                               (-r * w * s, r * w * c, self.climb_rate),
+                               (-r * w * w * c, -r * w * w * s, 0.0), self.yaw)
+
+
+@dataclass(frozen=True)
+class Hover(Trajectory):
+    """A fixed set-point (m) and yaw (rad)."""
+
+    x: float = 0.0
+    y: float = 0.0
+    z: float = 1.0
+    yaw: float = 0.0
+
+    def evaluate(self, t: float) -> TrajectoryPoint:
+        return TrajectoryPoint((self.x, self.y, self.z), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
+                               self.yaw)
+
+
+@dataclass(frozen=True)
+class Circle(Trajectory):
+    """A horizontal circle of ``radius`` (m) about (cx, cy) at height z, angular rate ω (rad/s)."""
+
+    radius: float = 1.0
+    omega: float = 0.5
+    cx: float = 0.0
+    cy: float = 0.0
+    z: float = 1.0
+    yaw: float = 0.0
+
+    def evaluate(self, t: float) -> TrajectoryPoint:
+        h = Helix(self.radius, self.omega, self.z, 0.0, self.yaw).evaluate(t)
+        (x, y, z) = h.position
+        return TrajectoryPoint((x + self.cx, y + self.cy, z), h.velocity, h.acceleration,
+                               self.yaw)
+
+
+@dataclass(frozen=True)
+class FigureEight(Trajectory):
+    """A horizontal lemniscate of Gerono: x = a sin(ω t), y = (a/2) sin(2 ω t), height z."""
+
+    amplitude: float = 1.0
+    omega: float = 0.3
+    z: float = 1.0
+    yaw: float = 0.0
+
+    def evaluate(self, t: float) -> TrajectoryPoint:
+        a, w = self.amplitude, self.omega
+        s1, c1 = math.sin(w * t), math.cos(w * t)
+        s2, c2 = math.sin(2 * w * t), math.cos(2 * w * t)
+        return TrajectoryPoint((a * s1, 0.5 * a * s2, self.z),
+                               (a * w * c1, a * w * c2, 0.0),
+                               (-a * w * w * s1, -2.0 * a * w * w * s2, 0.0), self.yaw)
+
+
+class Waypoints(Trajectory):
+    """Time-stamped way-points joined by a clamped cubic spline (C² position).
+
+    The vehicle is at rest at the first and last way-point (zero end velocities); before
+    the first time and after the last the reference holds the end point.
+
+    Parameters
+    ----------
+    times : array of shape (n,)
+        Strictly increasing times (s), n ≥ 2.
+    positions : array of shape (n, 3)
+        Way-point positions (m).
+    yaw : array of shape (n,), optional
+        Yaw at each way-point (rad), linearly interpolated; 0 if omitted.
+    """
+
+    def __init__(self, times, positions, yaw=None):
+        t = np.asarray(times, dtype=float)
+        p = np.asarray(positions, dtype=float)
+        if t.ndim != 1 or t.size < 2:
+            raise ParameterError("way-points need at least 2 time stamps")
+        if p.shape != (t.size, 3):
+            raise ParameterError(f"way-point positions must have shape ({t.size}, 3), "
+                                 f"got {p.shape}")
+        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(p))):
+            raise ParameterError("way-point times and positions must be finite")
+        if np.any(np.diff(t) <= 0):
+            index = int(np.argmax(np.diff(t) <= 0)) + 1
+            raise ParameterError(f"way-point times must increase strictly (row {index + 1}: "
+                                 f"t = {t[index]} after {t[index - 1]})")
+        self.times = t
+        self.positions = p
+        self.yaw_values = np.zeros(t.size) if yaw is None else np.asarray(yaw, dtype=float)
+        self._second_derivatives = _clamped_spline_second_derivatives(t, p)
+
+    @classmethod
+    def from_csv_text(cls, text: str, source: str = "<way-points>") -> Waypoints:
+        """Parse CSV text with a header ``t,x,y,z[,yaw]`` (s, m, m, m, rad).
+
+        Errors name ``source`` and the line, e.g. ``path.csv:4: expected 4 or 5 numbers``.
+        """
+        rows, lines = [], io.StringIO(text).read().splitlines()
+        header = None
+        for number, raw in enumerate(lines, start=1):
+            line = raw.strip()
+            if not line or line.startswith("#"):
+                continue
+            fields = [f.strip() for f in line.split(",")]
+            if header is None:
+                header = [f.lower() for f in fields]
+                if header[:4] != ["t", "x", "y", "z"] or header[4:] not in ([], ["yaw"]):
+                    raise ParameterError(f"{source}:{number}: expected the header "
+                                         f"'t,x,y,z' or 't,x,y,z,yaw', got '{line}'")
+                continue
+            if len(fields) != len(header):
+                raise ParameterError(f"{source}:{number}: expected {len(header)} numbers, "
+                                     f"got {len(fields)}")
+            try:
+                rows.append([float(f) for f in fields])
+            except ValueError:
+                raise ParameterError(f"{source}:{number}: not a number in '{line}'") from None
+        if header is None or len(rows) < 2:
+            raise ParameterError(f"{source}: need a header and at least 2 way-points")
+        data = np.array(rows)
+        try:
+            return cls(data[:, 0], data[:, 1:4], data[:, 4] if data.shape[1] == 5 else None)
+        except ParameterError as exc:
+            raise ParameterError(f"{source}: {exc}") from None
+
+    def evaluate(self, t: float) -> TrajectoryPoint:
+        ts, p, m2 = self.times, self.positions, self._second_derivatives
+        yaw = float(np.interp(t, ts, self.yaw_values))
+        if t <= ts[0] or t >= ts[-1]:
+            end = p[0] if t <= ts[0] else p[-1]
+            zero = (0.0, 0.0, 0.0)
+            return TrajectoryPoint(tuple(float(v) for v in end), zero, zero, yaw)
+        i = int(np.searchsorted(ts, t, side="right")) - 1
+        h = ts[i + 1] - ts[i]
+        a, b = (ts[i + 1] - t) / h, (t - ts[i]) / h
+        pos = a * p[i] + b * p[i + 1] + ((a**3 - a) * m2[i] + (b**3 - b) * m2[i + 1]) * h * h / 6
+        vel = ((p[i + 1] - p[i]) / h
+               - (3 * a * a - 1) * h / 6 * m2[i] + (3 * b * b - 1) * h / 6 * m2[i + 1])
+        acc = a * m2[i] + b * m2[i + 1]
+        return TrajectoryPoint(tuple(map(float, pos)), tuple(map(float, vel)),
+                               tuple(map(float, acc)), yaw)
+
+
+def _clamped_spline_second_derivatives(t: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Second derivatives at the knots of the cubic spline with zero end slopes."""
+    n = t.size
+    h = np.diff(t)
+    A = np.zeros((n, n))
+    rhs = np.zeros((n, p.shape[1]))
+    slope = np.diff(p, axis=0) / h[:, None]
+    A[0, 0], A[0, 1] = h[0] / 3, h[0] / 6
+    rhs[0] = slope[0]
+    A[-1, -2], A[-1, -1] = h[-1] / 6, h[-1] / 3
+    rhs[-1] = -slope[-1]
+    for i in range(1, n - 1):
+        A[i, i - 1], A[i, i], A[i, i + 1] = h[i - 1] / 6, (h[i - 1] + h[i]) / 3, h[i] / 6
+        rhs[i] = slope[i] - slope[i - 1]
+    return np.linalg.solve(A, rhs)
+
+
+TRAJECTORY_KINDS = {"helix": Helix, "hover": Hover, "circle": Circle, "figure_eight": FigureEight}

@@ -1,0 +1,35 @@
+"""``quadcosim inprocess``: the paper's scenario in-process (no FMI), nominal and ±20 % inertia.
+
+This is the reference the co-simulation is checked against; it prints the tracking table
+and can write the metrics as JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from .models.closed_loop import paper_variants, simulate
+from .models.metrics import tracking_metrics, tracking_table
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--json", type=Path, metavar="FILE",
+                        help="also write the metrics of every case to FILE")
+
+
+def main(args: argparse.Namespace) -> int:
+    metrics, wall = {}, {}
+    for label, config in paper_variants().items():
+        start = time.perf_counter()
+        result = simulate(config)
+        wall[label] = time.perf_counter() - start
+        metrics[label] = tracking_metrics(result.time, result.columns, config.trajectory,
+                                          config.disturbances)
+    print(tracking_table(metrics))
+    print("\nwall time per 40 s run: " + ", ".join(f"{k} {v:.2f} s" for k, v in wall.items()))
+    if args.json:
+        from .fileio import write_json_atomic
+        write_json_atomic(args.json, {"metrics": metrics, "wall_time_s": wall})
+    return 0

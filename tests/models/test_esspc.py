@@ -1,0 +1,120 @@
+"""E-SSPC: prediction matrices, optimal moves against a brute-force minimiser, eq. 19."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize
+
+from quadcosim.models.esspc import (
+    ESSPCController,
+    first_move_gain,
+    height_error_model,
+    prediction_matrices,
+    receding_horizon_moves,
+    stacked_weights,
+    tilt_from_virtual_inputs,
+    xy_error_model,
+)
+from quadcosim.models.parameters import ESSPCParameters, ParameterError
+from quadcosim.models.trajectories import Helix, Hover
+
+RNG = np.random.default_rng(27)
+
+
+def simulate_error_model(A, B, x0, moves, N2, Nu):
+    """x̃(k+1..k+N2) by stepping the model, the input held after the control horizon."""
+    p = B.shape[1]
+    x, out = np.array(x0, dtype=float), []
+    for j in range(N2):
+        u = moves[min(j, Nu - 1) * p:(min(j, Nu - 1) + 1) * p]
+        x = A @ x + B @ u
+        out.append(x)
+    return np.concatenate(out)
+
+
+@pytest.mark.parametrize("N2,Nu", [(3, 3), (5, 2), (4, 1)])
+def test_prediction_matrices_equal_stepping_the_model(N2, Nu):
+    A, B = xy_error_model(0.2, 0.74, 7.0)
+    P, H = prediction_matrices(A, B, N2, Nu)
+    for _ in range(10):
+        x0, moves = RNG.normal(size=4), RNG.normal(size=2 * Nu)
+        np.testing.assert_allclose(P @ x0 + H @ moves,
+                                   simulate_error_model(A, B, x0, moves, N2, Nu), atol=1e-12)
+
+
+def test_first_move_equals_brute_force_minimiser_for_random_B():
+    for trial in range(20):
+        T = RNG.uniform(0.05, 0.5)
+        N2 = int(RNG.integers(1, 6))
+        Nu = int(RNG.integers(1, N2 + 1))
+        if trial % 2:
+            A, B = height_error_model(T, 0.74, *RNG.uniform(-0.5, 0.5, 2))
+            q, r = RNG.uniform(0.1, 5, 2), RNG.uniform(0.001, 0.1, 1)
+        else:
+            A, B = xy_error_model(T, 0.74, RNG.uniform(3, 12))
+            q, r = RNG.uniform(0.1, 5, 4), RNG.uniform(1, 100, 2)
+        n, p = B.shape
+        x0 = RNG.normal(size=n)
+        x_ref, u_ref = RNG.normal(0, 0.1, N2 * n), RNG.normal(0, 0.1, Nu * p)
+
+        def cost(moves):
+            err = simulate_error_model(A, B, x0, moves, N2, Nu) - x_ref
+            du = moves - u_ref
+            return (np.sum(np.kron(np.ones(N2), q) * err**2)
+                    + np.sum(np.kron(np.ones(Nu), r) * du**2))
+
+        brute = minimize(cost, np.zeros(Nu * p), method="BFGS",
+                         options={"gtol": 1e-12, "maxiter": 10000}).x
+        P, H = prediction_matrices(A, B, N2, Nu)
+        Q, R = stacked_weights(q, r, N2, Nu)
+        moves = receding_horizon_moves(P, H, Q, R, x0, x_ref, u_ref)
+        np.testing.assert_allclose(moves[:p], brute[:p], rtol=1e-5, atol=1e-7)
+        if not x_ref.any():
+            np.testing.assert_allclose(-first_move_gain(P, H, Q, R, p) @ x0, moves[:p])
+
+
+def test_height_model_is_euler_discretisation_of_double_integrator():
+    T, m = 0.2, 0.74
+    A, B = height_error_model(T, m, 0.0, 0.0)
+    # one Euler step of z̈ = U/m from (z, w) = (1, 2) with U = 3
+    np.testing.assert_allclose(A @ [1.0, 2.0] + B[:, 0] * 3.0, [1 + T * 2, 2 + T * 3 / m])
+
+
+def test_tilt_inversion_reproduces_eq19():
+    for _ in range(100):
+        phi, theta, psi = RNG.uniform(-0.6, 0.6), RNG.uniform(-0.6, 0.6), RNG.uniform(-3, 3)
+        ux = math.cos(psi) * math.sin(theta) * math.cos(phi) + math.sin(psi) * math.sin(phi)
+        uy = math.sin(psi) * math.sin(theta) * math.cos(phi) - math.cos(psi) * math.sin(phi)
+        np.testing.assert_allclose(tilt_from_virtual_inputs(ux, uy, psi, 1.5), (phi, theta),
+                                   atol=1e-12)
+
+
+def test_on_the_reference_the_controller_applies_the_reference_inputs():
+    traj = Helix()
+    params = ESSPCParameters()
+    ctrl = ESSPCController(params, traj)
+    t = 3.0
+    ref = traj.evaluate(t)
+    state = (*ref.position, *ref.velocity, 0.0, 0.0, traj.yaw, 0.0, 0.0, 0.0)
+    out = ctrl.compute(t, state)
+    v_next = np.array(traj.evaluate(t + params.sample_time).velocity)
+    a_mean = (v_next - np.array(ref.velocity)) / params.sample_time
+    assert out.U1 == pytest.approx(params.m * (params.g + a_mean[2]))
+    assert out.ux == pytest.approx(params.m * a_mean[0] / out.U1, abs=1e-12)
+    assert out.uy == pytest.approx(params.m * a_mean[1] / out.U1, abs=1e-12)
+    assert (out.x_ref, out.y_ref, out.z_ref) == ref.position
+
+
+def test_hover_error_moves_the_vehicle_towards_the_reference():
+    ctrl = ESSPCController(ESSPCParameters(), Hover(1.0, -1.0, 2.0, 0.3))
+    out = ctrl.compute(0.0, (0.0, 0.0, 1.0, 0, 0, 0, 0, 0, 0.3, 0, 0, 0))
+    assert out.U1 > 0.74 * 9.81  # climb
+    assert out.ux > 0 and out.uy < 0  # towards +x, -y
+
+
+@pytest.mark.parametrize("field,value", [("N2_z", 0), ("Nu_xy", 4), ("sample_time", 0.0),
+                                         ("Rz", 0.0), ("m", -1.0)])
+def test_bad_parameters(field, value):
+    with pytest.raises(ParameterError, match=field):
+        ESSPCController(ESSPCParameters(**{field: value}), Hover())
