@@ -42,10 +42,10 @@ class Trajectory:
 
 @dataclass(frozen=True)
 class Helix(Trajectory):
-    """The paper's vertical helix (§5).
+    """A vertical helix about (center_x, center_y); the paper's reference with the defaults (§5).
 
-    x = r cos(ω t), y = r sin(ω t), z = z0 + c t, ψ = yaw; paper: r = 0.5 m,
-    ω = 0.5 rad/s, z0 = 1 m, c = 0.1 m/s, ψ = π/3.
+    x = cx + r cos(ω t), y = cy + r sin(ω t), z = z0 + c t, ψ = yaw; paper: r = 0.5 m,
+    ω = 0.5 rad/s, z0 = 1 m, c = 0.1 m/s, ψ = π/3. A circle is a helix with c = 0.
     """
 
     radius: float = 0.5
@@ -53,13 +53,22 @@ class Helix(Trajectory):
     z0: float = 1.0
     climb_rate: float = 0.1
     yaw: float = math.pi / 3
+    center_x: float = 0.0
+    center_y: float = 0.0
 
     def evaluate(self, t: float) -> TrajectoryPoint:
         r, w = self.radius, self.omega
         c, s = math.cos(w * t), math.sin(w * t)
-        return TrajectoryPoint((r * c, r * s, self.z0 + self.climb_rate * t),
+        return TrajectoryPoint((self.center_x + r * c, self.center_y + r * s,
+                                self.z0 + self.climb_rate * t),
                                (-r * w * s, r * w * c, self.climb_rate),
                                (-r * w * w * c, -r * w * w * s, 0.0), self.yaw)
+
+
+def circle(radius: float = 1.0, omega: float = 0.5, z: float = 1.0, yaw: float = 0.0,
+           center_x: float = 0.0, center_y: float = 0.0) -> Helix:
+    """A horizontal circle: a helix that does not climb."""
+    return Helix(radius, omega, z, 0.0, yaw, center_x, center_y)
 
 
 @dataclass(frozen=True)
@@ -77,37 +86,22 @@ class Hover(Trajectory):
 
 
 @dataclass(frozen=True)
-class Circle(Trajectory):
-    """A horizontal circle of ``radius`` (m) about (cx, cy) at height z, angular rate ω (rad/s)."""
-
-    radius: float = 1.0
-    omega: float = 0.5
-    cx: float = 0.0
-    cy: float = 0.0
-    z: float = 1.0
-    yaw: float = 0.0
-
-    def evaluate(self, t: float) -> TrajectoryPoint:
-        h = Helix(self.radius, self.omega, self.z, 0.0, self.yaw).evaluate(t)
-        (x, y, z) = h.position
-        return TrajectoryPoint((x + self.cx, y + self.cy, z), h.velocity, h.acceleration,
-                               self.yaw)
-
-
-@dataclass(frozen=True)
 class FigureEight(Trajectory):
-    """A horizontal lemniscate of Gerono: x = a sin(ω t), y = (a/2) sin(2 ω t), height z."""
+    """A horizontal lemniscate of Gerono about (center_x, center_y) at height z:
+    x = cx + a sin(ω t), y = cy + (a/2) sin(2 ω t)."""
 
     amplitude: float = 1.0
     omega: float = 0.3
     z: float = 1.0
     yaw: float = 0.0
+    center_x: float = 0.0
+    center_y: float = 0.0
 
     def evaluate(self, t: float) -> TrajectoryPoint:
         a, w = self.amplitude, self.omega
         s1, c1 = math.sin(w * t), math.cos(w * t)
         s2, c2 = math.sin(2 * w * t), math.cos(2 * w * t)
-        return TrajectoryPoint((a * s1, 0.5 * a * s2, self.z),
+        return TrajectoryPoint((self.center_x + a * s1, self.center_y + 0.5 * a * s2, self.z),
                                (a * w * c1, a * w * c2, 0.0),
                                (-a * w * w * s1, -2.0 * a * w * w * s2, 0.0), self.yaw)
 
@@ -216,4 +210,68 @@ def _clamped_spline_second_derivatives(t: np.ndarray, p: np.ndarray) -> np.ndarr
     return np.linalg.solve(A, rhs)
 
 
-TRAJECTORY_KINDS = {"helix": Helix, "hover": Hover, "circle": Circle, "figure_eight": FigureEight}
+
+
+TRAJECTORY_KINDS = ("helix", "circle", "hover", "figure_eight", "waypoints")
+
+
+@dataclass(frozen=True)
+class TrajectorySpec:
+    """A trajectory described by flat scalar parameters (as an FMU or a scenario file has them).
+
+    Attributes
+    ----------
+    kind : str
+        One of :data:`TRAJECTORY_KINDS`.
+    center_x, center_y : float
+        Centre of the helix, circle or figure-eight; set-point of ``hover`` (m).
+    z0 : float
+        Start height of the helix; height of the others (m).
+    radius : float
+        Radius of helix and circle; amplitude of the figure-eight (m).
+    omega : float
+        Angular rate of helix, circle and figure-eight (rad/s).
+    climb_rate : float
+        Vertical speed of the helix (m/s).
+    yaw : float
+        Yaw reference (rad), except for way-points, which carry their own.
+    waypoints_csv : str
+        CSV text ``t,x,y,z[,yaw]`` for ``waypoints``.
+    source : str
+        Name used in error messages about the CSV (e.g. its file name).
+
+    The defaults are the paper's helix.
+    """
+
+    kind: str = "helix"
+    center_x: float = 0.0
+    center_y: float = 0.0
+    z0: float = 1.0
+    radius: float = 0.5
+    omega: float = 0.5
+    climb_rate: float = 0.1
+    yaw: float = math.pi / 3
+    waypoints_csv: str = ""
+    source: str = "<way-points>"
+
+    def build(self) -> Trajectory:
+        """The trajectory object, or a ParameterError naming the bad parameter."""
+        for name in ("center_x", "center_y", "z0", "radius", "omega", "climb_rate", "yaw"):
+            value = getattr(self, name)
+            if not math.isfinite(value):
+                raise ParameterError(f"parameter 'traj_{name}' must be finite, got {value!r}")
+        if self.kind == "helix":
+            return Helix(self.radius, self.omega, self.z0, self.climb_rate, self.yaw,
+                         self.center_x, self.center_y)
+        if self.kind == "circle":
+            return circle(self.radius, self.omega, self.z0, self.yaw, self.center_x,
+                          self.center_y)
+        if self.kind == "hover":
+            return Hover(self.center_x, self.center_y, self.z0, self.yaw)
+        if self.kind == "figure_eight":
+            return FigureEight(self.radius, self.omega, self.z0, self.yaw, self.center_x,
+                               self.center_y)
+        if self.kind == "waypoints":
+            return Waypoints.from_csv_text(self.waypoints_csv, self.source)
+        raise ParameterError(f"parameter 'trajectory' must be one of {', '.join(TRAJECTORY_KINDS)}"
+                             f", got {self.kind!r}")

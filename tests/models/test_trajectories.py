@@ -4,16 +4,17 @@ import numpy as np
 import pytest
 
 from quadcosim.models.parameters import ParameterError
-from quadcosim.models.trajectories import Circle, FigureEight, Helix, Hover, Waypoints
+from quadcosim.models.trajectories import FigureEight, Helix, Hover, Waypoints, circle
 
 WAYPOINTS = Waypoints([0.0, 2.0, 5.0, 6.0, 10.0],
                       [[0, 0, 0.5], [1, 0, 1], [1, 2, 1.5], [0, 2, 1], [0, 0, 1]],
                       [0.0, 0.5, 1.0, 1.0, 0.0])
-TRAJECTORIES = [Helix(), Hover(1, 2, 3, 0.4), Circle(0.8, 0.7, 1.0, -1.0, 2.0),
-                FigureEight(1.5, 0.4, 1.2), WAYPOINTS]
+TRAJECTORIES = [Helix(), Hover(1, 2, 3, 0.4), circle(0.8, 0.7, 1.0, -1.0, 2.0, 0.5),
+                Helix(0.3, -0.8, 0.5, -0.2, 1.0, 1.0, -2.0), FigureEight(1.5, 0.4, 1.2, 0, 1, 2),
+                WAYPOINTS]
 
 
-@pytest.mark.parametrize("traj", TRAJECTORIES, ids=lambda t: type(t).__name__)
+@pytest.mark.parametrize("traj", TRAJECTORIES, ids=range(len(TRAJECTORIES)))
 def test_derivatives_match_finite_differences(traj):
     eps = 1e-5
     for t in np.linspace(0.13, 9.7, 37):
@@ -57,3 +58,17 @@ def test_csv_parsing_and_errors_name_the_line():
         Waypoints.from_csv_text("time,x,y,z\n0,0,0,1\n", "path.csv")
     with pytest.raises(ParameterError, match=r"increase strictly \(row 2"):
         Waypoints.from_csv_text("t,x,y,z\n1,0,0,1\n1,1,0,1\n", "path.csv")
+
+
+def test_spec_builds_every_kind_and_rejects_unknown():
+    from quadcosim.models.trajectories import TRAJECTORY_KINDS, TrajectorySpec
+
+    csv = "t,x,y,z\n0,0,0,1\n2,1,1,1\n"
+    for kind in TRAJECTORY_KINDS:
+        traj = TrajectorySpec(kind=kind, waypoints_csv=csv).build()
+        assert len(traj.evaluate(1.0).position) == 3
+    assert TrajectorySpec().build() == Helix()
+    with pytest.raises(ParameterError, match="'trajectory' must be one of"):
+        TrajectorySpec(kind="spiral").build()
+    with pytest.raises(ParameterError, match="traj_radius"):
+        TrajectorySpec(radius=float("nan")).build()
