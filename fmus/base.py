@@ -1,0 +1,406 @@
+"""The common shape of quadcosim's FMUs: a declarative variable table over a ``models`` object.
+
+Every FMU class lists its variables once (:class:`Variable`: name, causality, variability, unit,
+description, start) and implements three hooks:
+
+``_setup()``
+    build the model from the parameter values (raise ``ParameterError`` naming the parameter);
+``_step(t, h)``
+    advance over [t, t + h] reading its inputs and writing its outputs;
+``_model_state()`` / ``_restore_model_state(state)``
+    the model's complete internal state as JSON-ready data (for fmi2Get/SetFMUstate).
+
+The base class turns that into an FMI 2.0 slave that never raises: problems are logged with
+status fmi2Error (the status shim in ``fmus/shim`` turns a logged error into the return status
+fmi2Error) and the instance refuses to go on. It also writes the parts of
+``modelDescription.xml`` that pythonfmu does not: units and declared types, calculated
+parameters, ``ModelStructure`` with dependencies, ``DefaultExperiment``.
+
+Values live in one list indexed by value reference, so ``fmi2GetReal``/``fmi2SetReal`` cost a
+list comprehension and adapters read their inputs and write their outputs as slices.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from xml.etree.ElementTree import Element, SubElement
+
+from pythonfmu import Fmi2Slave
+from pythonfmu.default_experiment import DefaultExperiment
+from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
+from pythonfmu.variables import Boolean, Integer, Real, String
+
+from ..models.parameters import ParameterError
+
+VERSION = "0.1.0"
+
+# unit name -> SI base-unit exponents (FMI 2.0 BaseUnit attributes)
+UNITS = {
+    "m": {"m": 1}, "m/s": {"m": 1, "s": -1}, "m/s2": {"m": 1, "s": -2},
+    "rad": {"rad": 1}, "rad/s": {"rad": 1, "s": -1}, "rad/s2": {"rad": 1, "s": -2},
+    "rad.s": {"rad": 1, "s": 1},
+    "N": {"kg": 1, "m": 1, "s": -2}, "N.m": {"kg": 1, "m": 2, "s": -2},
+    "kg": {"kg": 1}, "kg.m2": {"kg": 1, "m": 2}, "s": {"s": 1},
+    "1/s": {"s": -1}, "1/s2": {"s": -2}, "1": {},
+}
+# unit name -> (declared type name, quantity)
+DECLARED_TYPES = {
+    "m": ("Position", "Length"), "m/s": ("Velocity", "Velocity"),
+    "m/s2": ("Acceleration", "Acceleration"), "rad": ("Angle", "Angle"),
+    "rad/s": ("AngularVelocity", "AngularVelocity"),
+    "rad/s2": ("AngularAcceleration", "AngularAcceleration"),
+    "rad.s": ("AngleIntegral", "AngleIntegral"),
+    "N": ("Force", "Force"), "N.m": ("Torque", "Torque"), "kg": ("Mass", "Mass"),
+    "kg.m2": ("MomentOfInertia", "MomentOfInertia"), "s": ("Time", "Time"),
+    "1/s": ("Rate", "Frequency"), "1/s2": ("RateSquared", "FrequencySquared"),
+    "1": ("Dimensionless", "Dimensionless"),
+}
+
+_CAUSALITY = {"input": Fmi2Causality.input, "output": Fmi2Causality.output,
+              "parameter": Fmi2Causality.parameter,
+              "calculatedParameter": Fmi2Causality.calculatedParameter}
+_VARIABILITY = {"continuous": Fmi2Variability.continuous, "discrete": Fmi2Variability.discrete,
+                "fixed": Fmi2Variability.fixed, "tunable": Fmi2Variability.tunable}
+_TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One FMI variable of an FMU.
+
+    Attributes
+    ----------
+    name : str
+        FMI name (DESIGN.md §2).
+    causality : str
+        ``input``, ``output``, ``parameter`` or ``calculatedParameter``.
+    variability : str
+        ``continuous``, ``discrete``, ``fixed`` or ``tunable``.
+    description : str
+        One line for the modelDescription.
+    start : float, int, bool or str, optional
+        Start value (required for inputs and parameters).
+    unit : str, optional
+        Key of :data:`UNITS` (Reals only).
+    type : str
+        ``Real``, ``Integer``, ``Boolean`` or ``String``.
+    depends_on : tuple of str, optional
+        For outputs and calculated parameters: the knowns (parameters, inputs) the initial value
+        depends on; ``None`` means all of them.
+    """
+
+    name: str
+    causality: str
+    variability: str
+    description: str
+    start: float | int | bool | str | None = None
+    unit: str | None = None
+    type: str = "Real"
+    depends_on: tuple[str, ...] | None = None
+
+
+def real_inputs(names_units_descriptions, variability="continuous", start=0.0):
+    """Input variables from (name, unit, description) triples."""
+    return tuple(Variable(n, "input", variability, d, start, u)
+                 for n, u, d in names_units_descriptions)
+
+
+class QuadcosimSlave(Fmi2Slave):
+    """Base of the three FMUs (see module docstring). Subclasses set the class attributes."""
+
+    VARIABLES: tuple[Variable, ...] = ()
+    DEFAULT_STEP = 1e-3
+    DEFAULT_STOP = 40.0
+    author = "quadcosim developers"
+    license = "MIT"
+    version = VERSION
+    copyright = "quadcosim developers"
+
+    log_categories = {
+        "logStatusWarning": "Messages with status fmi2Warning.",
+        "logStatusError": "Messages with status fmi2Error: bad parameters, non-finite inputs, "
+                          "wrong step sizes, failures of the model.",
+        "logStatusFatal": "Messages with status fmi2Fatal.",
+        "logEvents": "Life-cycle events: initialisation, sample instants of controllers.",
+        "logAll": "All messages.",
+    }
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=self.DEFAULT_STOP,
+                                                    step_size=self.DEFAULT_STEP)
+        self._values: list = []
+        self._vr: dict[str, int] = {}
+        self._variables_by_vr: list[Variable] = []
+        self._vrs_by_type = {t: set() for t in _TYPES}
+        for var in self.VARIABLES:
+            self._register(var)
+        self._fixed_vrs = {vr for vr, v in enumerate(self._variables_by_vr)
+                           if v.variability == "fixed"}
+        self.start_time = 0.0
+        self.time = 0.0
+        self.initialised = False
+        self.failure: str | None = None
+
+    # -- variables --------------------------------------------------------------------
+    def _register(self, var: Variable) -> None:
+        vr = len(self._values)
+        self._values.append(var.start)
+        self._vr[var.name] = vr
+        self._variables_by_vr.append(var)
+        self._vrs_by_type[var.type].add(vr)
+        kwargs = dict(causality=_CAUSALITY[var.causality],
+                      variability=_VARIABILITY[var.variability], description=var.description,
+                      getter=lambda: self._values[vr],
+                      setter=lambda value: self._values.__setitem__(vr, value))
+        if var.causality in ("parameter", "input"):
+            kwargs["start"] = var.start
+        if var.causality == "parameter":
+            kwargs["initial"] = Fmi2Initial.exact
+        elif var.causality == "calculatedParameter" or var.causality == "output":
+            kwargs["initial"] = Fmi2Initial.calculated
+        self.register_variable(_TYPES[var.type](var.name, **kwargs))
+
+    def value(self, name: str):
+        """Current value of a variable by name."""
+        return self._values[self._vr[name]]
+
+    def set_value(self, name: str, value) -> None:
+        self._values[self._vr[name]] = value
+
+    def vr(self, name: str) -> int:
+        return self._vr[name]
+
+    def _get(self, vrs, kind):
+        if not self._vrs_by_type[kind].issuperset(vrs):
+            self._wrong_type("Get", vrs, kind)
+            return [_ZERO[kind]] * len(vrs)
+        values = self._values
+        return [values[vr] for vr in vrs]
+
+    def _set(self, vrs, new_values, kind):
+        if not self._vrs_by_type[kind].issuperset(vrs):
+            self._wrong_type("Set", vrs, kind)
+            return
+        values = self._values
+        for vr, value in zip(vrs, new_values):
+            var = self._variables_by_vr[vr]
+            if kind == "Real" and not math.isfinite(value):
+                self._error(f"{var.causality} '{var.name}' must be finite, got {value}")
+                return
+            if self.initialised and vr in self._fixed_vrs:
+                self._error(f"parameter '{var.name}' is fixed and cannot be changed after "
+                            "initialisation")
+                return
+            if var.causality in ("output", "calculatedParameter"):
+                self._error(f"{var.causality} '{var.name}' cannot be set")
+                return
+            values[vr] = value
+            if self.initialised and var.variability == "tunable":
+                self._guard(self._tunable_changed, var.name)
+
+    def _wrong_type(self, verb, vrs, kind):
+        wrong = sorted(set(vrs) - self._vrs_by_type[kind])
+        self._error(f"fmi2{verb}{kind}: value references {wrong} are not {kind} variables")
+
+    def get_real(self, vrs):
+        return self._get(vrs, "Real")
+
+    def get_integer(self, vrs):
+        return self._get(vrs, "Integer")
+
+    def get_boolean(self, vrs):
+        return self._get(vrs, "Boolean")
+
+    def get_string(self, vrs):
+        return self._get(vrs, "String")
+
+    def set_real(self, vrs, values):
+        self._set(vrs, values, "Real")
+
+    def set_integer(self, vrs, values):
+        self._set(vrs, values, "Integer")
+
+    def set_boolean(self, vrs, values):
+        self._set(vrs, values, "Boolean")
+
+    def set_string(self, vrs, values):
+        self._set(vrs, values, "String")
+
+    # -- errors -----------------------------------------------------------------------
+    def _error(self, message: str) -> None:
+        """Log ``message`` with status fmi2Error and refuse every later step."""
+        if self.failure is None:
+            self.failure = message
+        self.log(message, Fmi2Status.error, "logStatusError")
+
+    def _guard(self, fn, *args):
+        """Call ``fn``; a ParameterError or any exception becomes a logged fmi2Error."""
+        try:
+            return fn(*args)
+        except ParameterError as exc:
+            self._error(str(exc))
+        except Exception as exc:  # never let an exception reach pythonfmu (fmi2Fatal)
+            self._error(f"{type(exc).__name__}: {exc}")
+        return None
+
+    # -- life cycle -------------------------------------------------------------------
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self.start_time = self.time = float(start_time)
+
+    def exit_initialization_mode(self):
+        if self.failure is not None:
+            self._error(f"cannot initialise: {self.failure}")
+            return
+        self._guard(self._initialise)
+
+    def _initialise(self) -> None:
+        self._validate_parameters()
+        self._setup()
+        self._compute_calculated_parameters()
+        self._initial_outputs()
+        self.initialised = True
+        self.log(f"initialised at t = {self.start_time} s", Fmi2Status.ok, "logEvents")
+
+    def do_step(self, current_time, step_size):
+        if self.failure is not None:
+            self.log(f"refusing to step: {self.failure}", Fmi2Status.error, "logStatusError")
+            return True
+        if not self.initialised:
+            self._error("fmi2DoStep called before initialisation")
+            return True
+        if not (math.isfinite(step_size) and step_size > 0):
+            self._error(f"communication step must be a finite number > 0, got {step_size}")
+            return True
+        if abs(current_time - self.time) > 1e-9 * max(1.0, abs(self.time)):
+            self._error(f"fmi2DoStep at t = {current_time} s, but the FMU is at t = {self.time} s")
+            return True
+        self._guard(self._step, current_time, step_size)
+        if self.failure is None:
+            self.time = current_time + step_size
+        return True
+
+    # -- FMU state --------------------------------------------------------------------
+    def _get_fmu_state(self):
+        model = self._model_state() if self.initialised else None
+        return {"values": list(self._values), "time": self.time, "start_time": self.start_time,
+                "initialised": self.initialised, "failure": self.failure, "model": model}
+
+    def _set_fmu_state(self, state):
+        self._values = list(state["values"])
+        self.time, self.start_time = state["time"], state["start_time"]
+        self.failure = state["failure"]
+        self.initialised = state["initialised"]
+        if self.initialised:
+            self._guard(self._restore, state["model"])
+
+    def _restore(self, model_state) -> None:
+        self._setup()
+        self._restore_model_state(model_state)
+
+    # -- hooks --------------------------------------------------------------------------
+    def _validate_parameters(self) -> None:
+        """Finite values for every Real parameter (models check the ranges)."""
+        for var in self.VARIABLES:
+            if var.causality == "parameter" and var.type == "Real":
+                value = self.value(var.name)
+                if not math.isfinite(value):
+                    raise ParameterError(f"parameter '{var.name}' must be finite, got {value}")
+
+    def _setup(self) -> None:
+        raise NotImplementedError
+
+    def _compute_calculated_parameters(self) -> None:
+        """Set the values of calculatedParameter variables (none by default)."""
+
+    def _initial_outputs(self) -> None:
+        raise NotImplementedError
+
+    def _step(self, t: float, h: float) -> None:
+        raise NotImplementedError
+
+    def _tunable_changed(self, name: str) -> None:
+        """A tunable parameter was set during simulation (nothing to do by default)."""
+
+    def _model_state(self):
+        raise NotImplementedError
+
+    def _restore_model_state(self, state) -> None:
+        raise NotImplementedError
+
+    # -- modelDescription.xml -----------------------------------------------------------
+    def to_xml(self, model_options=None) -> Element:
+        root = super().to_xml(model_options or {})
+        root.set("generationTool", f"quadcosim {VERSION} ({root.get('generationTool')})")
+        used_units = {v.unit for v in self.VARIABLES if v.unit}
+        units = Element("UnitDefinitions")
+        types = Element("TypeDefinitions")
+        for unit in sorted(used_units):
+            u = SubElement(units, "Unit", name=unit)
+            SubElement(u, "BaseUnit", {k: str(e) for k, e in UNITS[unit].items()})
+            type_name, quantity = DECLARED_TYPES[unit]
+            simple = SubElement(types, "SimpleType", name=type_name)
+            SubElement(simple, "Real", quantity=quantity, unit=unit)
+        position = list(root).index(root.find("CoSimulation")) + 1
+        root.insert(position, units)
+        root.insert(position + 1, types)
+        by_name = {v.name: v for v in self.VARIABLES}
+        index = {}
+        for i, sv in enumerate(root.find("ModelVariables"), start=1):
+            var = by_name[sv.get("name")]
+            index[var.name] = i
+            if var.unit:
+                real = sv.find("Real")
+                real.set("declaredType", DECLARED_TYPES[var.unit][0])
+                real.set("unit", var.unit)
+        structure = root.find("ModelStructure")
+        for child in list(structure):
+            structure.remove(child)
+        outputs = SubElement(structure, "Outputs")
+        for var in self.VARIABLES:
+            if var.causality == "output":
+                # outputs change only in fmi2DoStep: no direct feed-through from inputs
+                SubElement(outputs, "Unknown", index=str(index[var.name]), dependencies="")
+        initial = SubElement(structure, "InitialUnknowns")
+        for var in self.VARIABLES:
+            if var.causality in ("output", "calculatedParameter"):
+                attrib = {"index": str(index[var.name])}
+                if var.depends_on is not None:
+                    attrib["dependencies"] = " ".join(str(index[n]) for n in var.depends_on)
+                SubElement(initial, "Unknown", attrib)
+        return root
+
+
+_ZERO = {"Real": 0.0, "Integer": 0, "Boolean": False, "String": ""}
+
+
+class SampledDataSlave(QuadcosimSlave):
+    """A digital controller with its own sample time T (parameter ``sample_time``).
+
+    Stepped at any communication step h that divides T, it samples its inputs at its sample
+    instants t0 + kT, computes, and holds its outputs until the next instant; stepped at h = T
+    it computes at every step. A step that does not divide T is an fmi2Error, never a silent
+    drift. Subclasses implement ``_sample(t)``.
+    """
+
+    def _setup_sampling(self) -> None:
+        self.sample_time = self.value("sample_time")
+        if not (math.isfinite(self.sample_time) and self.sample_time > 0):
+            raise ParameterError("parameter 'sample_time' must be a finite number > 0, "
+                                 f"got {self.sample_time}")
+        self.next_sample = 0  # index k of the next sample instant t0 + kT
+
+    def _step(self, t: float, h: float) -> None:
+        T = self.sample_time
+        ratio = T / h
+        if abs(ratio - round(ratio)) > 1e-6 * ratio or round(ratio) < 1:
+            self._error(f"communication step {h} s does not divide sample_time = {T} s")
+            return
+        k = (t - self.start_time) / T
+        if abs(k - round(k)) * T < 1e-6 * h and round(k) == self.next_sample:
+            self._sample(t)
+            self.next_sample += 1
+
+    def _sample(self, t: float) -> None:
+        raise NotImplementedError

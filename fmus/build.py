@@ -1,0 +1,214 @@
+"""Build the three FMUs into ``build/fmus/`` with pythonfmu, cached by content hash.
+
+Each FMU carries its own copy of the code it runs: ``models/`` and the adapters of ``fmus/``
+are bundled in ``resources/`` as one package named ``quadcosim_fmu_<hash>``. pythonfmu FMUs
+share the host's interpreter and a module already in ``sys.modules`` is not loaded again, so a
+bundle named ``quadcosim`` would silently run the host's copy; the content hash in the name
+makes the FMU import exactly the code it was built from (two FMUs built from the same sources
+share one identical module, which holds no state). The slave script has the hash in its name
+for the same reason.
+
+The FMU binary is the status shim of ``fmus/shim/`` (compiled here with the system C compiler)
+in front of pythonfmu's export library, so that errors the slaves log are returned as
+fmi2Error (see the shim's header comment). Only linux64 binaries are shipped: the shim is
+built on this platform.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.metadata
+import io
+import json
+import shutil
+import subprocess
+import sys
+import tempfile
+import zipfile
+from pathlib import Path
+
+from ..errors import UserError
+from ..fileio import write_bytes_atomic
+
+FMUS_DIR = Path(__file__).resolve().parent
+SHIM_SOURCE = FMUS_DIR / "shim" / "fmi2_status_shim.c"
+ADAPTER_FILES = ("base.py", "plant_fmu.py", "esspc_fmu.py", "hinf_fmu.py")
+DEFAULT_OUT = Path("build/fmus")
+
+# FMU name -> adapter module (in fmus/)
+FMUS = {
+    "QuadrotorPlant": "plant_fmu",
+    "ESSPCController": "esspc_fmu",
+    "HinfAttitudeController": "hinf_fmu",
+}
+BUILD_INFO = "resources/quadcosim_build.json"
+
+# The slave script pythonfmu loads. pythonfmu 0.7's loader (findClass) re-executes this file in
+# the module's namespace and then releases a reference to that namespace which it never took
+# (Py_DECREF of the borrowed PyModule_GetDict). Without the extra reference taken here, the
+# namespace is freed on the first instantiation and a second instance of the FMU in the same
+# process fails ("module has no attribute ..."), or worse. One reference per execution balances
+# the release exactly (tested by instantiating an FMU many times in one process).
+SCRIPT_TEMPLATE = '''"""FMU entry point: {name} from the quadcosim code bundled in resources/."""
+import ctypes as _ctypes
+
+_ctypes.pythonapi.Py_IncRef(_ctypes.py_object(globals()))
+
+from {package}.fmus.{module} import {name}  # noqa: E402,F401
+'''
+
+
+def _models_dir() -> Path:
+    # models/ is a sibling of fmus/ in the source tree; installed, both are sub-packages
+    from .. import models
+
+    return Path(models.__file__).resolve().parent
+
+
+def source_files() -> list[Path]:
+    """Every file whose content goes into the FMUs."""
+    files = sorted(_models_dir().glob("*.py")) + [FMUS_DIR / f for f in ADAPTER_FILES]
+    return files + [SHIM_SOURCE]
+
+
+def content_hash() -> str:
+    """SHA-256 over the bundled sources, the shim and the pythonfmu version (hex, 12 chars)."""
+    digest = hashlib.sha256()
+    for path in source_files():
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
+    digest.update(importlib.metadata.version("pythonfmu").encode())
+    return digest.hexdigest()[:12]
+
+
+def built_hash(fmu: Path) -> str | None:
+    """The content hash recorded in an FMU built here, or None."""
+    try:
+        with zipfile.ZipFile(fmu) as zf:
+            return json.loads(zf.read(BUILD_INFO))["content_hash"]
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+        return None
+
+
+def _fmi_headers() -> Path:
+    import fmpy
+
+    return Path(fmpy.__file__).resolve().parent / "c-code"
+
+
+def _compile_shim(work: Path) -> Path:
+    compiler = shutil.which("cc") or shutil.which("gcc")
+    if compiler is None:
+        raise UserError("building the FMUs needs a C compiler for the status shim "
+                        "(fmus/shim/fmi2_status_shim.c): install gcc")
+    out = work / "shim.so"
+    cmd = [compiler, "-O2", "-shared", "-fPIC", "-Wall", f"-I{_fmi_headers()}",
+           "-o", str(out), str(SHIM_SOURCE), "-ldl", "-lpthread"]
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise UserError(f"{SHIM_SOURCE}: C compilation failed: {done.stderr.strip()}")
+    return out
+
+
+def _bundle(work: Path, package: str) -> Path:
+    """Copy models/ and the adapters into ``work/<package>`` with relative imports intact."""
+    root = work / package
+    (root / "models").mkdir(parents=True)
+    (root / "fmus").mkdir()
+    (root / "__init__.py").write_text(f'"""quadcosim code bundled in an FMU ({package})."""\n')
+    for path in sorted(_models_dir().glob("*.py")):
+        shutil.copy2(path, root / "models" / path.name)
+    (root / "fmus" / "__init__.py").write_text('"""FMU adapters."""\n')
+    for name in ADAPTER_FILES:
+        shutil.copy2(FMUS_DIR / name, root / "fmus" / name)
+    # the bundle has no quadcosim.errors / fileio: the adapters do not import them
+    return root
+
+
+def _build_one(name: str, module: str, work: Path, package: str, shim: Path,
+               digest: str) -> bytes:
+    from pythonfmu.builder import FmuBuilder
+
+    script = work / f"{module}_{digest}.py"
+    script.write_text(SCRIPT_TEMPLATE.format(name=name, package=package, module=module))
+    dest = work / "out"
+    saved_path = list(sys.path)
+    try:
+        fmu = FmuBuilder.build_FMU(script, dest=dest, project_files=[work / package],
+                                   canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+    finally:
+        sys.path[:] = saved_path
+        for mod in [m for m in sys.modules if m == package or m.startswith(package + ".")
+                    or m == script.stem]:
+            del sys.modules[mod]  # the build imports the bundle; do not leave it in the host
+    return _repackage(Path(fmu), name, shim, digest)
+
+
+def _repackage(fmu: Path, name: str, shim: Path, digest: str) -> bytes:
+    """Swap in the status shim, drop binaries we cannot shim, record the build info."""
+    out = io.BytesIO()
+    with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as dst:
+        for item in src.infolist():
+            if item.filename.startswith("binaries/"):
+                if item.filename == f"binaries/linux64/{name}.so":
+                    dst.writestr("binaries/linux64/pythonfmu-export.so", src.read(item))
+                continue
+            if "__pycache__" in item.filename:
+                continue
+            dst.writestr(item, src.read(item))
+        dst.write(shim, f"binaries/linux64/{name}.so")
+        info = {"content_hash": digest, "fmu": name,
+                "quadcosim_version": _version(),
+                "pythonfmu_version": importlib.metadata.version("pythonfmu"),
+                "sources": [p.name for p in source_files()]}
+        dst.writestr(BUILD_INFO, json.dumps(info, indent=2) + "\n")
+    return out.getvalue()
+
+
+def _version() -> str:
+    from .. import __version__
+
+    return __version__
+
+
+def fmu_paths(out_dir: Path = DEFAULT_OUT) -> dict[str, Path]:
+    return {name: Path(out_dir) / f"{name}.fmu" for name in FMUS}
+
+
+def build_all(out_dir: Path = DEFAULT_OUT, force: bool = False,
+              log=None) -> dict[str, Path]:
+    """Build the three FMUs into ``out_dir`` unless they are up to date.
+
+    Parameters
+    ----------
+    out_dir : path
+        Destination folder; created if needed.
+    force : bool
+        Rebuild even when the recorded content hash matches.
+    log : callable, optional
+        Called with one line per FMU (built or up to date).
+
+    Returns
+    -------
+    dict
+        FMU name → path of the ``.fmu`` file.
+    """
+    out_dir = Path(out_dir)
+    digest = content_hash()
+    paths = fmu_paths(out_dir)
+    stale = {n: p for n, p in paths.items() if force or built_hash(p) != digest}
+    for name in set(paths) - set(stale):
+        if log:
+            log(f"{paths[name]} is up to date ({digest})")
+    if not stale:
+        return paths
+    package = f"quadcosim_fmu_{digest}"
+    with tempfile.TemporaryDirectory(prefix="quadcosim_build_") as tmp:
+        work = Path(tmp)
+        shim = _compile_shim(work)
+        _bundle(work, package)
+        for name, path in stale.items():
+            write_bytes_atomic(path, _build_one(name, FMUS[name], work, package, shim, digest))
+            if log:
+                log(f"built {path} ({digest})")
+    return paths

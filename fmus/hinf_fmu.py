@@ -1,0 +1,108 @@
+"""HinfAttitudeController FMU: the nonlinear H∞ attitude controller of ``models.hinf``."""
+
+from __future__ import annotations
+
+import math
+
+from ..models.hinf import HinfAttitudeController as HinfModel
+from ..models.parameters import HinfParameters
+from .base import SampledDataSlave, Variable, real_inputs
+
+_H = HinfParameters()
+
+INPUTS = real_inputs((
+    ("phi_ref", "rad", "Roll reference (held between E-SSPC samples)"),
+    ("theta_ref", "rad", "Pitch reference"),
+    ("psi_ref", "rad", "Yaw reference"),
+    ("phi", "rad", "Measured roll angle"),
+    ("theta", "rad", "Measured pitch angle"),
+    ("psi", "rad", "Measured yaw angle"),
+    ("dphi", "rad/s", "Measured roll angle rate"),
+    ("dtheta", "rad/s", "Measured pitch angle rate"),
+    ("dpsi", "rad/s", "Measured yaw angle rate"),
+))
+_OUT = (("tau_phi", "N.m", "Roll moment command (eq. 40, sign-corrected)"),
+        ("tau_theta", "N.m", "Pitch moment command"),
+        ("tau_psi", "N.m", "Yaw moment command"),
+        ("phi_d", "rad", "Filtered roll reference eta_d tracked by the law"),
+        ("theta_d", "rad", "Filtered pitch reference"),
+        ("psi_d", "rad", "Filtered yaw reference"),
+        ("int_e_phi", "rad.s", "Integral of the roll error"),
+        ("int_e_theta", "rad.s", "Integral of the pitch error"),
+        ("int_e_psi", "rad.s", "Integral of the yaw error"))
+OUTPUTS = tuple(Variable(n, "output", "discrete",
+                         d + "; held over the sample, changes only in fmi2DoStep", unit=u)
+                for n, u, d in _OUT)
+PARAMETERS = (
+    Variable("sample_time", "parameter", "fixed",
+             "Sample time of the attitude controller (the fast pole ~1/(wu^2 Ixx) needs about "
+             "3 ms or less)", 1e-3, "s"),
+    Variable("w1", "parameter", "fixed", "Weight omega_1 of the rate error (eq. 41)", _H.w1, "1"),
+    Variable("w2", "parameter", "fixed", "Weight omega_2 of the angle error", _H.w2, "1"),
+    Variable("w3", "parameter", "fixed", "Weight omega_3 of the integral error", _H.w3, "1"),
+    Variable("wu", "parameter", "fixed", "Weight omega_u of the control effort", _H.wu, "1"),
+    Variable("Ixx", "parameter", "fixed", "Nominal moment of inertia about body x", _H.Ixx,
+             "kg.m2"),
+    Variable("Iyy", "parameter", "fixed", "Nominal moment of inertia about body y", _H.Iyy,
+             "kg.m2"),
+    Variable("Izz", "parameter", "fixed", "Nominal moment of inertia about body z", _H.Izz,
+             "kg.m2"),
+    Variable("ref_filter_omega", "parameter", "fixed",
+             "Natural frequency of the reference filter giving eta_d and its derivatives",
+             _H.ref_filter_omega, "rad/s"),
+    Variable("ref_filter_zeta", "parameter", "fixed", "Damping ratio of the reference filter",
+             _H.ref_filter_zeta, "1"),
+)
+CALCULATED = (
+    Variable("kd", "calculatedParameter", "fixed", "Scalar gain sqrt(w2^2 + 2 w1 w3)/w1 of eq. 41",
+             unit="1/s", depends_on=("w1", "w2", "w3")),
+    Variable("ki", "calculatedParameter", "fixed", "Scalar gain w3/w1 of eq. 41", unit="1/s2",
+             depends_on=("w1", "w3")),
+)
+
+
+class HinfAttitudeController(SampledDataSlave):
+    """Nonlinear H-infinity attitude controller (eqs. 34-41) as a sampled-data controller."""
+
+    description = ("Nonlinear H-infinity attitude controller of Raffo, Ortega and Rubio "
+                   "(IFAC 2008), eqs. 34-41, with nominal inertia, integral action and a "
+                   "reference filter for eta_d and its derivatives; sampled-data.")
+    VARIABLES = INPUTS + OUTPUTS + PARAMETERS + CALCULATED
+    DEFAULT_STEP = 1e-3
+
+    def _setup(self) -> None:
+        self._setup_sampling()
+        v = self.value
+        params = HinfParameters(v("w1"), v("w2"), v("w3"), v("wu"), v("Ixx"), v("Iyy"),
+                                v("Izz"), v("ref_filter_omega"), v("ref_filter_zeta"))
+        self.model = HinfModel(params, self.sample_time)
+        self._in = self.vr("phi_ref")
+        self._out = self.vr("tau_phi")
+
+    def _compute_calculated_parameters(self) -> None:
+        self.set_value("kd", self.model.params.kd)
+        self.set_value("ki", self.model.params.ki)
+
+    def _initial_outputs(self) -> None:
+        # Preview of the first sample without advancing the controller's state.
+        saved = self.model.get_state()
+        self._sample(self.start_time)
+        self.model.set_state(saved)
+
+    def _sample(self, t: float) -> None:
+        i = self._in
+        r1, r2, r3, p, q, r, dp, dq, dr = self._values[i:i + 9]
+        integral = self.model.integral  # ∫e up to t, the value the moment uses
+        tau = self.model.compute((r1, r2, r3), (p, q, r), (dp, dq, dr))
+        if not all(map(math.isfinite, tau)):
+            self._error(f"the attitude controller produced a non-finite moment at t = {t} s")
+            return
+        eta_d = self.model.last_reference[0]
+        self._values[self._out:self._out + 9] = (*tau, *eta_d, *integral)
+
+    def _model_state(self):
+        return {"next_sample": self.next_sample, "controller": self.model.get_state()}
+
+    def _restore_model_state(self, state) -> None:
+        self.next_sample = state["next_sample"]
+        self.model.set_state(state["controller"])

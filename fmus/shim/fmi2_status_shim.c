@@ -1,0 +1,319 @@
+/*
+ * FMI 2.0 status shim for pythonfmu FMUs.
+ *
+ * pythonfmu's export library can only return fmi2OK, fmi2Discard (do_step returned False) or
+ * fmi2Fatal (any Python exception, after which the instance's Python objects are released and
+ * the instance can no longer be freed safely). An FMU that reports a bad parameter or a
+ * non-finite input must return fmi2Error and stay freeable.
+ *
+ * This library is the FMU's binary; it loads pythonfmu's library (shipped beside it as
+ * PYTHONFMU_LIBRARY) and forwards every FMI function to it. The Python slaves of quadcosim never
+ * raise: they log a message with a status instead. The shim always enables logging in the
+ * inner library, and the status a function returns is the worst of the status of the inner call
+ * and of the statuses logged during that call. Messages are passed on to the environment's
+ * logger: always for fmi2Warning and worse, and for other statuses when the environment enabled
+ * debug logging for their category (fmi2SetDebugLogging), as the standard asks.
+ */
+#define _GNU_SOURCE
+#include <dlfcn.h>
+#include <pthread.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+
+#ifndef PYTHONFMU_LIBRARY
+#define PYTHONFMU_LIBRARY "pythonfmu-export.so"
+#endif
+
+#define MAX_CATEGORIES 32
+
+typedef struct {
+    fmi2GetTypesPlatformTYPE *GetTypesPlatform;
+    fmi2GetVersionTYPE *GetVersion;
+    fmi2SetDebugLoggingTYPE *SetDebugLogging;
+    fmi2InstantiateTYPE *Instantiate;
+    fmi2FreeInstanceTYPE *FreeInstance;
+    fmi2SetupExperimentTYPE *SetupExperiment;
+    fmi2EnterInitializationModeTYPE *EnterInitializationMode;
+    fmi2ExitInitializationModeTYPE *ExitInitializationMode;
+    fmi2TerminateTYPE *Terminate;
+    fmi2ResetTYPE *Reset;
+    fmi2GetRealTYPE *GetReal;
+    fmi2GetIntegerTYPE *GetInteger;
+    fmi2GetBooleanTYPE *GetBoolean;
+    fmi2GetStringTYPE *GetString;
+    fmi2SetRealTYPE *SetReal;
+    fmi2SetIntegerTYPE *SetInteger;
+    fmi2SetBooleanTYPE *SetBoolean;
+    fmi2SetStringTYPE *SetString;
+    fmi2GetFMUstateTYPE *GetFMUstate;
+    fmi2SetFMUstateTYPE *SetFMUstate;
+    fmi2FreeFMUstateTYPE *FreeFMUstate;
+    fmi2SerializedFMUstateSizeTYPE *SerializedFMUstateSize;
+    fmi2SerializeFMUstateTYPE *SerializeFMUstate;
+    fmi2DeSerializeFMUstateTYPE *DeSerializeFMUstate;
+    fmi2DoStepTYPE *DoStep;
+    fmi2GetRealStatusTYPE *GetRealStatus;
+} Inner;
+
+typedef struct {
+    fmi2Component inner;
+    fmi2CallbackFunctions environment;  /* the host's callbacks */
+    fmi2CallbackFunctions wrapped;      /* given to the inner library: our logger */
+    fmi2Status worst;                   /* worst status logged during the current call */
+    int logging_on;
+    size_t n_categories;
+    char *categories[MAX_CATEGORIES];
+} Shim;
+
+static Inner inner;
+static const char *load_error = NULL;
+static pthread_once_t load_once = PTHREAD_ONCE_INIT;
+
+static void *resolve(void *handle, const char *name) {
+    void *f = dlsym(handle, name);
+    if (f == NULL && load_error == NULL) load_error = "a function is missing in the pythonfmu library";
+    return f;
+}
+
+static void load_inner(void) {
+    Dl_info info;
+    char path[4096];
+    if (dladdr((void *)&load_inner, &info) == 0 || info.dli_fname == NULL) {
+        load_error = "cannot locate the FMU binary";
+        return;
+    }
+    const char *slash = strrchr(info.dli_fname, '/');
+    size_t dir_len = slash ? (size_t)(slash - info.dli_fname) : 0;
+    if (dir_len + strlen(PYTHONFMU_LIBRARY) + 2 > sizeof path) {
+        load_error = "FMU path too long";
+        return;
+    }
+    memcpy(path, info.dli_fname, dir_len);
+    snprintf(path + dir_len, sizeof path - dir_len, "%s%s", dir_len ? "/" : "", PYTHONFMU_LIBRARY);
+    void *h = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (h == NULL) {
+        load_error = dlerror();
+        return;
+    }
+#define LOAD(field) inner.field = (fmi2##field##TYPE *)resolve(h, "fmi2" #field)
+    LOAD(GetTypesPlatform); LOAD(GetVersion); LOAD(SetDebugLogging); LOAD(Instantiate);
+    LOAD(FreeInstance); LOAD(SetupExperiment); LOAD(EnterInitializationMode);
+    LOAD(ExitInitializationMode); LOAD(Terminate); LOAD(Reset); LOAD(GetReal); LOAD(GetInteger);
+    LOAD(GetBoolean); LOAD(GetString); LOAD(SetReal); LOAD(SetInteger); LOAD(SetBoolean);
+    LOAD(SetString); LOAD(GetFMUstate); LOAD(SetFMUstate); LOAD(FreeFMUstate);
+    LOAD(SerializedFMUstateSize); LOAD(SerializeFMUstate); LOAD(DeSerializeFMUstate);
+    LOAD(DoStep); LOAD(GetRealStatus);
+#undef LOAD
+}
+
+static int loaded(void) {
+    pthread_once(&load_once, load_inner);
+    return load_error == NULL;
+}
+
+static int category_enabled(const Shim *s, fmi2String category) {
+    if (!s->logging_on) return 0;
+    if (s->n_categories == 0) return 1;
+    for (size_t i = 0; i < s->n_categories; i++)
+        if (category && strcmp(s->categories[i], category) == 0) return 1;
+    return 0;
+}
+
+/* pythonfmu passes its messages as the format string without arguments, so they are
+ * forwarded verbatim through "%s" (a '%' in a message is not a conversion). */
+static void shim_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
+                        fmi2String category, fmi2String message, ...) {
+    Shim *s = (Shim *)env;
+    if (status > s->worst) s->worst = status;
+    if (s->environment.logger && (status >= fmi2Warning || category_enabled(s, category)))
+        s->environment.logger(s->environment.componentEnvironment, name, status, category, "%s",
+                              message);
+}
+
+static fmi2Status result(Shim *s, fmi2Status status) {
+    /* a Python exception in the inner library is fmi2Fatal; our slaves log their errors */
+    return status > s->worst ? status : s->worst;
+}
+
+#define BEGIN(c) Shim *s = (Shim *)(c); if (s == NULL) return fmi2Error; s->worst = fmi2OK
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation,
+                              const fmi2CallbackFunctions *functions, fmi2Boolean visible,
+                              fmi2Boolean loggingOn) {
+    if (!loaded()) {
+        if (functions && functions->logger)
+            functions->logger(functions->componentEnvironment, instanceName, fmi2Fatal,
+                              "logStatusFatal", "cannot load the pythonfmu library: %s",
+                              load_error);
+        return NULL;
+    }
+    Shim *s = (Shim *)calloc(1, sizeof(Shim));
+    if (s == NULL) return NULL;
+    if (functions) s->environment = *functions;
+    s->wrapped = s->environment;
+    s->wrapped.logger = shim_logger;
+    s->wrapped.componentEnvironment = s;
+    s->logging_on = loggingOn == fmi2True;
+    s->inner = inner.Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, &s->wrapped,
+                                 visible, fmi2True);
+    if (s->inner == NULL) {
+        free(s);
+        return NULL;
+    }
+    return s;
+}
+
+void fmi2FreeInstance(fmi2Component c) {
+    Shim *s = (Shim *)c;
+    if (s == NULL) return;
+    inner.FreeInstance(s->inner);
+    for (size_t i = 0; i < s->n_categories; i++) free(s->categories[i]);
+    free(s);
+}
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
+                               const fmi2String categories[]) {
+    BEGIN(c);
+    for (size_t i = 0; i < s->n_categories; i++) free(s->categories[i]);
+    s->n_categories = 0;
+    s->logging_on = loggingOn == fmi2True;
+    for (size_t i = 0; i < nCategories && i < MAX_CATEGORIES; i++)
+        s->categories[s->n_categories++] = strdup(categories[i]);
+    return fmi2OK;  /* the inner library keeps logging everything to the shim */
+}
+
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
+                               fmi2Real startTime, fmi2Boolean stopTimeDefined,
+                               fmi2Real stopTime) {
+    BEGIN(c);
+    return result(s, inner.SetupExperiment(s->inner, toleranceDefined, tolerance, startTime,
+                                           stopTimeDefined, stopTime));
+}
+
+#define FORWARD0(NAME)                                      \
+    fmi2Status fmi2##NAME(fmi2Component c) {                \
+        BEGIN(c);                                           \
+        return result(s, inner.NAME(s->inner));             \
+    }
+FORWARD0(EnterInitializationMode)
+FORWARD0(ExitInitializationMode)
+FORWARD0(Terminate)
+FORWARD0(Reset)
+
+#define FORWARD_GET(NAME, T)                                                             \
+    fmi2Status fmi2##NAME(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,    \
+                          T value[]) {                                                   \
+        BEGIN(c);                                                                        \
+        return result(s, inner.NAME(s->inner, vr, nvr, value));                          \
+    }
+FORWARD_GET(GetReal, fmi2Real)
+FORWARD_GET(GetInteger, fmi2Integer)
+FORWARD_GET(GetBoolean, fmi2Boolean)
+FORWARD_GET(GetString, fmi2String)
+FORWARD_GET(SetReal, const fmi2Real)
+FORWARD_GET(SetInteger, const fmi2Integer)
+FORWARD_GET(SetBoolean, const fmi2Boolean)
+FORWARD_GET(SetString, const fmi2String)
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
+    BEGIN(c);
+    return result(s, inner.GetFMUstate(s->inner, state));
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
+    BEGIN(c);
+    return result(s, inner.SetFMUstate(s->inner, state));
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
+    BEGIN(c);
+    return result(s, inner.FreeFMUstate(s->inner, state));
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size) {
+    BEGIN(c);
+    return result(s, inner.SerializedFMUstateSize(s->inner, state, size));
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[],
+                                 size_t size) {
+    BEGIN(c);
+    return result(s, inner.SerializeFMUstate(s->inner, state, bytes, size));
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size,
+                                   fmi2FMUstate *state) {
+    BEGIN(c);
+    return result(s, inner.DeSerializeFMUstate(s->inner, bytes, size, state));
+}
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
+                      fmi2Real communicationStepSize,
+                      fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
+    BEGIN(c);
+    return result(s, inner.DoStep(s->inner, currentCommunicationPoint, communicationStepSize,
+                                  noSetFMUStatePriorToCurrentPoint));
+}
+
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind kind, fmi2Real *value) {
+    BEGIN(c);
+    return result(s, inner.GetRealStatus(s->inner, kind, value));
+}
+
+static fmi2Status unsupported(fmi2Component c, const char *what) {
+    Shim *s = (Shim *)c;
+    if (s && s->environment.logger)
+        s->environment.logger(s->environment.componentEnvironment, "", fmi2Error,
+                              "logStatusError", "%s is not supported by this FMU", what);
+    return fmi2Error;
+}
+
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
+                                        const fmi2ValueReference z[], size_t nz,
+                                        const fmi2Real dv[], fmi2Real dz[]) {
+    (void)u; (void)nu; (void)z; (void)nz; (void)dv; (void)dz;
+    return unsupported(c, "fmi2GetDirectionalDerivative");
+}
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                       const fmi2Integer order[], const fmi2Real value[]) {
+    (void)vr; (void)nvr; (void)order; (void)value;
+    return unsupported(c, "fmi2SetRealInputDerivatives");
+}
+
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
+                                        size_t nvr, const fmi2Integer order[],
+                                        fmi2Real value[]) {
+    (void)vr; (void)nvr; (void)order; (void)value;
+    return unsupported(c, "fmi2GetRealOutputDerivatives");
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c) { return unsupported(c, "fmi2CancelStep"); }
+
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind kind, fmi2Status *value) {
+    (void)kind; (void)value;
+    return unsupported(c, "fmi2GetStatus");
+}
+
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind kind, fmi2Integer *value) {
+    (void)kind; (void)value;
+    return unsupported(c, "fmi2GetIntegerStatus");
+}
+
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind kind, fmi2Boolean *value) {
+    (void)kind; (void)value;
+    return unsupported(c, "fmi2GetBooleanStatus");
+}
+
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind kind, fmi2String *value) {
+    (void)kind; (void)value;
+    return unsupported(c, "fmi2GetStringStatus");
+}
