@@ -73,6 +73,15 @@ def analytic_poles(params: HinfParameters, eta=(0.0, 0.0, 0.0),
     return np.concatenate([-np.linalg.eigvals(X), np.repeat(quadratic, 3)])
 
 
+def max_relative_root_distance(actual, expected) -> float:
+    """max |a − e|/|e| over the best one-to-one matching of two multisets of roots."""
+    from scipy.optimize import linear_sum_assignment
+
+    actual, expected = np.asarray(actual), np.asarray(expected)
+    rows, cols = linear_sum_assignment(np.abs(actual[:, None] - expected[None, :]))
+    return float(np.max(np.abs(actual[rows] - expected[cols]) / np.abs(expected[cols])))
+
+
 def closed_loop_matrices(params: HinfParameters, eta=(0.0, 0.0, 0.0), deta=(0.0, 0.0, 0.0),
                          plant_inertia: tuple[float, float, float] | None = None):
     """(A, B_d) of the linear error loop ẋ = A x + B_d τ_d, x = (∫e, e, ė).

@@ -291,8 +291,13 @@ def analyse_loop(loop: str, params: ESSPCParameters, point: OperatingPoint) -> L
     margins = []
     for channel in range(plant.B.shape[1]):
         L = _loop_transfer_at_input(plant, K, channel)
-        _, pm, sm, _, w_gc, _ = control.stability_margins(L)
+        _, pm, _, _, w_gc, _ = control.stability_margins(L)
         lower, upper = gain_margin_interval(plant, K, channel)
+        # Stability (vector) margin min |1 + L| = 1/‖S‖∞, from slycot: the discrete-time
+        # 'sm' of control.stability_margins is a local numerical minimum and can miss the
+        # global one (0.7916 instead of 0.7903 for the x–y loop at hover).
+        S_i = control.feedback(control.ss([], [], [], [[1.0]], dt=plant.dt), L)
+        sm = 1.0 / float(control.norm(S_i, p="inf", method="slycot"))
         margins.append({"channel": channel,
                         "gain_margin_upper": _finite_or_none(upper),
                         "gain_margin_upper_db": _finite_or_none(20 * math.log10(upper)),

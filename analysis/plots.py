@@ -60,8 +60,8 @@ def esspc_pole_zero(loops: dict) -> bytes:
                 ax.set_title(f"{LOOP_TITLES[name]}: unit circle, T = {L.dt:g} s")
                 ax.legend(loc="lower left")
             else:
-                ax.set_xlim(0.80, 1.05)
-                ax.set_ylim(-0.125, 0.125)
+                ax.set_xlim(0.75, 1.05)
+                ax.set_ylim(-0.16, 0.16)
                 ax.set_title(f"zoom near z = 1 (spectral radius {analysis.spectral_radius:.4f})")
     return _png(fig)
 
@@ -176,23 +176,37 @@ def envelope(result, visited: dict | None = None) -> bytes:
                         label="visited by the run")
     for ax in axes:
         ax.axhline(1.0, color="tab:red", lw=0.8, ls="--", label="stability limit")
-        ax.legend(loc="lower right" if ax is axes[1] else "upper left")
+        ax.legend(loc="lower right" if ax is axes[1] else "center left")
     return _png(fig)
 
 
 def sample_time_sweep(sample_times, rates: dict, default_T: float, table: dict) -> bytes:
-    """Decay rate −ln ρ / T of the dominant pole against T, with the paper-notes table."""
-    fig, ax = plt.subplots(figsize=(8, 4))
+    """Decay rate −ln ρ / T of the dominant pole against T, with the paper-notes table, and
+    the tracking RMSE that table reports (the criterion that picked T)."""
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6.4), sharex=True,
+                             gridspec_kw={"height_ratios": [1.6, 1]})
+    ax = axes[0]
     for name, values in rates.items():
         ax.semilogx(sample_times, -values, color=LOOP_COLOURS[name],
                     label=f"{name}: dominant pole")
         ax.semilogx(table["T"], table[name], "o", mfc="none", color=LOOP_COLOURS[name],
                     label=f"{name}: docs/paper-notes.md table")
-    ax.axvline(default_T, color="black", ls="--", lw=1, label=f"default T = {default_T:g} s")
-    ax.set_xlabel("E-SSPC sample time T (s)")
     ax.set_ylabel("decay rate −ln|z|/T (1/s)")
     ax.set_title("E-SSPC closed-loop speed against sample time (N2 = Nu = 3, hover)")
     ax.legend(loc="upper left")
+    rmse = [(T, r) for T, r in zip(table["T"], table.get("rmse_m", [])) if r is not None]
+    if rmse:
+        axes[1].loglog(*zip(*rmse), "s-", color="black",
+                       label="3-D RMSE, [10, 40] s (docs/paper-notes.md)")
+        axes[1].axhline(0.05, color="tab:red", ls="--", lw=1,
+                        label="paper's claim: RMSE ≤ 0.05 m")
+        axes[1].set_ylabel("tracking RMSE (m)")
+        axes[1].legend(loc="upper right")
+    for a in axes:
+        a.axvline(default_T, color="black", ls=":", lw=1.2,
+                  label=f"default T = {default_T:g} s" if a is axes[0] else None)
+    axes[0].legend(loc="upper left")
+    axes[1].set_xlabel("E-SSPC sample time T (s)")
     return _png(fig)
 
 
@@ -202,7 +216,7 @@ def attitude_poles(cases: list, analytic: np.ndarray) -> bytes:
     for ax, (lo, hi) in zip(axes, ((-700, -150), (-12, 0))):
         mask = (analytic.real >= lo) & (analytic.real <= hi)
         ax.plot(analytic.real[mask], analytic.imag[mask], "o", ms=12, mfc="none",
-                color="grey", label="analytic (sI+X)(s²I+k_d sI+k_i I)")
+                color="grey", label="analytic, nominal: (sI+X)(s²I+k_d sI+k_i I)")
         for case in cases:
             p = case.poles[(case.poles.real >= lo) & (case.poles.real <= hi)]
             ax.plot(p.real, p.imag, "x", ms=8, mew=1.6, color=CASE_COLOURS.get(case.label),
@@ -218,13 +232,17 @@ def attitude_poles(cases: list, analytic: np.ndarray) -> bytes:
     return _png(fig)
 
 
-def attitude_sigma(systems: dict, gamma: float, angle_systems: dict) -> bytes:
-    """Largest singular value of ω → z (against γ) and of τ_d → e."""
+def attitude_sigma(systems: dict, gamma: float, angle_systems: dict,
+                   systems_peaks: dict | None = None) -> bytes:
+    """Largest singular value of ω → z (against γ, ``systems_peaks``: label -> H∞ norm) and
+    of τ_d → e."""
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.8))
     w = np.geomspace(1e-2, 1e4, 500)
     for label, sys in systems.items():
         sigma = control.singular_values_response(sys, w).magnitude[0].ravel()
-        axes[0].semilogx(w, sigma, color=CASE_COLOURS.get(label), label=label)
+        peak = systems_peaks.get(label) if systems_peaks else None
+        text = f"{label}: peak {peak:.4f}" if peak is not None else label
+        axes[0].semilogx(w, sigma, color=CASE_COLOURS.get(label), label=text)
     axes[0].axhline(gamma, color="tab:red", ls="--", lw=1, label=f"γ = {gamma:g}")
     axes[0].set_ylabel("σ_max(T_zω(jω))")
     axes[0].set_title("ω = ρ τ_d → z = W[x̂; u] (eq. 29–30)")
@@ -252,7 +270,7 @@ def attitude_sampled(steps, radii: dict, largest: dict, run_step: float) -> byte
     ax.axvline(run_step * 1e3, color="tab:blue", lw=1.5, label=f"run step {run_step * 1e3:g} ms")
     ax.set_xlabel("attitude-loop step h (ms), ZOH torques, exact plant discretisation")
     ax.set_ylabel("spectral radius")
-    ax.set_ylim(0.5, 1.6)
+    ax.set_ylim(0.9, 1.5)
     ax.set_title("sampled attitude loop at rest")
     ax.legend(loc="upper left")
     return _png(fig)

@@ -29,7 +29,9 @@ from . import plots
 #: docs/paper-notes.md (1/s, three decimals), cross-checked by the T sweep.
 PAPER_NOTES_TABLE = {"T": [0.01, 0.05, 0.1, 0.2, 0.3, 0.5],
                      "height": [0.010, 0.066, 0.163, 0.358, 0.521, 0.741],
-                     "xy": [0.016, 0.081, 0.168, 0.371, 0.604, 0.990]}
+                     "xy": [0.016, 0.081, 0.168, 0.371, 0.604, 0.990],
+                     # 3-D tracking RMSE over [10, 40] s of the in-process run (m), same table
+                     "rmse_m": [None, 0.280, 0.074, 0.0197, 0.011, 0.009]}
 
 #: Criteria of the verdicts (classical single-loop robustness rules of thumb).
 MIN_GAIN_MARGIN_DB = 6.0
@@ -90,9 +92,13 @@ def build_report(options: ReportOptions = ReportOptions()) -> Report:
     bar = tqdm(total=len(stages), desc="report", unit="stage", delay=2.0, file=sys.stderr,
                disable=not options.progress)
 
-    def advance(stage: str):
-        bar.set_postfix_str(stage)
+    def advance(done: str):
         bar.update(1)
+        upcoming = stages.index(done) + 1
+        if upcoming < len(stages):
+            bar.set_postfix_str(stages[upcoming])
+
+    bar.set_postfix_str(stages[0])
 
     run = simulate(config)
     advance(stages[0])
@@ -122,8 +128,7 @@ def build_report(options: ReportOptions = ReportOptions()) -> Report:
                                   ("inertia -20%", 0.8))]
     analytic = att.analytic_poles(hinf)
     nominal_poles = cases[0].poles
-    pole_error = float(np.max(np.abs(np.sort_complex(nominal_poles)
-                                     - np.sort_complex(analytic)) / np.abs(analytic)))
+    pole_error = att.max_relative_root_distance(nominal_poles, analytic)
     advance(stages[5])
 
     scales = {case.label: case.plant_inertia for case in cases}
@@ -245,7 +250,8 @@ def build_report(options: ReportOptions = ReportOptions()) -> Report:
         "sample_time_sweep.png": plots.sample_time_sweep(sample_times, sweep,
                                                          esspc.sample_time, PAPER_NOTES_TABLE),
         "attitude_poles.png": plots.attitude_poles(cases, analytic),
-        "attitude_sigma.png": plots.attitude_sigma(z_systems, options.gamma, angle_systems),
+        "attitude_sigma.png": plots.attitude_sigma(z_systems, options.gamma, angle_systems,
+                                                     {c.label: c.hinf_z for c in cases}),
         "attitude_sampled.png": plots.attitude_sampled(steps, radii, largest, config.step),
     }
     advance(stages[7])
