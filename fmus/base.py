@@ -399,7 +399,8 @@ class SampledDataSlave(QuadcosimSlave):
             return
         k = (t - self.start_time) / T
         if abs(k - round(k)) * T < 1e-6 * h and round(k) == self.next_sample:
-            self._sample(t)
+            # the sample instant t0 + kT, whatever the communication step that reached it
+            self._sample(self.start_time + self.next_sample * T)
             self.next_sample += 1
 
     def _sample(self, t: float) -> None:

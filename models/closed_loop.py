@@ -123,8 +123,8 @@ def simulate(config: ClosedLoopConfig = ClosedLoopConfig()) -> ClosedLoopResult:
             next_event += 1
         s = plant.state
         if k < n_steps:
-            if k % mpc_every == 0:
-                out = mpc.compute(t, s)
+            if k % mpc_every == 0:  # at the sample instant jT (as the E-SSPC FMU does)
+                out = mpc.compute((k // mpc_every) * config.esspc.sample_time, s)
             tau = hinf.compute((out.phi_ref, out.theta_ref, out.psi_ref), s[6:9], s[9:12])
         eta_d = hinf.last_reference[0]
         rows.append((t, *s, out.U1, out.phi_ref, out.theta_ref, out.psi_ref, out.x_ref,

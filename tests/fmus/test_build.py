@@ -1,0 +1,71 @@
+"""Build caching by content hash, and the build/validate command lines."""
+
+from __future__ import annotations
+
+import zipfile
+
+from quadcosim.cli import main
+from quadcosim.fmus import build
+
+
+def test_rebuild_is_skipped_when_sources_are_unchanged_and_done_when_they_change(
+        tmp_path, monkeypatch):
+    lines = []
+    paths = build.build_all(tmp_path, log=lines.append)
+    assert sum(line.startswith("built") for line in lines) == 3
+    stamps = {name: p.stat().st_mtime_ns for name, p in paths.items()}
+    lines.clear()
+    build.build_all(tmp_path, log=lines.append)
+    assert all("up to date" in line for line in lines) and len(lines) == 3
+    assert stamps == {name: p.stat().st_mtime_ns for name, p in paths.items()}
+
+    extra = tmp_path / "changed_source.py"
+    extra.write_text("# a changed source\n")
+    original = build.source_files
+    monkeypatch.setattr(build, "source_files", lambda: original() + [extra])
+    lines.clear()
+    build.build_all(tmp_path, log=lines.append)
+    assert sum(line.startswith("built") for line in lines) == 3
+    digest = build.content_hash()
+    for p in paths.values():
+        assert build.built_hash(p) == digest
+        with zipfile.ZipFile(p) as zf:
+            names = zf.namelist()
+        assert f"resources/quadcosim_fmu_{digest}/models/plant.py" in names
+        assert not any(n.startswith("binaries/win64") for n in names)
+
+
+def test_build_and_validate_commands(tmp_path, fmus, capsys):
+    assert main(["build", "--out", str(tmp_path)]) == 0
+    assert main(["validate", *map(str, fmus.values())]) == 0
+    out = capsys.readouterr().out
+    assert out.count("no problems") == 3
+
+
+def broken_copy(source, target, old: bytes, new: bytes):
+    with zipfile.ZipFile(source) as src, zipfile.ZipFile(target, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == "modelDescription.xml":
+                assert old in data
+                data = data.replace(old, new, 1)
+            dst.writestr(item, data)
+    return target
+
+
+def test_validate_reports_a_broken_fmu(tmp_path, fmus, capsys):
+    undefined_unit = broken_copy(fmus["QuadrotorPlant"], tmp_path / "unit.fmu",
+                                 b'declaredType="MomentOfInertia" unit="kg.m2"',
+                                 b'declaredType="MomentOfInertia" unit="kg.m3"')
+    no_description = broken_copy(fmus["QuadrotorPlant"], tmp_path / "description.fmu",
+                                 b' description="Total rotor thrust along the body z axis"', b"")
+    assert main(["validate", str(undefined_unit), str(no_description)]) == 1
+    out = capsys.readouterr().out
+    assert 'The unit "kg.m3" of variable "Ixx"' in out
+    assert 'variable "U1" has no description' in out
+
+
+def test_validate_missing_file_is_a_one_line_error(tmp_path, capsys):
+    assert main(["validate", str(tmp_path / "nope.fmu")]) == 2
+    err = capsys.readouterr().err
+    assert err.strip().endswith("nope.fmu: no such FMU file") and len(err.splitlines()) == 1
