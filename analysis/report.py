@@ -376,7 +376,7 @@ def render_markdown(report: Report) -> str:
             lines += [f"![{payload}]({payload})", ""]
         else:
             header, rows = payload
-            lines.append("| " + " | ".join(header) + " |")
+            lines.append("| " + " | ".join(h.replace("|", "\\|") for h in header) + " |")
             lines.append("|" + "---|" * len(header))
             lines += ["| " + " | ".join(str(c).replace("|", "\\|") for c in row) + " |"
                       for row in rows]
