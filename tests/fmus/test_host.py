@@ -1,0 +1,48 @@
+"""The documented recipe for a non-Python FMI host (docs/fmus.md), and the generated docs."""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import site
+import subprocess
+import sys
+import sysconfig
+import zipfile
+from pathlib import Path
+
+import fmpy
+import pytest
+
+from quadcosim.fmus import docs
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.mark.skipif(shutil.which("cc") is None, reason="needs a C compiler")
+def test_plant_fmu_runs_in_a_minimal_c_host(fmus, tmp_path):
+    host = tmp_path / "minimal_host"
+    subprocess.run(["cc", "-O2", f"-I{Path(fmpy.__file__).parent / 'c-code'}", "-o", str(host),
+                    str(ROOT / "fmus/host/minimal_host.c"), "-ldl"], check=True)
+    unzipped = tmp_path / "plant"
+    with zipfile.ZipFile(fmus["QuadrotorPlant"]) as zf:
+        zf.extractall(unzipped)
+    guid = re.search(r'guid="([^"]+)"', (unzipped / "modelDescription.xml").read_text())[1]
+    libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("LDLIBRARY")
+    # only what docs/fmus.md says: libpython, PYTHONHOME, a site-packages with numpy
+    env = {"PATH": os.environ.get("PATH", ""), "LD_PRELOAD": str(libpython),
+           "PYTHONHOME": sys.base_prefix, "PYTHONPATH": site.getsitepackages()[0]}
+    done = subprocess.run([str(host), str(unzipped), "QuadrotorPlant", guid, "0.001", "1000",
+                           "0", "7.2594", "12"], env=env, capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.split("\n")
+    t, z = map(float, lines[999].split())
+    assert t == pytest.approx(1.0)
+    assert z == pytest.approx(0.5 + 0.5 * (7.2594 / 0.74 - 9.81) * 1.0, abs=1e-9)
+
+
+def test_docs_interface_tables_are_current(fmus):
+    text = docs.DOC.read_text()
+    assert docs.render(text, fmus) == text, "run: python -m quadcosim.fmus.docs"
