@@ -39,9 +39,15 @@ def esspc_pole_zero(loops: dict) -> bytes:
     circle = np.exp(1j * np.linspace(0, 2 * math.pi, 400))
     for column, (name, analysis) in enumerate(loops.items()):
         L = analysis.loop_transfer
-        L0 = control.ss(L.A, L.B[:, [0]], L.C[[0]], L.D[[0]][:, [0]], dt=L.dt)
-        open_poles, zeros = np.linalg.eigvals(L.A), control.zeros(L0)
-        closed = analysis.poles
+        # channel 0 only, minimal: the x–y model's y states are not seen from the x input
+        # and would show up as cancelling pole-zero pairs at z = 1
+        L0 = control.minreal(control.ss(L.A, L.B[:, [0]], L.C[[0]], L.D[[0]][:, [0]], dt=L.dt),
+                             verbose=False)
+        open_poles, zeros = control.poles(L0), control.zeros(L0)
+        if L.B.shape[1] > 1:  # closed-loop poles of the x channel (both axes are identical)
+            closed = np.linalg.eigvals(L.A[:2, :2] - L.B[:2, [0]] @ analysis.gain[[0], :2])
+        else:
+            closed = analysis.poles
         for row, ax in enumerate(axes[:, column]):
             ax.plot(circle.real, circle.imag, color="grey", lw=0.8)
             ax.plot(open_poles.real, open_poles.imag, "x", color="grey", ms=9,
