@@ -1,0 +1,72 @@
+"""``quadcosim run``: co-simulate a scenario through its FMUs and leave readable results.
+
+Writes ``results.csv`` (or ``.parquet``), ``summary.json`` and the PNG plots into the output
+folder, prints the tracking table and the run statistics. Bad input is a one-line error
+and exit code 2 (handled by ``quadcosim.cli``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+DEFAULT_SCENARIO = Path("scenarios") / "paper.toml"
+
+
+def _default_scenario() -> Path:
+    """scenarios/paper.toml in the working directory, else in the repository."""
+    if DEFAULT_SCENARIO.is_file():
+        return DEFAULT_SCENARIO
+    from .scenario import project_fmu_dir
+
+    candidate = project_fmu_dir().parents[1] / DEFAULT_SCENARIO
+    return candidate if candidate.is_file() else DEFAULT_SCENARIO
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scenario", nargs="?", type=Path, default=None,
+                        help=f"scenario file (TOML; default {DEFAULT_SCENARIO})")
+    parser.add_argument("--out", type=Path, metavar="DIR",
+                        help="output folder (default: the scenario's 'out', else "
+                             "results/<scenario name>/)")
+    parser.add_argument("--set", dest="overrides", action="append", default=[],
+                        metavar="INST.VAR=VALUE",
+                        help="override a parameter or an unconnected input's start value "
+                             "(e.g. plant.Ixx=0.0048), or a top-level field (stop_time=10); "
+                             "repeatable")
+    parser.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"),
+                        help="master algorithm (default: the scenario's, else gauss-seidel)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
+
+
+def _print_report(result) -> None:
+    from quadcosim.models.metrics import tracking_table
+
+    summary, stats = result.summary, result.summary["run"]
+    print(f"scenario {summary['scenario']} ({summary['file']}), {summary['algorithm']}, "
+          f"order {' -> '.join(summary['order'])}")
+    if summary.get("metrics"):
+        print(tracking_table({summary["scenario"]: summary["metrics"]}))
+    else:
+        print(f"(no tracking metrics: {summary.get('metrics_skipped')})")
+    per_fmu = ", ".join(f"{k} {v:.2f} s" for k, v in stats["fmu_time_s"].items())
+    print(f"simulated {stats['simulated_time_s']:g} s in {stats['loop_time_s']:.2f} s "
+          f"(real-time factor {stats['real_time_factor']:.1f}); in the FMUs: {per_fmu}; "
+          f"master {stats['master_time_s']:.2f} s "
+          f"({100 * stats['master_overhead_fraction']:.1f} %, of which writing the table "
+          f"{stats['writer_time_s']:.2f} s); wall {stats['wall_time_s']:.2f} s")
+    if result.out_dir is not None:
+        print(f"results in {result.out_dir}/: {', '.join(result.files)}")
+
+
+def main(args: argparse.Namespace) -> int:
+    from .execution import run
+
+    scenario = args.scenario if args.scenario is not None else _default_scenario()
+    result = run(scenario, out=args.out, overrides=args.overrides, algorithm=args.algorithm,
+                 progress=not args.no_progress and sys.stderr.isatty(),
+                 plots=False if args.no_plots else None)
+    _print_report(result)
+    return 0

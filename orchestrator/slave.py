@@ -1,0 +1,150 @@
+"""One running FMU instance on FMPy's ``FMU2Slave``: load, set parameters, initialise, free.
+
+The hot path (setReal, doStep, getReal at every step) is not here: the algorithm calls the
+FMI functions that ``FMU2Slave`` has loaded from the shared library (``slave.dll.fmi2DoStep``
+...) with precomputed value-reference arrays and buffers, and checks each status itself.
+``FMU2Slave.doStep`` would drop the status, and its wrappers build ctypes arrays on every
+call. Log messages of the FMU are collected per instance so that an error names them.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import shutil
+import tempfile
+from pathlib import Path
+
+from fmpy import calloc, extract, free
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
+
+from quadcosim.errors import UserError
+
+from .scenario import Instance
+
+STATUS_NAMES = ("fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending")
+MAX_KEPT_MESSAGES = 200
+
+
+class SimulationError(UserError):
+    """An FMU failed (fmi2Discard, fmi2Error, fmi2Fatal) or the run was stopped.
+
+    Attributes
+    ----------
+    result : RunResult or None
+        The partial result, set by the execution before the error propagates.
+    """
+
+    result = None
+
+
+def one_line(text: str) -> str:
+    """Collapse a (possibly multi-line) FMU message to one line."""
+    return " | ".join(part.strip() for part in str(text).splitlines() if part.strip())
+
+
+class Slave:
+    """An instantiated FMU of a scenario instance.
+
+    Parameters
+    ----------
+    instance : Instance
+        The scenario's description of the instance.
+    work_dir : Path
+        Folder under which the FMU is extracted (removed by :meth:`free`).
+    """
+
+    def __init__(self, instance: Instance, work_dir: Path):
+        self.instance = instance
+        self.name = instance.name
+        self.messages: list[tuple[int, str]] = []
+        self.warnings = 0
+        self.failed = False
+        md = instance.model_description
+        self.unzip_dir = Path(tempfile.mkdtemp(prefix=f"{instance.name}-", dir=work_dir))
+        extract(str(instance.fmu_path), str(self.unzip_dir))
+        # The callbacks must outlive the instance: keep references on self.
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(self.unzip_dir),
+                                 modelIdentifier=md.coSimulation.modelIdentifier,
+                                 instanceName=instance.name)
+            self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+        except Exception as exc:
+            shutil.rmtree(self.unzip_dir, ignore_errors=True)
+            raise UserError(f"{instance.fmu_path}: instance {instance.name!r}: cannot load or "
+                            f"instantiate the FMU: {one_line(exc)} "
+                            f"{self.last_messages()}".strip()) from None
+        self.component = self.fmu.component
+        self.dll = self.fmu.dll
+
+    def _log(self, env, instance_name, status, category, message) -> None:
+        if status == 1:
+            self.warnings += 1
+        if len(self.messages) < MAX_KEPT_MESSAGES:
+            text = message.decode("utf-8", "replace") if message else ""
+            self.messages.append((int(status), one_line(text)))
+
+    def last_messages(self, count: int = 3) -> str:
+        """The FMU's last log messages, on one line (empty if it logged nothing)."""
+        if not self.messages:
+            return ""
+        return "FMU log: " + " | ".join(m for _, m in self.messages[-count:])
+
+    def check(self, status: int, function: str, time: float | None = None) -> None:
+        """Raise a SimulationError for fmi2Discard, fmi2Error, fmi2Fatal (warnings are counted)."""
+        if status <= 1:
+            return
+        self.failed = True
+        at = f" at t = {time:.6g} s" if time is not None else ""
+        raise SimulationError(f"{self.instance.fmu_path}: instance {self.name!r}: {function}{at} "
+                              f"returned {STATUS_NAMES[status] if status < 6 else status}. "
+                              f"{self.last_messages()}".strip())
+
+    def set_value(self, name: str, value) -> None:
+        """Set one variable by name (parameters and start values; not for the hot path)."""
+        var = self.instance.variables[name]
+        vr = (ctypes.c_uint * 1)(var.value_reference)
+        if var.type == "Real":
+            status = self.dll.fmi2SetReal(self.component, vr, 1, (ctypes.c_double * 1)(value))
+        elif var.type in ("Integer", "Enumeration"):
+            status = self.dll.fmi2SetInteger(self.component, vr, 1, (ctypes.c_int * 1)(value))
+        elif var.type == "Boolean":
+            status = self.dll.fmi2SetBoolean(self.component, vr, 1, (ctypes.c_int * 1)(value))
+        else:
+            status = self.dll.fmi2SetString(self.component, vr, 1,
+                                            (ctypes.c_char_p * 1)(str(value).encode("utf-8")))
+        self.check(status, f"setting {name} = {value!r}")
+
+    def setup(self, start_time: float, stop_time: float) -> None:
+        """setupExperiment, the scenario's parameters, enterInitializationMode."""
+        self.check(self.dll.fmi2SetupExperiment(self.component, 0, 0.0, start_time, 1,
+                                                stop_time), "fmi2SetupExperiment")
+        for name, value in self.instance.parameters.items():
+            self.set_value(name, value)
+        self.check(self.dll.fmi2EnterInitializationMode(self.component),
+                   "fmi2EnterInitializationMode")
+
+    def exit_initialization(self) -> None:
+        self.check(self.dll.fmi2ExitInitializationMode(self.component),
+                   "fmi2ExitInitializationMode")
+
+    def free(self) -> None:
+        """Terminate (unless the FMU failed), free the instance, remove the extracted files."""
+        try:
+            if self.component is not None:
+                if not self.failed:
+                    self.dll.fmi2Terminate(self.component)
+                # After fmi2Fatal only fmi2FreeInstance is allowed, and it is still needed.
+                self.fmu.freeInstance()
+                self.component = None
+        finally:
+            shutil.rmtree(self.unzip_dir, ignore_errors=True)
