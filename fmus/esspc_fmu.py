@@ -49,8 +49,16 @@ PARAMETERS = (
     Variable("Rxy_2", "parameter", "fixed", "Weight of the u_y error", _E.Rxy[1], "1"),
     Variable("m", "parameter", "fixed", "Nominal mass used by the controller", _E.m, "kg"),
     Variable("g", "parameter", "fixed", "Nominal gravity used by the controller", _E.g, "m/s2"),
-    Variable("max_tilt", "parameter", "fixed", "Largest roll/pitch reference", _E.max_tilt,
-             "rad"),
+    Variable("max_tilt", "parameter", "fixed",
+             "Largest roll/pitch reference; in constrained mode |u_x|, |u_y| <= sin(max_tilt)",
+             _E.max_tilt, "rad"),
+    Variable("constrained", "parameter", "fixed",
+             "Solve the E-SSPC with thrust and tilt bounds as a QP (needs the daqp package)",
+             _E.constrained, type="Boolean"),
+    Variable("U1_min", "parameter", "fixed", "Lower thrust bound (constrained mode)", _E.U1_min,
+             "N"),
+    Variable("U1_max", "parameter", "fixed", "Upper thrust bound (constrained mode)", _E.U1_max,
+             "N"),
     Variable("trajectory", "parameter", "fixed",
              "Reference kind: " + ", ".join(TRAJECTORY_KINDS), _S.kind, type="String"),
     Variable("traj_center_x", "parameter", "fixed",
@@ -100,7 +108,8 @@ class ESSPCController(SampledDataSlave):
         params = ESSPCParameters(self.sample_time, v("N2_z"), v("Nu_z"), (v("Qz_1"), v("Qz_2")),
                                  v("Rz"), v("N2_xy"), v("Nu_xy"),
                                  tuple(v(f"Qxy_{i}") for i in range(1, 5)),
-                                 (v("Rxy_1"), v("Rxy_2")), v("m"), v("g"), v("max_tilt"))
+                                 (v("Rxy_1"), v("Rxy_2")), v("m"), v("g"), v("max_tilt"),
+                                 bool(v("constrained")), v("U1_min"), v("U1_max"))
         csv, source = "", "waypoints_file"
         if v("trajectory") == "waypoints":
             source = v("waypoints_file")

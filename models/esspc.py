@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .parameters import ESSPCParameters
+from .parameters import ESSPCParameters, ParameterError
 from .trajectories import Trajectory
 
 
@@ -93,6 +93,31 @@ def receding_horizon_moves(P: np.ndarray, H: np.ndarray, Q: np.ndarray, R: np.nd
     u_ref = np.zeros(H.shape[1]) if u_ref is None else u_ref
     HtQ = H.T @ Q
     return np.linalg.solve(HtQ @ H + R, HtQ @ (x_ref - P @ x0) + R @ u_ref)
+
+
+def constrained_moves(P: np.ndarray, H: np.ndarray, Q: np.ndarray, R: np.ndarray,
+                      x0: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """Minimiser of eq. 24 (zero error targets) subject to lower ≤ Ũ ≤ upper, by DAQP.
+
+    The cost X̃ᵀQX̃ + ŨᵀRŨ with X̃ = P x̃(k) + HŨ is the QP ½ŨᵀGŨ + fᵀŨ with G = HᵀQH + R and
+    f = HᵀQP x̃(k) (both halved). DAQP (a dual active-set solver) is imported only here, so the
+    unconstrained default — and the FMUs using it — need numpy alone.
+    """
+    try:
+        import daqp
+    except ImportError:  # pragma: no cover - depends on the environment
+        raise ParameterError("parameter 'constrained' needs the DAQP package: "
+                             "pip install daqp") from None
+    HtQ = H.T @ Q
+    G = HtQ @ H + R
+    f = HtQ @ (P @ x0)
+    x, _, exitflag, _ = daqp.solve(np.ascontiguousarray(G), np.ascontiguousarray(f),
+                                   np.zeros((0, G.shape[0])),
+                                   np.ascontiguousarray(upper, dtype=float),
+                                   np.ascontiguousarray(lower, dtype=float))
+    if exitflag < 1:
+        raise FloatingPointError(f"the constrained E-SSPC QP failed (DAQP exit flag {exitflag})")
+    return np.asarray(x)
 
 
 def stacked_weights(q_diag, r_diag, N2: int, Nu: int) -> tuple[np.ndarray, np.ndarray]:
@@ -190,7 +215,13 @@ class ESSPCController:
         U1_ref = p.m * (p.g + azd) / tilt
         A, B = height_error_model(p.sample_time, p.m, phi, theta)
         P, H = prediction_matrices(A, B, p.N2_z, p.Nu_z)
-        moves = receding_horizon_moves(P, H, self._Qz, self._Rz, np.array([z - zd, vz - vzd]))
+        error = np.array([z - zd, vz - vzd])
+        if p.constrained:
+            ones = np.ones(p.Nu_z)
+            moves = constrained_moves(P, H, self._Qz, self._Rz, error,
+                                      (p.U1_min - U1_ref) * ones, (p.U1_max - U1_ref) * ones)
+        else:
+            moves = receding_horizon_moves(P, H, self._Qz, self._Rz, error)
         U1 = float(moves[0]) + U1_ref
         # x-y loop (eq. 23, 27) with U1 as the time-varying parameter; a floor of a tenth
         # of the hover thrust keeps u_ref = m a / U1 defined when the height loop asks for
@@ -199,8 +230,14 @@ class ESSPCController:
         A, B = xy_error_model(p.sample_time, p.m, thrust)
         P, H = prediction_matrices(A, B, p.N2_xy, p.Nu_xy)
         ux_ref, uy_ref = p.m * axd / thrust, p.m * ayd / thrust
-        moves = receding_horizon_moves(P, H, self._Qxy, self._Rxy,
-                                       np.array([x - xd, vx - vxd, y - yd, vy - vyd]))
+        error = np.array([x - xd, vx - vxd, y - yd, vy - vyd])
+        if p.constrained:
+            bound = math.sin(p.max_tilt)
+            reference = np.tile([ux_ref, uy_ref], p.Nu_xy)
+            moves = constrained_moves(P, H, self._Qxy, self._Rxy, error, -bound - reference,
+                                      bound - reference)
+        else:
+            moves = receding_horizon_moves(P, H, self._Qxy, self._Rxy, error)
         ux, uy = float(moves[0]) + ux_ref, float(moves[1]) + uy_ref
         phi_ref, theta_ref = tilt_from_virtual_inputs(ux, uy, psi, p.max_tilt)
         return ESSPCOutput(U1, phi_ref, theta_ref, ref.yaw, xd, yd, zd, U1_ref, ux_ref, uy_ref,

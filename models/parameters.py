@@ -114,6 +114,13 @@ class ESSPCParameters:
     max_tilt : float
         Largest roll/pitch reference the controller will command (rad). The default, just
         below π/2, only keeps eq. 19's inversion defined; it is not a tuning limit.
+    constrained : bool
+        Solve eqs. 24 with input constraints as a QP (DAQP) instead of the closed form of
+        eqs. 26–27. Off by default: the paper runs unconstrained.
+    U1_min, U1_max : float
+        Thrust bounds of the constrained mode (N).
+
+    In the constrained mode the virtual inputs are bounded by |u_x|, |u_y| ≤ sin(max_tilt).
     """
 
     sample_time: float = 0.2
@@ -128,6 +135,9 @@ class ESSPCParameters:
     m: float = 0.74
     g: float = 9.81
     max_tilt: float = 1.5
+    constrained: bool = False
+    U1_min: float = 0.0
+    U1_max: float = 16.0
 
     def validate(self) -> ESSPCParameters:
         _positive("sample_time", self.sample_time)
@@ -146,6 +156,10 @@ class ESSPCParameters:
         _positive("m", self.m)
         _positive("g", self.g)
         _require(0.0 < self.max_tilt < math.pi / 2, "max_tilt", "in (0, π/2) rad", self.max_tilt)
+        _require(math.isfinite(self.U1_min) and self.U1_min >= 0.0, "U1_min",
+                 "a finite number >= 0", self.U1_min)
+        _require(math.isfinite(self.U1_max) and self.U1_max > self.U1_min, "U1_max",
+                 f"a finite number > U1_min = {self.U1_min}", self.U1_max)
         return self
 
 

@@ -118,3 +118,49 @@ def test_hover_error_moves_the_vehicle_towards_the_reference():
 def test_bad_parameters(field, value):
     with pytest.raises(ParameterError, match=field):
         ESSPCController(ESSPCParameters(**{field: value}), Hover())
+
+
+def test_constrained_moves_equal_a_bounded_brute_force_minimiser():
+    from scipy.optimize import Bounds
+
+    from quadcosim.models.esspc import constrained_moves
+
+    for _ in range(15):
+        A, B = xy_error_model(0.2, 0.74, RNG.uniform(4, 10))
+        N2, Nu = 3, int(RNG.integers(1, 4))
+        q, r = RNG.uniform(0.5, 5, 4), RNG.uniform(1, 100, 2)
+        P, H = prediction_matrices(A, B, N2, Nu)
+        Q, R = stacked_weights(q, r, N2, Nu)
+        x0 = RNG.normal(0, 1.0, 4)
+        lower, upper = -RNG.uniform(0.01, 0.2, 2 * Nu), RNG.uniform(0.01, 0.2, 2 * Nu)
+
+        def cost(moves):
+            err = P @ x0 + H @ moves
+            return err @ Q @ err + moves @ R @ moves
+
+        brute = minimize(cost, np.zeros(2 * Nu), method="L-BFGS-B", bounds=Bounds(lower, upper),
+                         options={"ftol": 1e-15, "gtol": 1e-12}).x
+        moves = constrained_moves(P, H, Q, R, x0, lower, upper)
+        np.testing.assert_allclose(moves, brute, atol=1e-6)
+        assert np.all(moves >= lower - 1e-12) and np.all(moves <= upper + 1e-12)
+    # with bounds that do not bind, the QP gives the closed form of eq. 27
+    big = np.full(2 * Nu, 1e6)
+    np.testing.assert_allclose(constrained_moves(P, H, Q, R, x0, -big, big),
+                               receding_horizon_moves(P, H, Q, R, x0), atol=1e-10)
+
+
+def test_constrained_controller_respects_thrust_and_tilt_bounds():
+    params = ESSPCParameters(constrained=True, U1_min=5.0, U1_max=8.0, max_tilt=0.1)
+    ctrl = ESSPCController(params, Hover(3.0, -3.0, 3.0))
+    out = ctrl.compute(0.0, (0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0))
+    assert out.U1 == pytest.approx(8.0)  # far below the set-point: full thrust
+    assert abs(out.ux) <= math.sin(0.1) + 1e-12 and abs(out.uy) <= math.sin(0.1) + 1e-12
+    assert abs(out.ux) == pytest.approx(math.sin(0.1))
+    free = ESSPCController(ESSPCParameters(), Hover(3.0, -3.0, 3.0)).compute(
+        0.0, (0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0))
+    assert free.U1 > 8.0
+
+
+def test_bad_thrust_bounds():
+    with pytest.raises(ParameterError, match="U1_max"):
+        ESSPCParameters(U1_min=5.0, U1_max=4.0).validate()
