@@ -472,8 +472,9 @@ def _check_endpoint(instance: Instance, name: str, causality: str, where: str) -
 
 
 def _resolve_record(data: dict, instances: dict[str, Instance], connected: set,
-                    where: str) -> list[tuple[str, str]]:
-    """Recorded variables: outputs and unconnected Real inputs (the master's own signals)."""
+                    event_parameters: list[tuple[str, str]], where: str) -> list[tuple[str, str]]:
+    """Recorded variables: outputs, unconnected Real inputs and the tunable parameters that
+    events change (the master's own signals)."""
     recordable: list[tuple[str, str]] = []
     for inst in instances.values():
         recordable += [(inst.name, v.name) for v in inst.variables.values()
@@ -482,6 +483,7 @@ def _resolve_record(data: dict, instances: dict[str, Instance], connected: set,
         recordable += [(inst.name, v.name) for v in inst.variables.values()
                        if v.type == "Real" and v.causality == "input"
                        and (inst.name, v.name) not in connected]
+    recordable += [p for p in event_parameters if p not in recordable]
     patterns = data.get("record", {}).get("variables")
     if patterns is None:
         return recordable
@@ -661,7 +663,11 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = (),
     if record_every is None or n_steps % record_every:
         raise UserError(f"{at('record', 'interval')}: {interval} s is not an integer multiple of "
                         f"the base step {base_step} s that divides the run length")
-    record_variables = _resolve_record(data, instances, connected, str(source.path))
+    event_parameters = [e.variable for e in events
+                        if instances[e.variable[0]].variables[e.variable[1]].causality
+                        == "parameter"]
+    record_variables = _resolve_record(data, instances, connected, event_parameters,
+                                       str(source.path))
 
     metrics = dict(data.get("metrics", {}))
     return Scenario(
