@@ -23,7 +23,8 @@ SUBCOMMANDS = {
     "validate": ("quadcosim.fmus.validate_cli", "validate FMUs (FMPy's checks plus ours)"),
     "run": ("quadcosim.orchestrator.cli", "co-simulate a scenario through the FMUs"),
     "report": ("quadcosim.analysis.cli", "write the linear stability report"),
-    "sweep": ("quadcosim.orchestrator.campaign_cli", "run a robustness campaign on Dask"),
+    "sweep": ("quadcosim.campaigns.cli", "run a robustness campaign on Dask"),
+    "export-ssp": ("quadcosim.interop.cli", "export a scenario as an SSP archive"),
 }
 
 

@@ -1,0 +1,1 @@
+"""quadcosim.campaigns: robustness campaigns of many co-simulations on Dask."""

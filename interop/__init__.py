@@ -1,0 +1,1 @@
+"""quadcosim.interop: SSP (System Structure and Parameterization) export and import."""
