@@ -144,7 +144,11 @@ class Slave:
                 if not self.failed:
                     self.dll.fmi2Terminate(self.component)
                 # After fmi2Fatal only fmi2FreeInstance is allowed, and it is still needed.
-                self.fmu.freeInstance()
+                # The shared library stays loaded (no FMU2Slave.freeInstance, which also
+                # unloads it): a pythonfmu binary leaves objects in the shared interpreter that
+                # the garbage collector visits later, and a segmentation fault follows if the
+                # library was unloaded. Linux keeps the mapping when the files are removed.
+                self.dll.fmi2FreeInstance(self.component)
                 self.component = None
         finally:
             shutil.rmtree(self.unzip_dir, ignore_errors=True)

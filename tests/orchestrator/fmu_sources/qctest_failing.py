@@ -1,6 +1,13 @@
 """Test FMU: y = t, failing in doStep from t = fail_at on (returning False, or raising)."""
 
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String
+import ctypes as _ctypes
+
+# pythonfmu 0.7 releases a reference to this module's namespace that it never took (see
+# fmus/build.py); one extra reference per execution keeps the namespace alive.
+_ctypes.pythonapi.Py_IncRef(_ctypes.py_object(globals()))
+
+
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String  # noqa: E402
 
 
 class QcTestFailing(Fmi2Slave):

@@ -1,6 +1,13 @@
 """Test FMU: an explicit-Euler integrator x(t + h) = x(t) + h·u(t); x after doStep is at t + h."""
 
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
+import ctypes as _ctypes
+
+# pythonfmu 0.7 releases a reference to this module's namespace that it never took (see
+# fmus/build.py); one extra reference per execution keeps the namespace alive.
+_ctypes.pythonapi.Py_IncRef(_ctypes.py_object(globals()))
+
+
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real  # noqa: E402
 
 
 class QcTestIntegrator(Fmi2Slave):
