@@ -186,9 +186,10 @@ def envelope(result, visited: dict | None = None) -> bytes:
     return _png(fig)
 
 
-def sample_time_sweep(sample_times, rates: dict, default_T: float, table: dict) -> bytes:
+def sample_time_sweep(sample_times, rates: dict, default_T: float, table: dict,
+                      tracking_rmse: dict) -> bytes:
     """Decay rate −ln ρ / T of the dominant pole against T, with the paper-notes table, and
-    the tracking RMSE that table reports (the criterion that picked T)."""
+    the scenario's tracking RMSE re-run at several T (the criterion that picked T)."""
     fig, axes = plt.subplots(2, 1, figsize=(8, 6.4), sharex=True,
                              gridspec_kw={"height_ratios": [1.6, 1]})
     ax = axes[0]
@@ -200,10 +201,10 @@ def sample_time_sweep(sample_times, rates: dict, default_T: float, table: dict) 
     ax.set_ylabel("decay rate −ln|z|/T (1/s)")
     ax.set_title("E-SSPC closed-loop speed against sample time (N2 = Nu = 3, hover)")
     ax.legend(loc="upper left")
-    rmse = [(T, r) for T, r in zip(table["T"], table.get("rmse_m", [])) if r is not None]
+    rmse = sorted(tracking_rmse.items())
     if rmse:
         axes[1].loglog(*zip(*rmse), "s-", color="black",
-                       label="3-D RMSE, [10, 40] s (docs/paper-notes.md)")
+                       label="3-D RMSE over [10, 40] s, in-process run at each T")
         axes[1].axhline(0.05, color="tab:red", ls="--", lw=1,
                         label="paper's claim: RMSE ≤ 0.05 m")
         axes[1].set_ylabel("tracking RMSE (m)")

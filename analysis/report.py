@@ -9,6 +9,7 @@ Definitions are in ``docs/analysis.md`` and in the docstrings of
 from __future__ import annotations
 
 import base64
+import dataclasses
 import html
 import math
 import sys
@@ -20,6 +21,7 @@ from tqdm import tqdm
 
 from quadcosim.fileio import write_bytes_atomic, write_json_atomic, write_text_atomic
 from quadcosim.models.closed_loop import ClosedLoopConfig, simulate
+from quadcosim.models.metrics import tracking_metrics
 
 from . import attitude as att
 from . import esspc_loops as es
@@ -29,9 +31,10 @@ from . import plots
 #: docs/paper-notes.md (1/s, three decimals), cross-checked by the T sweep.
 PAPER_NOTES_TABLE = {"T": [0.01, 0.05, 0.1, 0.2, 0.3, 0.5],
                      "height": [0.010, 0.066, 0.163, 0.358, 0.521, 0.741],
-                     "xy": [0.016, 0.081, 0.168, 0.371, 0.604, 0.990],
-                     # 3-D tracking RMSE over [10, 40] s of the in-process run (m), same table
-                     "rmse_m": [None, 0.280, 0.074, 0.0197, 0.011, 0.009]}
+                     "xy": [0.016, 0.081, 0.168, 0.371, 0.604, 0.990]}
+
+#: Sample times (s) at which the report re-runs the in-process scenario for the tracking RMSE.
+RMSE_SAMPLE_TIMES = (0.05, 0.1, 0.2, 0.3, 0.5)
 
 #: Criteria of the verdicts (classical single-loop robustness rules of thumb).
 MIN_GAIN_MARGIN_DB = 6.0
@@ -120,6 +123,13 @@ def build_report(options: ReportOptions = ReportOptions()) -> Report:
     sweep = es.sample_time_sweep(esspc, es.hover_point(esspc), sample_times)
     table_check = {name: [-es.dominant_rate(name, esspc, es.hover_point(esspc), T)
                           for T in PAPER_NOTES_TABLE["T"]] for name in es.LOOPS}
+    # the criterion that picked T: the scenario's tracking RMSE, re-run at each sample time
+    tracking_rmse = {}
+    for T in RMSE_SAMPLE_TIMES:
+        variant = dataclasses.replace(config, esspc=dataclasses.replace(esspc, sample_time=T))
+        result = simulate(variant)
+        tracking_rmse[T] = tracking_metrics(result.time, result.columns, variant.trajectory,
+                                            variant.disturbances)["position"]["rmse_3d_m"]
     advance(stages[4])
 
     rho = att.rho_for_gamma(hinf, options.gamma)
@@ -169,7 +179,9 @@ def build_report(options: ReportOptions = ReportOptions()) -> Report:
                                                        for k, v in sweep.items()},
                                   "default_T_s": esspc.sample_time,
                                   "paper_notes_table": PAPER_NOTES_TABLE,
-                                  "recomputed_at_table_T": table_check},
+                                  "recomputed_at_table_T": table_check,
+                                  "tracking_rmse_m": {str(T): r
+                                                      for T, r in tracking_rmse.items()}},
         },
         "attitude": {
             "parameters": dict(vars(hinf), kd=hinf.kd, ki=hinf.ki),
@@ -248,7 +260,8 @@ def build_report(options: ReportOptions = ReportOptions()) -> Report:
                                                                          attitude_run_ratio),
         "envelope.png": plots.envelope(grid, visited),
         "sample_time_sweep.png": plots.sample_time_sweep(sample_times, sweep,
-                                                         esspc.sample_time, PAPER_NOTES_TABLE),
+                                                         esspc.sample_time, PAPER_NOTES_TABLE,
+                                                         tracking_rmse),
         "attitude_poles.png": plots.attitude_poles(cases, analytic),
         "attitude_sigma.png": plots.attitude_sigma(z_systems, options.gamma, angle_systems,
                                                      {c.label: c.hinf_z for c in cases}),
