@@ -106,6 +106,13 @@ def real_inputs(names_units_descriptions, variability="continuous", start=0.0):
                  for n, u, d in names_units_descriptions)
 
 
+def held_outputs(names_units_descriptions):
+    """Discrete outputs of a sampled-data controller from (name, unit, description) triples."""
+    return tuple(Variable(n, "output", "discrete",
+                          d + "; held between sample instants, changes only in fmi2DoStep",
+                          unit=u) for n, u, d in names_units_descriptions)
+
+
 class QuadcosimSlave(Fmi2Slave):
     """Base of the three FMUs (see module docstring). Subclasses set the class attributes."""
 

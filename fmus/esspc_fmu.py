@@ -7,7 +7,7 @@ import math
 from ..models.esspc import ESSPCController as ESSPCModel
 from ..models.parameters import ESSPCParameters, ParameterError
 from ..models.trajectories import TRAJECTORY_KINDS, TrajectorySpec
-from .base import SampledDataSlave, Variable, real_inputs
+from .base import SampledDataSlave, Variable, held_outputs, real_inputs
 from .plant_fmu import STATE
 
 _E = ESSPCParameters()
@@ -25,9 +25,7 @@ _OUT = (("U1", "N", "Thrust command"),
         ("U1_ref", "N", "Thrust of the virtual reference vehicle"),
         ("ux", "1", "Applied virtual input u_x (eq. 19)"),
         ("uy", "1", "Applied virtual input u_y (eq. 19)"))
-OUTPUTS = tuple(Variable(n, "output", "discrete",
-                         d + "; held between sample instants, changes only in fmi2DoStep", unit=u)
-                for n, u, d in _OUT)
+OUTPUTS = held_outputs(_OUT)
 PARAMETERS = (
     Variable("sample_time", "parameter", "fixed",
              "Sample time T of the predictive controller (any communication step dividing it "

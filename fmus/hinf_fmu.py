@@ -6,7 +6,7 @@ import math
 
 from ..models.hinf import HinfAttitudeController as HinfModel
 from ..models.parameters import HinfParameters
-from .base import SampledDataSlave, Variable, real_inputs
+from .base import SampledDataSlave, Variable, held_outputs, real_inputs
 
 _H = HinfParameters()
 
@@ -30,9 +30,7 @@ _OUT = (("tau_phi", "N.m", "Roll moment command (eq. 40, sign-corrected)"),
         ("int_e_phi", "rad.s", "Integral of the roll error"),
         ("int_e_theta", "rad.s", "Integral of the pitch error"),
         ("int_e_psi", "rad.s", "Integral of the yaw error"))
-OUTPUTS = tuple(Variable(n, "output", "discrete",
-                         d + "; held over the sample, changes only in fmi2DoStep", unit=u)
-                for n, u, d in _OUT)
+OUTPUTS = held_outputs(_OUT)
 PARAMETERS = (
     Variable("sample_time", "parameter", "fixed",
              "Sample time of the attitude controller (the fast pole ~1/(wu^2 Ixx) needs about "
