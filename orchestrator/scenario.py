@@ -471,7 +471,7 @@ def _check_endpoint(instance: Instance, name: str, causality: str, where: str) -
                         f"an {causality} ({causality}s of {instance.name}: {', '.join(valid)})")
 
 
-def _resolve_record(data: dict, instances: dict[str, Instance], connected: set,
+def _resolve_record(data: dict, instances: dict[str, Instance], connected: dict,
                     event_parameters: list[tuple[str, str]], where: str) -> list[tuple[str, str]]:
     """Recorded variables: outputs, unconnected Real inputs and the tunable parameters that
     events change (the master's own signals)."""
@@ -500,7 +500,7 @@ def _resolve_record(data: dict, instances: dict[str, Instance], connected: set,
             if not matches:
                 valid = [n for i, n in recordable if i == inst_name]
                 hint = (f"; it is a connected input, record its source "
-                        f"{'.'.join(next(c for c in connected if c == (inst_name, var)))}"
+                        f"{'.'.join(connected[(inst_name, var)])}"
                         if (inst_name, var) in connected else "")
                 raise UserError(f"{where}: record.variables[{index}] {pattern!r}: not a "
                                 f"recordable variable{hint} (recordable of {inst_name}: "
@@ -666,7 +666,9 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = (),
     event_parameters = [e.variable for e in events
                         if instances[e.variable[0]].variables[e.variable[1]].causality
                         == "parameter"]
-    record_variables = _resolve_record(data, instances, connected, event_parameters,
+    record_variables = _resolve_record(data, instances,
+                                       {c.target: c.source for c in connections},
+                                       event_parameters,
                                        str(source.path))
 
     metrics = dict(data.get("metrics", {}))

@@ -64,7 +64,7 @@ class Slave:
         self.name = instance.name
         self.messages: list[tuple[int, str]] = []
         self.warnings = 0
-        self.failed = False
+        self.failed = self.fatal = False
         md = instance.model_description
         self.unzip_dir = Path(tempfile.mkdtemp(prefix=f"{instance.name}-", dir=work_dir))
         extract(str(instance.fmu_path), str(self.unzip_dir))
@@ -104,10 +104,11 @@ class Slave:
         if status <= 1:
             return
         self.failed = True
+        self.fatal = status == 4
         at = f" at t = {time:.6g} s" if time is not None else ""
         raise SimulationError(f"{self.instance.fmu_path}: instance {self.name!r}: {function}{at} "
-                              f"returned {STATUS_NAMES[status] if status < 6 else status}. "
-                              f"{self.last_messages()}".strip())
+                              f"returned {STATUS_NAMES[status] if status < 6 else status}"
+                              + (f". {self.last_messages()}" if self.messages else ""))
 
     def set_value(self, name: str, value) -> None:
         """Set one variable by name (parameters and start values; not for the hot path)."""
@@ -143,12 +144,14 @@ class Slave:
             if self.component is not None:
                 if not self.failed:
                     self.dll.fmi2Terminate(self.component)
-                # After fmi2Fatal only fmi2FreeInstance is allowed, and it is still needed.
+                # After fmi2Fatal no FMI function may be called, not even fmi2FreeInstance
+                # (with pythonfmu it corrupts the shared interpreter): the instance is leaked.
                 # The shared library stays loaded (no FMU2Slave.freeInstance, which also
                 # unloads it): a pythonfmu binary leaves objects in the shared interpreter that
                 # the garbage collector visits later, and a segmentation fault follows if the
                 # library was unloaded. Linux keeps the mapping when the files are removed.
-                self.dll.fmi2FreeInstance(self.component)
+                if not self.fatal:
+                    self.dll.fmi2FreeInstance(self.component)
                 self.component = None
         finally:
             shutil.rmtree(self.unzip_dir, ignore_errors=True)

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import json
 import re
+import subprocess
+import sys
 
 import pytest
 
@@ -113,6 +115,11 @@ def test_bad_set_and_missing_scenario(capsys, write_scenario, out_dir, tmp_path)
 
 @pytest.mark.parametrize("mode", ["raise", "discard"])
 def test_fmu_failing_mid_run_keeps_partial_results(mode, capsys, write_scenario, out_dir):
+    """``raise``: the slave raises in doStep and pythonfmu returns fmi2Fatal; ``discard``: it
+    returns False (fmi2Discard). The fmi2Fatal case runs in its own process, as a user runs
+    it: pythonfmu's handling of a Python exception leaves the shared interpreter's heap
+    damaged (the process may abort at exit after many more FMU calls), and after fmi2Fatal
+    the FMI standard forbids any further call, so the instance is never freed."""
     text = f"""
         stop_time = 1.0
         step = 0.01
@@ -125,12 +132,18 @@ def test_fmu_failing_mid_run_keeps_partial_results(mode, capsys, write_scenario,
         fmu = "{{integrator}}"
         """
     scenario = write_scenario(text)
-    code = quadcosim(["run", str(scenario), "--out", str(out_dir), "--no-progress"])
-    err = capsys.readouterr().err
-    assert code == 2 and "Traceback" not in err and len(err.strip().splitlines()) == 1
-    status = {"raise": "fmi2Error|fmi2Fatal", "discard": "fmi2Discard"}[mode]
+    command = ["run", str(scenario), "--out", str(out_dir), "--no-progress"]
+    if mode == "raise":
+        done = subprocess.run([sys.executable, "-m", "quadcosim", *command],
+                              capture_output=True, text=True, timeout=60)
+        code, err = done.returncode, done.stderr
+    else:
+        code = quadcosim(command)
+        err = capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    status = {"raise": "fmi2Fatal", "discard": "fmi2Discard"}[mode]
     assert re.search(rf"QcTestFailing.fmu: instance 'src': fmi2DoStep\(h = 0.01 s\) at "
-                     rf"t = 0.5 s returned ({status})", err), err
+                     rf"t = 0.5 s returned {status}", err), err
     if mode == "raise":
         assert "injected failure at t = 0.5 s" in err
     assert "partial results in" in err
@@ -142,6 +155,7 @@ def test_fmu_failing_mid_run_keeps_partial_results(mode, capsys, write_scenario,
     assert time[-1] == pytest.approx(0.49) and len(time) == 50
     assert columns["src.y"][-1] == pytest.approx(0.5)  # y = t + h after the step at 0.49 s
 
-    with pytest.raises(SimulationError) as info:
-        run(scenario, write=False)
-    assert not info.value.result.complete and info.value.result.time.size == 50
+    if mode == "discard":
+        with pytest.raises(SimulationError) as info:
+            run(scenario, write=False)
+        assert not info.value.result.complete and info.value.result.time.size == 50

@@ -1,0 +1,145 @@
+"""The paper's scenario through the three project FMUs.
+
+- Gauss–Seidel (mpc -> hinf -> plant) equals the in-process closed loop to 1e-9, read back
+  from results.csv (which is written with exact float round-trip);
+- Jacobi differs by one communication step of delay, measured;
+- the tracking metrics from results.csv reproduce the in-process ones for nominal and ±20 %
+  inertia;
+- speed: 40 s at 1 ms in ≤ 4 s with the master's own share ≤ 25 %.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from quadcosim.cli import main as quadcosim
+from quadcosim.models.closed_loop import paper_variants, simulate
+from quadcosim.models.metrics import tracking_metrics
+from quadcosim.orchestrator import load_scenario, run
+from quadcosim.orchestrator.observers import read_table
+
+from .conftest import REPO
+
+SCENARIOS = {"nominal": "paper.toml", "inertia +20%": "paper-inertia-plus20.toml",
+             "inertia -20%": "paper-inertia-minus20.toml"}
+
+
+@pytest.fixture(scope="module")
+def inprocess():
+    return {label: (config, simulate(config)) for label, config in paper_variants().items()}
+
+
+@pytest.fixture(scope="module")
+def cosim(project_fmus, tmp_path_factory):
+    """label → (time, columns, summary) read back from each run's results folder."""
+    runs = {}
+    for label, name in SCENARIOS.items():
+        out = tmp_path_factory.mktemp(name.removesuffix(".toml"))
+        if label == "nominal":  # the CLI as a user runs it, plots included
+            assert quadcosim(["run", str(REPO / "scenarios" / name), "--out", str(out),
+                              "--no-progress"]) == 0
+        else:
+            run(REPO / "scenarios" / name, out=out, plots=False)
+        time, columns = read_table(out / "results.csv")
+        runs[label] = (time, columns, json.loads((out / "summary.json").read_text()), out)
+    return runs
+
+
+def test_gauss_seidel_equals_the_inprocess_loop(cosim, inprocess):
+    for label in SCENARIOS:
+        time, columns, summary, _ = cosim[label]
+        reference = inprocess[label][1]
+        assert summary["order"] == ["mpc", "hinf", "plant"]
+        assert time.shape == reference.time.shape
+        np.testing.assert_array_equal(time, reference.time)
+        errors = {name: float(np.max(np.abs(columns[name] - values)))
+                  for name, values in reference.columns.items()}
+        worst = max(errors, key=errors.get)
+        assert errors[worst] <= 1e-9, f"{label}: {worst} differs by {errors[worst]:.3g}"
+
+
+def test_tracking_metrics_from_results_csv_reproduce_inprocess(cosim, inprocess):
+    for label in SCENARIOS:
+        time, columns, summary, _ = cosim[label]
+        config, reference = inprocess[label]
+        from_csv = tracking_metrics(time, columns, config.trajectory, config.disturbances)
+        expected = tracking_metrics(reference.time, reference.columns, config.trajectory,
+                                    config.disturbances)
+        assert from_csv["position"]["rmse_3d_m"] == pytest.approx(
+            expected["position"]["rmse_3d_m"], rel=1e-9)
+        assert from_csv["position"]["max_3d_m"] == pytest.approx(
+            expected["position"]["max_3d_m"], rel=1e-9)
+        for got, want in zip(from_csv["disturbance_responses"],
+                             expected["disturbance_responses"], strict=True):
+            assert got["peak_rad"] == pytest.approx(want["peak_rad"], rel=1e-9)
+            assert got["time_within_tolerance_s"] == pytest.approx(
+                want["time_within_tolerance_s"], abs=1e-12)
+        # summary.json carries the same numbers
+        assert summary["metrics"]["position"]["rmse_3d_m"] == pytest.approx(
+            expected["position"]["rmse_3d_m"], rel=1e-9)
+    # README's table: RMSE 0.0197 m, max 0.0512 m in all three cases
+    for label in SCENARIOS:
+        position = cosim[label][2]["metrics"]["position"]
+        assert round(position["rmse_3d_m"], 4) == 0.0197
+        assert round(position["max_3d_m"], 4) == 0.0512
+
+
+def test_results_folder_has_table_summary_and_plots(cosim):
+    _, columns, summary, out = cosim["nominal"]
+    assert summary["status"] == "complete"
+    for name in ("results.csv", "summary.json", "fig2_path_3d.png", "fig3_positions.png",
+                 "fig4_attitudes.png", "fig5_inputs_disturbances.png"):
+        assert (out / name).is_file(), name
+    assert not (out / "results.csv.partial").exists()
+    assert {"plant.x", "mpc.x_ref", "hinf.tau_phi", "plant.dist_tau_psi"} <= set(columns)
+
+
+def test_speed_real_time_factor_and_master_overhead(cosim):
+    """40 s at 1 ms through the three FMUs: ≤ 4 s, the master's share ≤ 25 %."""
+    stats = min((cosim[label][2]["run"] for label in SCENARIOS),
+                key=lambda s: s["loop_time_s"])
+    assert stats["simulated_time_s"] == pytest.approx(40.0)
+    assert stats["steps"] == {"mpc": 200, "hinf": 40000, "plant": 40000}
+    assert stats["loop_time_s"] <= 4.0, stats
+    assert stats["real_time_factor"] >= 10.0
+    assert stats["master_overhead_fraction"] <= 0.25, stats
+
+
+def test_jacobi_differs_by_one_step_of_delay(project_fmus, inprocess):
+    """Under Jacobi every instance steps on the previous exchange: the H∞ torque reaches the
+    plant one step (1 ms) late and the E-SSPC's references reach the H∞ loop 1 ms late. The
+    paths differ by a little; the closed loop stays the same to a few per cent."""
+    jacobi = run(REPO / "scenarios" / "paper.toml", algorithm="jacobi", write=False)
+    config, reference = inprocess["nominal"]
+    assert jacobi.summary["algorithm"] == "jacobi"
+    position = np.stack([jacobi[f"plant.{a}"] - reference[f"plant.{a}"] for a in "xyz"])
+    attitude = np.stack([jacobi[f"plant.{a}"] - reference[f"plant.{a}"]
+                         for a in ("phi", "theta", "psi")])
+    max_position, max_attitude = np.abs(position).max(), np.abs(attitude).max()
+    assert 1e-6 < max_position < 0.05
+    assert 1e-6 < max_attitude < 0.05
+    # Row 0 is the same (both controllers compute from the initial state); the difference
+    # starts after the first exchange, when the plant steps on the controllers' outputs from
+    # before t = 0 (their initial values) instead of those computed at t = 0.
+    assert jacobi["mpc.U1"][0] == reference["mpc.U1"][0]
+    assert jacobi["plant.z"][1] != reference["plant.z"][1]
+    metrics = tracking_metrics(jacobi.time, jacobi.columns, config.trajectory,
+                               config.disturbances)
+    expected = tracking_metrics(reference.time, reference.columns, config.trajectory,
+                                config.disturbances)
+    assert metrics["position"]["rmse_3d_m"] == pytest.approx(
+        expected["position"]["rmse_3d_m"], rel=0.05)
+    print(f"Jacobi - Gauss-Seidel: max |position| {max_position:.3g} m, "
+          f"max |attitude| {max_attitude:.3g} rad")
+
+
+def test_variants_are_the_paper_with_scaled_plant_inertia(project_fmus):
+    plus = load_scenario(REPO / "scenarios" / "paper-inertia-plus20.toml")
+    by_set = load_scenario(REPO / "scenarios" / "paper.toml",
+                           ["plant.Ixx=0.0048", "plant.Iyy=0.0048", "plant.Izz=0.01008"])
+    assert plus.instances["plant"].parameters == by_set.instances["plant"].parameters
+    assert plus.instances["hinf"].parameters == {"sample_time": 0.001}  # nominal inertia
+    assert [e.time for e in plus.events] == [5.0, 15.0, 25.0]
