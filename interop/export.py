@@ -1,0 +1,336 @@
+"""Export a resolved scenario as an SSP 1.0 archive (``.ssp``).
+
+What goes where (docs/interop.md):
+
+- ``SystemStructure.ssd``: one ``ssd:Component`` per instance (``source`` =
+  ``resources/<file>.fmu``), its connectors with kind and type (``ssc:Real`` with the FMU's
+  unit, ``ssc:Integer`` …), the units, the connections, ``ssd:DefaultExperiment``
+  (start and stop time), and in the default experiment two annotations:
+  ``org.quadcosim.multirate`` (base step, each component's step, ratio and sampled-data flag,
+  master algorithm and order) and ``org.quadcosim.scenario`` (events, recording, metrics,
+  output folder, provenance) — what SSP 1.0 has no field for.
+- ``resources/<instance>.ssv``: the instance's parameter values (``ssv:ParameterSet`` with
+  bare names), bound by the component's ``ssd:ParameterBinding``.
+- ``resources/*.fmu``: the FMUs, byte for byte.
+
+Both XML files are validated against the SSP 1.0 schemas before the archive is written. The
+archive is deterministic (fixed zip timestamps, no generation date), so exporting the same
+scenario twice gives the same bytes.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import zipfile
+from pathlib import Path
+
+from quadcosim.errors import UserError
+
+from .common import (
+    FMU_MIME_TYPE,
+    MULTIRATE_ANNOTATION,
+    NS,
+    SCENARIO_ANNOTATION,
+    SSD_NAME,
+    SSP_VERSION,
+    format_real,
+    q,
+    require_lxml,
+    schema_errors,
+)
+
+CONNECTOR_MODES = ("all", "connected")
+# Zip timestamp of every member: a fixed date makes the archive reproducible.
+_ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+_KIND_OF_CAUSALITY = {"input": "input", "output": "output", "parameter": "parameter",
+                      "calculatedParameter": "calculatedParameter"}
+
+
+def _text(value) -> str:
+    """A parameter value as SSV attribute text (xs:double, xs:int, xs:boolean, string)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return format_real(value)
+    return str(value)
+
+
+def _fmu_members(scenario) -> dict[Path, str]:
+    """.fmu file → archive member ``resources/<name>.fmu`` (instances sharing a file share
+    the member; different files with one name get a numeric suffix)."""
+    members: dict[Path, str] = {}
+    for inst in scenario.instances.values():
+        path = Path(inst.fmu_path).resolve()
+        if path in members:
+            continue
+        stem, candidate, n = path.stem, f"resources/{path.name}", 1
+        while candidate in members.values():
+            n += 1
+            candidate = f"resources/{stem}-{n}.fmu"
+        members[path] = candidate
+    return members
+
+
+def _type_element(parent, variable, units_used: dict[str, object], unit_definitions: dict):
+    from lxml import etree
+
+    kind = "Integer" if variable.type == "Enumeration" else variable.type
+    element = etree.SubElement(parent, q("ssc", kind))
+    if variable.type == "Real" and variable.unit:
+        element.set("unit", variable.unit)
+        if variable.unit in unit_definitions:
+            units_used.setdefault(variable.unit, unit_definitions[variable.unit])
+    return element
+
+
+def _connector_variables(inst, connected_inputs: set, mode: str):
+    """The instance's variables that become connectors, in model-description order."""
+    chosen = []
+    for var in inst.variables.values():
+        kind = _KIND_OF_CAUSALITY.get(var.causality)
+        if kind is None:
+            continue
+        if mode == "connected" and kind == "input" and (inst.name, var.name) \
+                not in connected_inputs:
+            continue
+        chosen.append((kind, var))
+    return chosen
+
+
+def _annotation(parent, annotation_type: str):
+    from lxml import etree
+
+    annotation = etree.SubElement(parent, q("ssc", "Annotation"))
+    annotation.set("type", annotation_type)
+    return annotation
+
+
+def _multirate(parent, scenario) -> None:
+    from lxml import etree
+
+    content = etree.SubElement(_annotation(parent, MULTIRATE_ANNOTATION), q("qc", "MultiRate"),
+                               version="1", baseStep=format_real(scenario.base_step),
+                               algorithm=scenario.algorithm)
+    if scenario.order is not None:
+        content.set("order", " ".join(scenario.order))
+    for inst in scenario.instances.values():
+        etree.SubElement(content, q("qc", "Component"), name=inst.name,
+                         step=format_real(inst.step), ratio=str(inst.ratio),
+                         sampledData="true" if inst.sampled_data else "false")
+
+
+def _scenario_annotation(parent, scenario) -> None:
+    from lxml import etree
+
+    content = etree.SubElement(_annotation(parent, SCENARIO_ANNOTATION), q("qc", "Scenario"),
+                               version="1")
+    if scenario.out is not None:
+        content.set("out", str(scenario.out))
+    events = etree.SubElement(content, q("qc", "Events"))
+    for event in scenario.events:
+        etree.SubElement(events, q("qc", "Event"), time=format_real(event.time),
+                         variable=".".join(event.variable), action=event.action,
+                         value=format_real(event.value), duration=format_real(event.duration),
+                         label=event.label)
+    record = etree.SubElement(content, q("qc", "Record"),
+                              interval=format_real(scenario.record_every * scenario.base_step),
+                              every=str(scenario.record_every), format=scenario.record_format,
+                              plots="true" if scenario.plots else "false")
+    for instance, name in scenario.record_variables:
+        etree.SubElement(record, q("qc", "Variable"), name=f"{instance}.{name}")
+    etree.SubElement(content, q("qc", "Metrics")).text = json.dumps(scenario.metrics,
+                                                                    sort_keys=True)
+    provenance = etree.SubElement(content, q("qc", "Provenance"),
+                                  scenarioFile=str(scenario.path))
+    for item in scenario.overrides:  # already applied; kept to say where the values came from
+        etree.SubElement(provenance, q("qc", "Override")).text = item
+
+
+def _units(root_units, units_used: dict) -> None:
+    from lxml import etree
+
+    for name, definition in units_used.items():
+        unit = etree.SubElement(root_units, q("ssc", "Unit"), name=name)
+        base = etree.SubElement(unit, q("ssc", "BaseUnit"))
+        base_unit = getattr(definition, "baseUnit", None)
+        if base_unit is None:
+            continue
+        for exponent in ("kg", "m", "s", "A", "K", "mol", "cd", "rad"):
+            if getattr(base_unit, exponent, 0):
+                base.set(exponent, str(int(getattr(base_unit, exponent))))
+        if getattr(base_unit, "factor", 1.0) != 1.0:
+            base.set("factor", format_real(base_unit.factor))
+        if getattr(base_unit, "offset", 0.0) != 0.0:
+            base.set("offset", format_real(base_unit.offset))
+
+
+def parameter_set_xml(name: str, parameters: dict, variables: dict) -> bytes:
+    """An ``ssv:ParameterSet`` document with the values of ``parameters`` (bare names).
+
+    Parameters
+    ----------
+    name : str
+        Name of the parameter set (the instance name).
+    parameters : dict
+        FMU variable name → value (float, int, bool or str), as in ``Instance.parameters``.
+    variables : dict of str to Variable
+        The FMU's variables, for the declared types.
+    """
+    from lxml import etree
+
+    root = etree.Element(q("ssv", "ParameterSet"), nsmap={"ssv": NS["ssv"], "ssc": NS["ssc"]},
+                         version=SSP_VERSION, name=name)
+    params = etree.SubElement(root, q("ssv", "Parameters"))
+    for pname, value in parameters.items():
+        var_type = variables[pname].type
+        kind = "Integer" if var_type == "Enumeration" else var_type
+        parameter = etree.SubElement(params, q("ssv", "Parameter"), name=pname)
+        etree.SubElement(parameter, q("ssv", kind), value=_text(value))
+    return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
+
+
+def system_structure_xml(scenario, fmu_members: dict[Path, str], ssv_members: dict[str, str],
+                         connectors: str = "all") -> bytes:
+    """The ``SystemStructure.ssd`` document of a resolved scenario (see the module notes)."""
+    from lxml import etree
+
+    nsmap = {"ssd": NS["ssd"], "ssc": NS["ssc"], "qc": NS["qc"]}
+    root = etree.Element(q("ssd", "SystemStructureDescription"), nsmap=nsmap,
+                         version=SSP_VERSION, name=scenario.name)
+    if scenario.description:
+        root.set("description", scenario.description)
+    root.set("generationTool", "quadcosim export-ssp")
+    system = etree.SubElement(root, q("ssd", "System"), name=scenario.name)
+    elements = etree.SubElement(system, q("ssd", "Elements"))
+    connected_inputs = {c.target for c in scenario.connections}
+    units_used: dict[str, object] = {}
+    for inst in scenario.instances.values():
+        component = etree.SubElement(elements, q("ssd", "Component"), name=inst.name,
+                                     type=FMU_MIME_TYPE,
+                                     source=fmu_members[Path(inst.fmu_path).resolve()])
+        unit_definitions = {u.name: u for u in
+                            getattr(inst.model_description, "unitDefinitions", []) or []}
+        chosen = _connector_variables(inst, connected_inputs, connectors)
+        if chosen:
+            box = etree.SubElement(component, q("ssd", "Connectors"))
+            for kind, var in chosen:
+                connector = etree.SubElement(box, q("ssd", "Connector"), name=var.name,
+                                             kind=kind)
+                _type_element(connector, var, units_used, unit_definitions)
+        if inst.name in ssv_members:
+            bindings = etree.SubElement(component, q("ssd", "ParameterBindings"))
+            etree.SubElement(bindings, q("ssd", "ParameterBinding"),
+                             source=ssv_members[inst.name])
+    if scenario.connections:
+        box = etree.SubElement(system, q("ssd", "Connections"))
+        for c in scenario.connections:
+            etree.SubElement(box, q("ssd", "Connection"), startElement=c.source[0],
+                             startConnector=c.source[1], endElement=c.target[0],
+                             endConnector=c.target[1])
+    if units_used:
+        _units(etree.SubElement(root, q("ssd", "Units")), units_used)
+    experiment = etree.SubElement(root, q("ssd", "DefaultExperiment"),
+                                  startTime=format_real(scenario.start_time),
+                                  stopTime=format_real(scenario.stop_time))
+    annotations = etree.SubElement(experiment, q("ssd", "Annotations"))
+    _multirate(annotations, scenario)
+    _scenario_annotation(annotations, scenario)
+    return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
+
+
+def _check(document: bytes, kind: str, member: str) -> None:
+    from lxml import etree
+
+    errors = schema_errors(etree.fromstring(document), kind)
+    if errors:  # a bug in this exporter, or a name/description XML cannot hold
+        raise UserError(f"export-ssp: {member} is not valid against the SSP 1.0 schema "
+                        f"({errors[0]}; {len(errors)} error(s))")
+
+
+def export_ssp(scenario, out: str | Path, overrides=(), algorithm: str | None = None,
+               connectors: str = "all") -> Path:
+    """Write a scenario as an SSP 1.0 archive.
+
+    Parameters
+    ----------
+    scenario : Scenario, str or Path
+        A resolved scenario, or a scenario file (``.toml``, or ``.ssp`` to re-export).
+    out : str or Path
+        The ``.ssp`` file to write (replaced atomically if it exists).
+    overrides : sequence of str
+        ``inst.var=value`` / ``field=value`` applied when ``scenario`` is a file.
+    algorithm : str, optional
+        ``gauss-seidel`` or ``jacobi``, when ``scenario`` is a file.
+    connectors : str
+        ``all`` declares every input, output and parameter of each FMU as a connector;
+        ``connected`` leaves out the inputs that no connection feeds (FMPy 0.3.32's SSP
+        simulation wires such an input to the previous connection's source, see
+        docs/interop.md).
+
+    Returns
+    -------
+    Path
+        The written archive.
+
+    Raises
+    ------
+    UserError
+        Bad scenario, or an XML document that does not validate.
+    """
+    from quadcosim.orchestrator.scenario import Scenario, load_scenario
+
+    require_lxml("export-ssp")
+    if connectors not in CONNECTOR_MODES:
+        raise UserError(f"export-ssp: connectors: expected one of {', '.join(CONNECTOR_MODES)}, "
+                        f"got {connectors!r}")
+    if not isinstance(scenario, Scenario):
+        path = Path(scenario)
+        if path.suffix.lower() == ".ssp":
+            from .load import scenario_from_ssp
+
+            scenario = scenario_from_ssp(path, overrides, algorithm)
+        else:
+            scenario = load_scenario(path, overrides, algorithm)
+    elif overrides or algorithm:
+        raise UserError("export-ssp: overrides and algorithm apply to a scenario file")
+    out = Path(out)
+    fmu_members = _fmu_members(scenario)
+    ssv_members = {name: f"resources/{name}.ssv" for name, inst in scenario.instances.items()
+                   if inst.parameters}
+    documents: dict[str, bytes] = {}
+    for name, member in ssv_members.items():
+        inst = scenario.instances[name]
+        documents[member] = parameter_set_xml(name, inst.parameters, inst.variables)
+        _check(documents[member], "ssv", member)
+    ssd = system_structure_xml(scenario, fmu_members, ssv_members, connectors)
+    _check(ssd, "ssd", SSD_NAME)
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    handle, temporary = tempfile.mkstemp(prefix=f".{out.name}.", dir=out.parent)
+    os.close(handle)
+    try:
+        with zipfile.ZipFile(temporary, "w") as archive:
+            _write(archive, SSD_NAME, ssd, zipfile.ZIP_DEFLATED)
+            for member, document in documents.items():
+                _write(archive, member, document, zipfile.ZIP_DEFLATED)
+            for path, member in fmu_members.items():
+                # An FMU is already a zip: store it as it is.
+                _write(archive, member, path.read_bytes(), zipfile.ZIP_STORED)
+        os.chmod(temporary, 0o644)
+        os.replace(temporary, out)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+    return out
+
+
+def _write(archive: zipfile.ZipFile, member: str, data: bytes, compression: int) -> None:
+    info = zipfile.ZipInfo(member, date_time=_ZIP_DATE)
+    info.compress_type = compression
+    info.external_attr = 0o644 << 16
+    archive.writestr(info, data)
+
+
+__all__ = ["CONNECTOR_MODES", "export_ssp", "parameter_set_xml", "system_structure_xml"]
