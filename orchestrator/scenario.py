@@ -647,8 +647,8 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = (),
             raise UserError(f"{where}.variable: output {spec['variable']} is not connected, so "
                             f"manipulating it changes nothing")
         t = float(spec["time"])
-        if not start_time <= t <= stop_time:
-            raise UserError(f"{where}.time: {t} s is outside [{start_time}, {stop_time}] s")
+        if t < start_time:  # an event after the stop time never happens (a shortened run)
+            raise UserError(f"{where}.time: {t} s is before start_time = {start_time} s")
         value = float(spec.get("value", 0.0))
         if not math.isfinite(value):
             raise UserError(f"{where}.value: expected a finite number, got {value!r}")

@@ -143,3 +143,28 @@ def test_variants_are_the_paper_with_scaled_plant_inertia(project_fmus):
     assert plus.instances["plant"].parameters == by_set.instances["plant"].parameters
     assert plus.instances["hinf"].parameters == {"sample_time": 0.001}  # nominal inertia
     assert [e.time for e in plus.events] == [5.0, 15.0, 25.0]
+
+
+def test_fault_injection_lost_rotor_and_stuck_sensor(project_fmus, tmp_path):
+    """A lost rotor (rotor mode, rotor_efficiency_1 = 0 at 1 s) and a stuck height sensor
+    (the E-SSPC's z frozen at 1 s) change the run only from 1 s on."""
+    short = ["stop_time=2.0", "plant.rotor_mode=true"]
+    healthy = run(REPO / "scenarios" / "paper.toml", overrides=short, write=False)
+    faults = tmp_path / "faults.toml"
+    faults.write_text(f'extends = "{(REPO / "scenarios" / "paper.toml").as_posix()}"\n'
+                      'name = "faults"\n'
+                      "[[events]]\ntime = 1.0\nvariable = \"plant.rotor_efficiency_1\"\n"
+                      "action = \"set\"\nvalue = 0.0\n"
+                      "[[events]]\ntime = 1.0\nvariable = \"plant.z\"\naction = \"set\"\n"
+                      "value = 0.9\n")
+    rotor = run(faults, overrides=short, write=False)
+    assert rotor["plant.rotor_efficiency_1"][999] == 1.0
+    assert rotor["plant.rotor_efficiency_1"][1000] == 0.0
+    assert rotor["plant.rotor_thrust_1"][1001] == 0.0  # the lost rotor gives no thrust
+    assert rotor["plant.rotor_thrust_1"][999] > 0.0
+    # Before the faults the run is the healthy one; after them it is not.
+    before = slice(0, 1000)  # row 1000 (t = 1 s) already holds the E-SSPC output on z = 0.9
+    for name in ("plant.x", "plant.z", "mpc.U1"):
+        np.testing.assert_array_equal(rotor[name][before], healthy[name][before])
+    assert np.abs(rotor["plant.z"][1500:] - healthy["plant.z"][1500:]).max() > 1e-3
+    assert np.abs(rotor["mpc.U1"][1200:] - healthy["mpc.U1"][1200:]).max() > 1e-3
