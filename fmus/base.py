@@ -148,12 +148,15 @@ class QuadcosimSlave(Fmi2Slave):
         self.start_time = 0.0
         self.time = 0.0
         self.initialised = False
+        self.in_initialisation_mode = False
+        self._calculated_vrs = {vr for vr, v in enumerate(self._variables_by_vr)
+                                if v.causality in ("output", "calculatedParameter")}
         self.failure: str | None = None
 
     # -- variables --------------------------------------------------------------------
     def _register(self, var: Variable) -> None:
         vr = len(self._values)
-        self._values.append(var.start)
+        self._values.append(_ZERO[var.type] if var.start is None else var.start)
         self._vr[var.name] = vr
         self._variables_by_vr.append(var)
         self._vrs_by_type[var.type].add(vr)
@@ -183,6 +186,10 @@ class QuadcosimSlave(Fmi2Slave):
         if not self._vrs_by_type[kind].issuperset(vrs):
             self._wrong_type("Get", vrs, kind)
             return [_ZERO[kind]] * len(vrs)
+        if self.in_initialisation_mode and not self._calculated_vrs.isdisjoint(vrs):
+            # initial="calculated" values asked for in initialisation mode: compute them from
+            # the parameters and inputs set so far (exitInitializationMode does it again)
+            self._guard(self._compute_initial_values)
         values = self._values
         return [values[vr] for vr in vrs]
 
@@ -256,17 +263,24 @@ class QuadcosimSlave(Fmi2Slave):
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self.start_time = self.time = float(start_time)
 
+    def enter_initialization_mode(self):
+        self.in_initialisation_mode = True
+
     def exit_initialization_mode(self):
+        self.in_initialisation_mode = False
         if self.failure is not None:
             self._error(f"cannot initialise: {self.failure}")
             return
         self._guard(self._initialise)
 
-    def _initialise(self) -> None:
+    def _compute_initial_values(self) -> None:
         self._validate_parameters()
         self._setup()
         self._compute_calculated_parameters()
         self._initial_outputs()
+
+    def _initialise(self) -> None:
+        self._compute_initial_values()
         self.initialised = True
         self.log(f"initialised at t = {self.start_time} s", Fmi2Status.ok, "logEvents")
 

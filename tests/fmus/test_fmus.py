@@ -354,3 +354,22 @@ def test_cosimulated_loop_of_the_three_fmus_equals_the_in_process_loop(Instance,
     assert np.abs(np.array(rows) - expected).max() == 0.0
     for inst in (plant, mpc, hinf):
         inst.free()
+
+
+@pytest.mark.parametrize("name", FMU_NAMES)
+def test_outputs_can_be_read_in_initialisation_mode(Instance, fmus, name):
+    inst = Instance(fmus[name])
+    inst.fmu.setupExperiment(startTime=0.0)
+    inst.fmu.enterInitializationMode()
+    outputs = [v.name for v in inst.md.modelVariables
+               if v.causality in ("output", "calculatedParameter")]
+    if name == "QuadrotorPlant":
+        inst.set(z0=2.0)
+    before = inst.get(*outputs)
+    inst.fmu.exitInitializationMode()
+    assert before == inst.get(*outputs)  # the values initialisation settles on
+    assert all(math.isfinite(v) for v in before)
+    if name == "QuadrotorPlant":
+        assert inst.get("z", "hover_thrust") == [2.0, pytest.approx(0.74 * 9.81)]
+    assert inst.errors() == []
+    inst.free()
