@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 
 import jsonschema
@@ -77,8 +76,21 @@ def test_recording_a_connected_input_names_its_source(write_scenario):
         load_scenario(write_scenario(text))
 
 
-@pytest.mark.skipif(importlib.util.find_spec("pyarrow") is not None, reason="pyarrow present")
-def test_parquet_without_pyarrow_is_a_user_error(write_scenario, tmp_path):
+def test_parquet_table_equals_the_csv_table(write_scenario, tmp_path):
+    csv = run(write_scenario(BASE), out=tmp_path / "csv", plots=False, progress=False)
+    text = BASE + '    [record]\n    format = "parquet"\n'
+    pq = run(write_scenario(text, "pq.toml"), out=tmp_path / "pq", plots=False, progress=False)
+    time, columns = read_table(tmp_path / "pq" / "results.parquet")
+    np.testing.assert_array_equal(time, csv.time)
+    for name, values in csv.columns.items():
+        np.testing.assert_array_equal(columns[name], values)
+    assert pq.complete and not (tmp_path / "pq" / "results.parquet.partial").exists()
+
+
+def test_parquet_without_pyarrow_is_a_user_error(write_scenario, tmp_path, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "pyarrow", None)  # import pyarrow -> ImportError
     text = BASE + '    [record]\n    format = "parquet"\n'
     with pytest.raises(UserError, match="'parquet' needs pyarrow"):
         run(write_scenario(text), out=tmp_path / "pq")
