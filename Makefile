@@ -13,8 +13,13 @@ $(BIN)/.installed: pyproject.toml
 .PHONY: paper test bench install
 install: $(BIN)/.installed
 
+# The paper's scenario through the three FMUs (built on the way), nominal and with the plant's
+# inertia at +20 % and -20 %, then the linear stability report: results/ and results/report/.
 paper: $(BIN)/.installed
-	$(BIN)/quadcosim inprocess --json results/inprocess/metrics.json
+	$(BIN)/quadcosim run scenarios/paper.toml
+	$(BIN)/quadcosim run scenarios/paper-inertia-plus20.toml
+	$(BIN)/quadcosim run scenarios/paper-inertia-minus20.toml
+	$(BIN)/quadcosim report
 
 test: $(BIN)/.installed
 	$(BIN)/ruff check --output-format concise .
