@@ -1,0 +1,113 @@
+"""``quadcosim sweep``: a robustness campaign of many co-simulations on Dask.
+
+Examples::
+
+    quadcosim sweep scenarios/campaigns/paper-inertia.toml
+    quadcosim sweep --scenario scenarios/paper.toml --param 'plant.m=normal(std=0.02)' \\
+        --samples 50 --seed 3
+    quadcosim sweep scenarios/campaigns/paper-inertia.toml --scheduler tcp://10.0.0.5:8786
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("campaign", nargs="?", type=Path, default=None,
+                        help="campaign file (TOML, docs/campaigns.md); options below override it")
+    parser.add_argument("--scenario", type=Path, help="base scenario file")
+    parser.add_argument("--param", dest="params", action="append", default=[],
+                        metavar="NAME=KIND(k=v,...)",
+                        help="uncertain parameter, e.g. 'plant.Ixx=uniform(relative=0.2)', "
+                             "'plant.m=normal(std=0.02)', 'events[1].time=uniform(low=14,"
+                             "high=16)'; repeatable")
+    parser.add_argument("--samples", "-n", type=int, help="number of samples")
+    parser.add_argument("--sampling", choices=("lhs", "monte-carlo"),
+                        help="Latin hypercube (default) or Monte Carlo")
+    parser.add_argument("--seed", type=int, help="seed of the sampling (default 0)")
+    parser.add_argument("--metric", dest="metrics", action="append", default=[],
+                        metavar="NAME", help="metric to collect (repeatable; default the "
+                                             "headline metrics)")
+    parser.add_argument("--set", dest="overrides", action="append", default=[],
+                        metavar="INST.VAR=VALUE",
+                        help="fixed override of the base scenario in every sample; repeatable")
+    parser.add_argument("--out", type=Path, metavar="DIR",
+                        help="output folder (default: the campaign's 'out', else "
+                             "results/campaigns/<name>/)")
+    parser.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                        help="use an existing Dask scheduler (default: an embedded LocalCluster)")
+    parser.add_argument("--workers", type=int,
+                        help="workers of the embedded cluster (default: the CPU count)")
+    parser.add_argument("--allowed-failures", type=int, metavar="N",
+                        help="worker deaths a sample may cause before it is reported failed "
+                             "(default 0 on the embedded cluster, the scheduler's own setting "
+                             "on an existing one)")
+    parser.add_argument("--resume", action="store_true",
+                        help="keep the finished samples of --out and run the missing ones")
+    parser.add_argument("--retry-failed", action="store_true",
+                        help="with --resume, run the failed samples again too")
+    parser.add_argument("--force", action="store_true",
+                        help="discard an existing table in --out and start over")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
+
+
+def main(args: argparse.Namespace) -> int:
+    from quadcosim.errors import UserError
+
+    from .execute import prepare, run_campaign
+    from .spec import parse_distribution_option
+
+    for name, value in (("--samples", args.samples), ("--workers", args.workers)):
+        if value is not None and value <= 0:
+            raise UserError(f"{name}: expected an integer > 0, got {value}")
+    if args.allowed_failures is not None and args.allowed_failures < 0:
+        raise UserError(f"--allowed-failures: expected an integer >= 0, got "
+                        f"{args.allowed_failures}")
+    if args.retry_failed and not args.resume:
+        raise UserError("--retry-failed: only with --resume")
+    if args.resume and args.force:
+        raise UserError("--resume and --force exclude each other")
+    if args.campaign is None and args.scenario is None:
+        raise UserError("give a campaign file or --scenario with --param and --samples")
+    if args.scheduler is not None and args.workers is not None:
+        raise UserError("--workers sizes the embedded cluster; an existing --scheduler has "
+                        "its own workers")
+    from .spec import load_campaign
+
+    params = dict(parse_distribution_option(text) for text in args.params)
+    campaign = load_campaign(args.campaign, scenario=args.scenario, parameters=params,
+                             samples=args.samples, sampling=args.sampling, seed=args.seed,
+                             metrics=args.metrics or None, overrides=args.overrides)
+    out = args.out or campaign.out or Path("results") / "campaigns" / campaign.name
+    plan = prepare(campaign)
+    result = run_campaign(plan, out, scheduler=args.scheduler, n_workers=args.workers,
+                          allowed_failures=args.allowed_failures, resume=args.resume,
+                          force=args.force, retry_failed=args.retry_failed,
+                          progress=not args.no_progress and sys.stderr.isatty(),
+                          plots=not args.no_plots)
+    print(format_summary(result.summary))
+    print(f"results in {out}/: {', '.join(result.files)}")
+    return 0
+
+
+def format_summary(summary: dict) -> str:
+    """A short text table of the campaign's metric percentiles and failures."""
+    lines = [f"campaign {summary['campaign']}: {summary['ok']} ok, {summary['failed']} failed "
+             f"of {summary['samples']} ({summary['sampling']}, seed {summary['seed']})"]
+    run = summary["run"]
+    if run["this_call_samples"]:
+        rate = run["samples_per_minute"]
+        lines.append(f"ran {run['this_call_samples']} samples on {run['workers']} workers in "
+                     f"{run['wall_time_s']:.1f} s ({rate:.1f} samples/min)")
+    lines.append(f"{'metric':44s} {'p5':>11s} {'p50':>11s} {'p95':>11s} {'max':>11s}")
+    for name, stats in summary["metrics"].items():
+        cells = [stats.get(k) for k in ("p5", "p50", "p95", "max")]
+        lines.append(f"{name:44s} " + " ".join(f"{c:11.4g}" if c is not None else f"{'-':>11s}"
+                                               for c in cells))
+    for item in summary["failure_reasons"]:
+        lines.append(f"failed x{item['count']}: {item['reason']}")
+    return "\n".join(lines)

@@ -1,0 +1,205 @@
+"""The campaign's summary (``campaign.json``) and plots, from its table and trajectories."""
+
+from __future__ import annotations
+
+import math
+import os
+import shlex
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+from quadcosim.fileio import write_bytes_atomic, write_json_atomic
+
+from .execute import TRAJECTORIES_NAME, read_trajectories
+
+PERCENTILES = (5, 50, 95)
+WORST_PER_METRIC = 3
+MAX_SCATTER_METRICS = 6
+
+
+def _clean(value):
+    """JSON-safe: NaN and infinities become None."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def rerun_command(plan, row: dict) -> str:
+    """``quadcosim run SCENARIO --set ...`` that reproduces one sample as a single run."""
+    from .spec import Sample
+
+    campaign = plan.campaign
+    sample = Sample(row["sample"], {p.name: row[p.name] for p in campaign.parameters},
+                    row["key"])
+    scenario = os.path.relpath(campaign.scenario_path) \
+        if not campaign.scenario_path.is_absolute() else str(campaign.scenario_path)
+    parts = ["quadcosim", "run", scenario]
+    for item in [*campaign.overrides, *campaign.sample_overrides(sample)]:
+        parts += ["--set", item]
+    parts += ["--out", f"results/{campaign.name}-sample-{row['sample']}"]
+    return shlex.join(parts)
+
+
+def metric_statistics(values: np.ndarray) -> dict:
+    """p5, p50, p95, min, max, mean of the finite values, and how many were not finite."""
+    finite = values[np.isfinite(values)]
+    stats = {"n": int(finite.size), "non_finite": int(values.size - finite.size)}
+    if finite.size:
+        stats.update({f"p{q}": float(np.percentile(finite, q)) for q in PERCENTILES})
+        stats.update(min=float(finite.min()), max=float(finite.max()),
+                     mean=float(finite.mean()))
+    return stats
+
+
+def summarise(plan, result) -> dict:
+    """What ``campaign.json`` holds."""
+    campaign = plan.campaign
+    rows = result.rows
+    ok = [r for r in rows if r["status"] == "ok"]
+    failed = [r for r in rows if r["status"] != "ok"]
+    metrics = {}
+    worst = {}
+    for metric in campaign.metrics:
+        values = np.array([r[metric] for r in ok], dtype=float)
+        metrics[metric] = metric_statistics(values)
+        ranked = sorted((r for r in ok if math.isfinite(r[metric])),
+                        key=lambda r: r[metric], reverse=True)[:WORST_PER_METRIC]
+        worst[metric] = [{"sample": r["sample"], "key": r["key"], "value": r[metric],
+                          "parameters": {p.name: r[p.name] for p in campaign.parameters},
+                          "command": rerun_command(plan, r)} for r in ranked]
+    reasons = Counter(r["reason"] for r in failed)
+    return _json_ready({
+        "campaign": campaign.name, "source": campaign.source,
+        "scenario": str(campaign.scenario_path), "overrides": campaign.overrides,
+        "sampling": campaign.sampling, "seed": campaign.seed, "samples": campaign.samples,
+        "parameters": [p.describe() for p in campaign.parameters],
+        "finished": len(rows), "ok": len(ok), "failed": len(failed),
+        "failure_reasons": [{"reason": k, "count": v} for k, v in reasons.most_common()],
+        "failed_samples": [{"sample": r["sample"], "key": r["key"], "reason": r["reason"],
+                            "parameters": {p.name: r[p.name] for p in campaign.parameters},
+                            "command": rerun_command(plan, r)} for r in failed],
+        "metrics": metrics,
+        "worst": worst,
+        "run": {"this_call_samples": len(result.ran), "wall_time_s": result.wall_time_s,
+                "workers": result.workers,
+                "samples_per_minute": (60 * len(result.ran) / result.wall_time_s
+                                       if result.wall_time_s > 0 else None),
+                "mean_sample_wall_time_s": (float(np.mean([r["wall_time_s"] for r in ok]))
+                                            if ok else None)},
+    })
+
+
+def _json_ready(obj):
+    if isinstance(obj, dict):
+        return {k: _json_ready(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_json_ready(v) for v in obj]
+    return _clean(obj)
+
+
+def write_report(plan, result, plots: bool = True) -> tuple[dict, list[str]]:
+    """Write ``campaign.json`` (and the plots); return the summary and the file names."""
+    summary = summarise(plan, result)
+    files = []
+    if plots:
+        files += write_plots(plan, result)
+    summary["files"] = ["samples.csv", TRAJECTORIES_NAME, *files, "campaign.json"]
+    write_json_atomic(result.out_dir / "campaign.json", summary)
+    return summary, [*files, "campaign.json"]
+
+
+# --------------------------------------------------------------------------- plots
+
+def _save(fig, path: Path) -> str:
+    import io
+
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=110)
+    write_bytes_atomic(path, buffer.getvalue())
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    return path.name
+
+
+def write_plots(plan, result) -> list[str]:
+    """Histograms and ECDFs, metric vs parameter scatter, trajectory envelope."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    campaign = plan.campaign
+    ok = [r for r in result.rows if r["status"] == "ok"]
+    if not ok:
+        return []
+    files = []
+    metrics = campaign.metrics
+    fig, axes = plt.subplots(len(metrics), 2, figsize=(10, 2.4 * len(metrics)), squeeze=False)
+    for i, metric in enumerate(metrics):
+        values = np.array([r[metric] for r in ok], dtype=float)
+        values = values[np.isfinite(values)]
+        hist, ecdf = axes[i]
+        if values.size:
+            hist.hist(values, bins=min(30, max(5, values.size // 5)), color="C0")
+            x = np.sort(values)
+            ecdf.step(x, np.arange(1, x.size + 1) / x.size, where="post", color="C1")
+            for q in PERCENTILES:
+                ecdf.axvline(np.percentile(values, q), color="grey", lw=0.7, ls=":")
+        hist.set_ylabel("samples")
+        ecdf.set_ylabel("ECDF")
+        for ax in (hist, ecdf):
+            ax.set_xlabel(metric)
+            ax.grid(alpha=0.3)
+    fig.suptitle(f"{campaign.name}: {len(ok)} samples ({len(result.rows) - len(ok)} failed); "
+                 f"dotted: p5, p50, p95")
+    fig.tight_layout()
+    files.append(_save(fig, result.out_dir / "metrics.png"))
+
+    shown = metrics[:MAX_SCATTER_METRICS]
+    params = campaign.parameters
+    fig, axes = plt.subplots(len(shown), len(params),
+                             figsize=(3.2 * len(params), 2.4 * len(shown)), squeeze=False)
+    for i, metric in enumerate(shown):
+        for j, p in enumerate(params):
+            ax = axes[i][j]
+            ax.scatter([r[p.name] for r in ok], [r[metric] for r in ok], s=6, color="C0")
+            failed = [r for r in result.rows if r["status"] != "ok"]
+            for r in failed:
+                ax.axvline(r[p.name], color="C3", lw=0.6, alpha=0.6)
+            ax.axvline(p.nominal, color="grey", lw=0.7, ls="--")
+            if i == len(shown) - 1:
+                ax.set_xlabel(p.name)
+            if j == 0:
+                ax.set_ylabel(metric, fontsize=8)
+            ax.grid(alpha=0.3)
+    fig.suptitle("metric against each uncertain parameter (dashed: nominal, red: failed)")
+    fig.tight_layout()
+    files.append(_save(fig, result.out_dir / "metrics_vs_parameters.png"))
+
+    trajectories = read_trajectories(result.out_dir / TRAJECTORIES_NAME)
+    keys = {r["key"] for r in ok}
+    series = [t for k, t in trajectories.items() if k in keys and t.get("time")]
+    if series:
+        n = min(len(t["time"]) for t in series)
+        time_s = np.array(series[0]["time"][:n])
+        names = [a for a in ("x", "y", "z", "error") if all(a in t for t in series)]
+        fig, axes = plt.subplots(len(names), 1, figsize=(9, 2.2 * len(names)), sharex=True,
+                                 squeeze=False)
+        for ax, name in zip(axes[:, 0], names):
+            values = np.array([t[name][:n] for t in series])
+            ax.fill_between(time_s, values.min(0), values.max(0), color="C0", alpha=0.2,
+                            label="min–max")
+            ax.fill_between(time_s, np.percentile(values, 5, 0), np.percentile(values, 95, 0),
+                            color="C0", alpha=0.4, label="p5–p95")
+            ax.plot(time_s, np.median(values, 0), color="C0", lw=1, label="median")
+            ax.set_ylabel("3-D error (m)" if name == "error" else f"{name} (m)")
+            ax.grid(alpha=0.3)
+        axes[0, 0].legend(loc="upper left", fontsize=8)
+        axes[-1, 0].set_xlabel("time (s)")
+        fig.suptitle(f"{campaign.name}: envelope of {len(series)} position trajectories")
+        fig.tight_layout()
+        files.append(_save(fig, result.out_dir / "trajectory_envelope.png"))
+    return files

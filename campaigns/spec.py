@@ -1,0 +1,588 @@
+"""Campaign specification: what is sampled, how, and which metrics are kept.
+
+A campaign is a base scenario, a set of uncertain parameters with distributions, a sampling
+plan (Latin hypercube or Monte Carlo, seeded) and the tracking metrics to collect. It comes
+from a TOML campaign file (format in ``docs/campaigns.md``) and/or command-line options;
+:func:`load_campaign` validates it against the base scenario (which it loads, so the FMUs'
+model descriptions are checked) and every problem is a one-line :class:`UserError` naming the
+file and the field.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from quadcosim.errors import UserError
+
+SAMPLING_METHODS = ("lhs", "monte-carlo")
+DISTRIBUTIONS = {
+    # kind -> accepted keys; exactly one of the alternatives in each tuple group is needed
+    "uniform": ("low", "high", "relative", "delta"),
+    "normal": ("mean", "std", "relative_std"),
+}
+EVENT_FIELDS = ("time", "value", "duration")
+DEFAULT_SEED = 0
+DEFAULT_TRAJECTORY_RATE_HZ = 10.0
+_EVENT_NAME = re.compile(r"^events\[(\d+)\]\.(\w+)$")
+_CLI_DISTRIBUTION = re.compile(r"^\s*(\w+)\s*\((.*)\)\s*$")
+
+# Keys of quadcosim.models.metrics.tracking_metrics, flattened as "<group>.<key>"; a test
+# checks this list against a real run so that it cannot drift silently.
+POSITION_KEYS = ("rmse_3d_m", "max_3d_m", "rmse_x_m", "max_x_m", "rmse_y_m", "max_y_m",
+                 "rmse_z_m", "max_z_m", "final_error_m")
+ATTITUDE_KEYS = ("max_abs_error_after_2s_rad", "steady_state_error_phi_rad",
+                 "steady_state_error_theta_rad", "steady_state_error_psi_rad",
+                 # derived by the campaign: the largest disturbance peak of the run
+                 "peak_error_rad", "peak_error_deg")
+EFFORT_KEYS = ("integral_U1_squared_N2s", "integral_tau_squared_N2m2s")
+DISTURBANCE_KEYS = ("start_s", "value", "peak_rad", "peak_deg", "time_of_peak_s",
+                    "time_within_tolerance_s", "settling_time_2pct_s", "steady_state_error_rad")
+_DIST_AXIS = {"dist_tau_phi": "phi", "dist_tau_theta": "theta", "dist_tau_psi": "psi"}
+
+
+@dataclass(frozen=True)
+class UncertainParameter:
+    """One sampled quantity.
+
+    Attributes
+    ----------
+    name : str
+        ``instance.parameter`` (e.g. ``plant.Ixx``) or ``events[i].time|value|duration``
+        (``i`` in the order of the base scenario's ``events`` array after ``extends``).
+    distribution : str
+        ``uniform`` or ``normal``.
+    low, high : float
+        Bounds of a uniform distribution (SI units of the parameter).
+    mean, std : float
+        Mean and standard deviation of a normal distribution (SI units).
+    nominal : float
+        The base scenario's value.
+    """
+
+    name: str
+    distribution: str
+    nominal: float
+    low: float = math.nan
+    high: float = math.nan
+    mean: float = math.nan
+    std: float = math.nan
+
+    def transform(self, u: np.ndarray) -> np.ndarray:
+        """Map uniform variates ``u`` in (0, 1) to this distribution (inverse CDF)."""
+        if self.distribution == "uniform":
+            return self.low + (self.high - self.low) * u
+        from scipy.stats import norm
+
+        return self.mean + self.std * norm.ppf(u)
+
+    def describe(self) -> dict:
+        out = {"name": self.name, "distribution": self.distribution, "nominal": self.nominal}
+        if self.distribution == "uniform":
+            out.update(low=self.low, high=self.high)
+        else:
+            out.update(mean=self.mean, std=self.std)
+        return out
+
+
+@dataclass(frozen=True)
+class Sample:
+    """One point of the campaign: its index, parameter values and identity.
+
+    Attributes
+    ----------
+    index : int
+        0-based position in the sampling plan.
+    values : dict of str to float
+        Parameter name → sampled value (SI units).
+    key : str
+        Identity (SHA-256 prefix of index, values and seed): ``--resume`` skips a sample only
+        if the table holds a row with the same key.
+    test_action : str or None
+        Test-only fault injection (see ``worker.TEST_HOOKS_ENV``); never set from a file or
+        the command line.
+    """
+
+    index: int
+    values: dict
+    key: str
+    test_action: str | None = None
+
+
+@dataclass
+class Campaign:
+    """A validated campaign.
+
+    Attributes
+    ----------
+    name : str
+        Campaign name (default output folder ``results/campaigns/<name>/``).
+    scenario_path : Path
+        The base scenario file.
+    overrides : list of str
+        ``--set`` overrides applied to the base scenario in every sample.
+    parameters : list of UncertainParameter
+    samples : int
+        Number of samples.
+    sampling : str
+        ``lhs`` or ``monte-carlo``.
+    seed : int
+    metrics : list of str
+        Flattened metric names collected in the table (see :func:`metric_catalogue`).
+    trajectory_rate_hz : float
+        Rate at which each sample's position trajectory is kept for the envelope plot (Hz).
+    out : Path or None
+        Output folder from the file.
+    source : str
+        Where the campaign came from (file name or ``command line``), for messages.
+    """
+
+    name: str
+    scenario_path: Path
+    overrides: list[str]
+    parameters: list[UncertainParameter]
+    samples: int
+    sampling: str
+    seed: int
+    metrics: list[str]
+    trajectory_rate_hz: float = DEFAULT_TRAJECTORY_RATE_HZ
+    out: Path | None = None
+    source: str = "command line"
+    scenario: object = field(default=None, repr=False)  # the loaded base Scenario
+    events: list = field(default_factory=list, repr=False)  # base events, file order
+
+    def draw(self) -> list[Sample]:
+        """The sampling plan: ``samples`` points, reproducible from ``seed``."""
+        return draw_samples(self.parameters, self.samples, self.sampling, self.seed)
+
+    def sample_overrides(self, sample: Sample) -> list[str]:
+        """``--set`` strings that turn the base scenario into this sample."""
+        return sample_overrides(sample.values, self.events)
+
+
+# --------------------------------------------------------------------------- sampling
+
+def sample_key(index: int, values: dict, seed: int) -> str:
+    """Identity of a sample: SHA-256 (16 hex digits) of index, exact values and seed."""
+    text = json.dumps({"index": index, "seed": seed,
+                       "values": {k: float(v).hex() for k, v in sorted(values.items())}},
+                      sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def draw_samples(parameters: list[UncertainParameter], n: int, method: str,
+                 seed: int) -> list[Sample]:
+    """Draw ``n`` samples of ``parameters``.
+
+    Parameters
+    ----------
+    parameters : list of UncertainParameter
+    n : int
+        Number of samples (> 0).
+    method : str
+        ``lhs`` (scrambled Latin hypercube, :class:`scipy.stats.qmc.LatinHypercube`) or
+        ``monte-carlo`` (independent uniform variates of :func:`numpy.random.default_rng`).
+    seed : int
+        Seed of the generator: the same seed gives the same samples, bit for bit.
+
+    Returns
+    -------
+    list of Sample
+    """
+    d = len(parameters)
+    rng = np.random.default_rng(seed)
+    if d == 0:
+        u = np.empty((n, 0))
+    elif method == "lhs":
+        from scipy.stats import qmc
+
+        u = qmc.LatinHypercube(d=d, rng=rng).random(n)
+    else:
+        u = rng.random((n, d))
+    # keep the normal's inverse CDF finite
+    u = np.clip(u, 1e-12, 1.0 - 1e-12)
+    columns = [p.transform(u[:, j]) for j, p in enumerate(parameters)]
+    samples = []
+    for i in range(n):
+        values = {p.name: float(columns[j][i]) for j, p in enumerate(parameters)}
+        samples.append(Sample(i, values, sample_key(i, values, seed)))
+    return samples
+
+
+# --------------------------------------------------------------------------- overrides
+
+def toml_value(value) -> str:
+    """``value`` as a one-line TOML value (inline tables and arrays, exact floats)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "nan"
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+        return repr(value)  # shortest text that reads back as the same float
+    if isinstance(value, str):
+        return json.dumps(value)  # a TOML basic string: JSON's escapes are valid TOML
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{json.dumps(str(k))} = {toml_value(v)}"
+                               for k, v in value.items()) + "}"
+    raise TypeError(f"cannot write {type(value).__name__} as TOML")
+
+
+def toml_document(data: dict) -> str:
+    """A TOML document of ``data``, one top-level key per line (inline values)."""
+    return "".join(f"{json.dumps(str(k))} = {toml_value(v)}\n" for k, v in data.items())
+
+
+def sample_overrides(values: dict, events: list[dict]) -> list[str]:
+    """``--set`` strings for sampled ``values``.
+
+    Instance parameters become ``inst.var=value``; sampled event fields rewrite the whole
+    ``events`` array (``events=[{...}, ...]``), the only way ``--set`` can change an event.
+    """
+    overrides, new_events = [], None
+    for name, value in values.items():
+        match = _EVENT_NAME.match(name)
+        if match:
+            if new_events is None:
+                new_events = [dict(e) for e in events]
+            new_events[int(match.group(1))][match.group(2)] = float(value)
+        else:
+            overrides.append(f"{name}={toml_value(float(value))}")
+    if new_events is not None:
+        overrides.append(f"events={toml_value(new_events)}")
+    return overrides
+
+
+# --------------------------------------------------------------------------- metrics
+
+def disturbance_labels(events: list) -> list[str]:
+    """Labels ``phi``, ``psi``, ``phi#2`` … of the disturbance steps that the tracking
+    metrics measure (``set`` events on ``plant.dist_tau_*``), in time order."""
+    steps = sorted((e for e in events if e.action == "set" and e.variable[0] == "plant"
+                    and e.variable[1] in _DIST_AXIS), key=lambda e: e.time)
+    labels, seen = [], {}
+    for e in steps:
+        axis = _DIST_AXIS[e.variable[1]]
+        seen[axis] = seen.get(axis, 0) + 1
+        labels.append(axis if seen[axis] == 1 else f"{axis}#{seen[axis]}")
+    return labels
+
+
+def metric_catalogue(scenario) -> list[str]:
+    """Every flattened metric name a run of ``scenario`` (a loaded Scenario) can give."""
+    names = [f"position.{k}" for k in POSITION_KEYS]
+    names += [f"attitude.{k}" for k in ATTITUDE_KEYS]
+    names += [f"effort.{k}" for k in EFFORT_KEYS]
+    for label in disturbance_labels(scenario.events):
+        names += [f"disturbance.{label}.{k}" for k in DISTURBANCE_KEYS]
+    return names
+
+
+def default_metrics(scenario) -> list[str]:
+    """The headline metrics: position RMSE and maximum, attitude peaks, settling, effort."""
+    names = ["position.rmse_3d_m", "position.max_3d_m", "attitude.peak_error_deg"]
+    for label in disturbance_labels(scenario.events):
+        names += [f"disturbance.{label}.peak_deg", f"disturbance.{label}.settling_time_2pct_s"]
+    names += [f"effort.{k}" for k in EFFORT_KEYS]
+    return names
+
+
+def flatten_metrics(metrics: dict) -> dict[str, float]:
+    """``tracking_metrics`` output as flat ``group.key`` → float (see :func:`metric_catalogue`)."""
+    flat: dict[str, float] = {}
+    for group in ("position", "attitude", "effort"):
+        for key, value in metrics.get(group, {}).items():
+            if isinstance(value, (int, float)) and not isinstance(value, bool):
+                flat[f"{group}.{key}"] = float(value)
+    seen: dict[str, int] = {}
+    peaks = []
+    for response in metrics.get("disturbance_responses", []):
+        axis = response["axis"]
+        seen[axis] = seen.get(axis, 0) + 1
+        label = axis if seen[axis] == 1 else f"{axis}#{seen[axis]}"
+        for key in DISTURBANCE_KEYS:
+            flat[f"disturbance.{label}.{key}"] = float(response[key])
+        peaks.append(float(response["peak_rad"]))
+    peak = max(peaks) if peaks else math.nan
+    flat["attitude.peak_error_rad"] = peak
+    flat["attitude.peak_error_deg"] = math.degrees(peak)
+    return flat
+
+
+# --------------------------------------------------------------------------- loading
+
+def _number(value, where: str, positive: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) \
+            or not math.isfinite(value):
+        raise UserError(f"{where}: expected a finite number, got {value!r}")
+    if positive and value <= 0:
+        raise UserError(f"{where}: expected a number > 0, got {value!r}")
+    return float(value)
+
+
+def parse_distribution_option(text: str) -> tuple[str, dict]:
+    """``NAME=KIND(key=value, ...)`` of ``--param`` → (name, spec table)."""
+    name, sep, rest = text.partition("=")
+    match = _CLI_DISTRIBUTION.match(rest) if sep else None
+    if not name.strip() or match is None:
+        raise UserError(f"--param {text!r}: expected NAME=KIND(key=value, ...), e.g. "
+                        f"plant.Ixx=uniform(relative=0.2) or plant.m=normal(std=0.02)")
+    spec: dict = {"distribution": match.group(1)}
+    for item in filter(None, (s.strip() for s in match.group(2).split(","))):
+        key, eq, value = item.partition("=")
+        try:
+            spec[key.strip()] = float(value) if eq else None
+        except ValueError:
+            raise UserError(f"--param {text!r}: {key.strip()}: expected a number, got "
+                            f"{value.strip()!r}") from None
+        if not eq:
+            raise UserError(f"--param {text!r}: expected key=value, got {item!r}")
+    return name.strip(), spec
+
+
+def _nominal(name: str, scenario, events: list[dict], where: str) -> float:
+    match = _EVENT_NAME.match(name)
+    if match:
+        index, fld = int(match.group(1)), match.group(2)
+        if index >= len(events):
+            raise UserError(f"{where}: the base scenario has {len(events)} events "
+                            f"(events[0] … events[{len(events) - 1}])")
+        if fld not in EVENT_FIELDS:
+            raise UserError(f"{where}: unknown event field {fld!r} (expected one of: "
+                            f"{', '.join(EVENT_FIELDS)})")
+        return float(events[index].get(fld, 0.0))
+    inst_name, dot, var_name = name.partition(".")
+    if not dot or inst_name not in scenario.instances:
+        raise UserError(f"{where}: unknown parameter {name!r}: expected instance.parameter "
+                        f"(instances: {', '.join(scenario.instances)}) or events[i].time|value")
+    inst = scenario.instances[inst_name]
+    var = inst.variables.get(var_name)
+    settable = [v.name for v in inst.variables.values() if v.type == "Real"
+                and v.causality in ("parameter", "input") and v.variability != "constant"
+                and (inst_name, v.name) not in scenario.connected_inputs]
+    if var is None or var.name not in settable:
+        raise UserError(f"{where}: {name!r} is not a Real parameter or unconnected input of "
+                        f"{inst_name} (sampleable: {', '.join(settable)})")
+    return float(inst.parameters.get(var_name, var.start))
+
+
+def _parameter(name: str, spec, nominal: float, where: str) -> UncertainParameter:
+    if not isinstance(spec, dict):
+        raise UserError(f"{where}: expected a table with 'distribution' and its parameters")
+    kind = spec.get("distribution")
+    if kind not in DISTRIBUTIONS:
+        raise UserError(f"{where}.distribution: expected one of {', '.join(DISTRIBUTIONS)}, "
+                        f"got {kind!r}")
+    unknown = sorted(set(spec) - {"distribution", *DISTRIBUTIONS[kind]})
+    if unknown:
+        raise UserError(f"{where}: unknown key {unknown[0]!r} for a {kind} distribution "
+                        f"(expected: {', '.join(DISTRIBUTIONS[kind])})")
+    if kind == "uniform":
+        given = [k for k in ("relative", "delta") if k in spec]
+        bounds = [k for k in ("low", "high") if k in spec]
+        if len(given) + (1 if bounds else 0) != 1 or (bounds and len(bounds) != 2):
+            raise UserError(f"{where}: a uniform distribution needs either low and high, or "
+                            f"relative (nominal·(1 ± r)), or delta (nominal ± d)")
+        if "relative" in spec:
+            r = _number(spec["relative"], f"{where}.relative", positive=True)
+            if nominal == 0:
+                raise UserError(f"{where}.relative: the nominal value is 0; give low and high")
+            low, high = sorted((nominal * (1 - r), nominal * (1 + r)))
+        elif "delta" in spec:
+            d = _number(spec["delta"], f"{where}.delta", positive=True)
+            low, high = nominal - d, nominal + d
+        else:
+            low = _number(spec["low"], f"{where}.low")
+            high = _number(spec["high"], f"{where}.high")
+            if not low < high:
+                raise UserError(f"{where}: expected low < high, got low = {low}, high = {high}")
+        return UncertainParameter(name, kind, nominal, low=low, high=high)
+    mean = _number(spec.get("mean", nominal), f"{where}.mean")
+    if ("std" in spec) == ("relative_std" in spec):
+        raise UserError(f"{where}: a normal distribution needs exactly one of std or "
+                        f"relative_std")
+    if "std" in spec:
+        std = _number(spec["std"], f"{where}.std", positive=True)
+    else:
+        std = abs(mean) * _number(spec["relative_std"], f"{where}.relative_std", positive=True)
+        if std == 0:
+            raise UserError(f"{where}.relative_std: the mean is 0; give std")
+    return UncertainParameter(name, kind, nominal, mean=mean, std=std)
+
+
+def _read_campaign_file(path: Path) -> dict:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise UserError(f"{path}: campaign file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UserError(f"{path}: cannot read the campaign file ({exc})") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise UserError(f"{path}: TOML syntax error: {exc}") from None
+
+
+def _merged_events(scenario_path: Path, overrides: list[str]) -> list[dict]:
+    """The base scenario's ``events`` array (file order) after ``extends`` and ``--set``."""
+    data = merged_scenario_data(scenario_path)
+    for item in overrides:
+        name, _, value = item.partition("=")
+        if name.strip() == "events":
+            data["events"] = tomllib.loads(f"v = {value}")["v"]
+    return [dict(e) for e in data.get("events", [])]
+
+
+def merged_scenario_data(path: Path, chain: tuple = ()) -> dict:
+    """A scenario file's table with its ``extends`` chain merged (tables key by key, arrays
+    and values replaced: the orchestrator's rule, docs/scenarios.md)."""
+    path = Path(path)
+    if path.resolve() in chain:
+        raise UserError(f"{path}: extends: circular reference")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise UserError(f"{path}: cannot read the scenario ({exc})") from None
+    parent = data.pop("extends", None)
+    if parent is None:
+        return data
+    base = merged_scenario_data(path.parent / parent, chain + (path.resolve(),))
+
+    def merge(a: dict, b: dict) -> dict:
+        out = dict(a)
+        for k, v in b.items():
+            out[k] = merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) \
+                else v
+        return out
+
+    return merge(base, data)
+
+
+def load_campaign(path: str | Path | None = None, *, scenario: str | Path | None = None,
+                  parameters: dict | None = None, samples: int | None = None,
+                  sampling: str | None = None, seed: int | None = None,
+                  metrics: list[str] | None = None, overrides: list[str] | None = None,
+                  name: str | None = None) -> Campaign:
+    """Read and validate a campaign from a file and/or explicit values (which win).
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        Campaign TOML file (docs/campaigns.md).
+    scenario : str or Path, optional
+        Base scenario file (relative to the working directory).
+    parameters : dict, optional
+        Name → distribution table, added to (and replacing) the file's.
+    samples, sampling, seed, metrics, overrides, name
+        As in the file; ``overrides`` are appended to the file's.
+
+    Returns
+    -------
+    Campaign
+        With the base scenario loaded (FMUs built when needed) and every name checked.
+
+    Raises
+    ------
+    UserError
+        One line naming the file (or ``command line``) and the field.
+    """
+    data: dict = {}
+    source = "command line"
+    base_dir = Path.cwd()
+    if path is not None:
+        path = Path(path)
+        data = _read_campaign_file(path)
+        source = str(path)
+        base_dir = path.parent
+    allowed = {"name", "description", "scenario", "overrides", "samples", "sampling", "seed",
+               "metrics", "parameters", "trajectory_rate_hz", "out"}
+    unknown = sorted(set(data) - allowed)
+    if unknown:
+        raise UserError(f"{source}: {unknown[0]}: unknown field (expected one of: "
+                        f"{', '.join(sorted(allowed))})")
+
+    if scenario is not None:
+        scenario_path = Path(scenario)
+    elif "scenario" in data:
+        if not isinstance(data["scenario"], str):
+            raise UserError(f"{source}: scenario: expected a file name (relative to the "
+                            f"campaign file)")
+        scenario_path = Path(os.path.normpath(base_dir / data["scenario"]))
+    else:
+        raise UserError(f"{source}: scenario: no base scenario (give 'scenario' in the "
+                        f"campaign file or --scenario)")
+    if not scenario_path.is_file():
+        raise UserError(f"{source}: scenario: file not found: {scenario_path}")
+
+    file_overrides = data.get("overrides", [])
+    if not isinstance(file_overrides, list) or not all(isinstance(o, str)
+                                                       for o in file_overrides):
+        raise UserError(f"{source}: overrides: expected an array of 'inst.var=value' strings")
+    all_overrides = [*file_overrides, *(overrides or [])]
+
+    n = samples if samples is not None else data.get("samples")
+    if n is None:
+        raise UserError(f"{source}: samples: the number of samples is missing")
+    if isinstance(n, bool) or not isinstance(n, int) or n <= 0:
+        raise UserError(f"{source}: samples: expected an integer > 0, got {n!r}")
+    method = sampling if sampling is not None else data.get("sampling", "lhs")
+    if method not in SAMPLING_METHODS:
+        raise UserError(f"{source}: sampling: expected one of {', '.join(SAMPLING_METHODS)}, "
+                        f"got {method!r}")
+    the_seed = seed if seed is not None else data.get("seed", DEFAULT_SEED)
+    if isinstance(the_seed, bool) or not isinstance(the_seed, int) or the_seed < 0:
+        raise UserError(f"{source}: seed: expected an integer >= 0, got {the_seed!r}")
+    rate = data.get("trajectory_rate_hz", DEFAULT_TRAJECTORY_RATE_HZ)
+    rate = _number(rate, f"{source}: trajectory_rate_hz", positive=True)
+
+    from quadcosim.orchestrator.scenario import load_scenario
+
+    base = load_scenario(scenario_path, all_overrides)
+    events = _merged_events(scenario_path, all_overrides)
+
+    specs = dict(data.get("parameters", {}))
+    if not isinstance(specs, dict):
+        raise UserError(f"{source}: parameters: expected a table of name = {{distribution…}}")
+    specs.update(parameters or {})
+    uncertain = []
+    for pname, spec in specs.items():
+        where = f"{source}: parameters.{pname}" if pname not in (parameters or {}) \
+            else f"--param {pname}"
+        nominal = _nominal(pname, base, events, where)
+        uncertain.append(_parameter(pname, spec, nominal, where))
+    if not uncertain:
+        raise UserError(f"{source}: parameters: no uncertain parameter (add a "
+                        f"[parameters.\"plant.Ixx\"] table or --param)")
+
+    catalogue = metric_catalogue(base)
+    chosen = metrics if metrics else data.get("metrics", default_metrics(base))
+    if not isinstance(chosen, list) or not chosen:
+        raise UserError(f"{source}: metrics: expected a non-empty array of metric names")
+    for index, metric in enumerate(chosen):
+        if metric not in catalogue:
+            raise UserError(f"{source}: metrics[{index}]: unknown metric {metric!r} "
+                            f"(available: {', '.join(catalogue)})")
+
+    campaign_name = name or data.get("name") or (path.stem if path else scenario_path.stem)
+    if not isinstance(campaign_name, str) or not re.match(r"^[A-Za-z0-9_.+-]+$",
+                                                          campaign_name):
+        raise UserError(f"{source}: name: expected letters, digits, _ . + -, got "
+                        f"{campaign_name!r}")
+    out = Path(data["out"]) if isinstance(data.get("out"), str) else None
+    return Campaign(name=campaign_name, scenario_path=scenario_path, overrides=all_overrides,
+                    parameters=uncertain, samples=n, sampling=method, seed=the_seed,
+                    metrics=list(chosen), trajectory_rate_hz=rate, out=out, source=source,
+                    scenario=base, events=events)

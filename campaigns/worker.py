@@ -1,0 +1,185 @@
+"""What runs on a Dask worker: the FMU cache and one sample's co-simulation.
+
+A worker needs no shared filesystem with the driver. The FMUs travel once per worker inside
+:class:`FMUCachePlugin` (registered with ``Client.register_plugin``, so the scheduler also
+hands it to workers that join or restart later) and are written, named by their SHA-256,
+into the worker's own local directory. Each task carries the base scenario as data (its
+``extends`` chain already merged) and the sample's ``--set`` overrides; :func:`run_sample`
+writes the scenario into a private temporary folder with the instances pointing at the
+cached FMUs, runs it in memory and returns the metrics and a decimated trajectory. It never
+raises for a bad sample: the reason is returned, so one sample cannot stop the campaign.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import shutil
+import signal
+import socket
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from distributed.diagnostics.plugin import WorkerPlugin
+
+from quadcosim.fileio import write_bytes_atomic, write_text_atomic
+
+from .spec import flatten_metrics, toml_document
+
+PLUGIN_NAME = "quadcosim-fmu-cache"
+CACHE_FOLDER = "quadcosim-fmus"
+# Test-only fault injection: a Sample's test_action acts only when this variable is "1" in
+# the worker's environment, and test_action can only be set from Python (never from a
+# campaign file or the command line).
+TEST_HOOKS_ENV = "QUADCOSIM_CAMPAIGN_TEST_HOOKS"
+_ROUND_DECIMALS = 6  # trajectories are kept to 1 µm / 1 µs: enough for an envelope plot
+
+
+def sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def _cache_root(local_directory: str | None = None) -> Path:
+    if local_directory is None:
+        try:
+            from distributed import get_worker
+
+            local_directory = get_worker().local_directory
+        except ValueError:  # not on a worker (in-process use)
+            local_directory = tempfile.gettempdir()
+    return Path(local_directory) / CACHE_FOLDER
+
+
+def cache_fmus(bundle: dict[str, bytes], local_directory: str | None = None) -> Path:
+    """Write the FMUs of ``bundle`` (SHA-256 → bytes) into the cache; return the cache folder."""
+    root = _cache_root(local_directory)
+    for digest, data in bundle.items():
+        target = root / f"{digest}.fmu"
+        if not target.is_file() or target.stat().st_size != len(data):
+            if sha256(data) != digest:
+                raise ValueError(f"FMU bytes do not match their SHA-256 {digest}")
+            write_bytes_atomic(target, data)
+    return root
+
+
+class FMUCachePlugin(WorkerPlugin):
+    """Carries the campaign's FMUs to every worker (also ones that join or restart later).
+
+    Parameters
+    ----------
+    bundle : dict of str to bytes
+        SHA-256 hex digest → FMU file content.
+    """
+
+    idempotent = False  # a new campaign with other FMUs replaces the previous plugin
+
+    def __init__(self, bundle: dict[str, bytes]):
+        self.bundle = bundle
+
+    def setup(self, worker) -> None:
+        cache_fmus(self.bundle, worker.local_directory)
+
+
+def _decimated(time_s: np.ndarray, columns: dict, trajectory, rate_hz: float) -> dict:
+    """Positions and the 3-D position error at ``rate_hz`` (rounded, JSON-ready)."""
+    if time_s.size < 2:
+        return {}
+    every = max(1, int(round(1.0 / (rate_hz * float(time_s[1] - time_s[0])))))
+    idx = np.arange(0, time_s.size, every)
+    out = {"time": time_s[idx]}
+    for axis in "xyz":
+        out[axis] = columns[f"plant.{axis}"][idx]
+    if trajectory is not None:
+        ref = np.array([trajectory.evaluate(float(t)).position for t in out["time"]])
+        pos = np.stack([out[a] for a in "xyz"], axis=1)
+        out["error"] = np.linalg.norm(pos - ref, axis=1)
+    return {k: np.round(v, _ROUND_DECIMALS).tolist() for k, v in out.items()}
+
+
+def _test_hook(action: str | None) -> None:
+    if action is None:
+        return
+    if os.environ.get(TEST_HOOKS_ENV) != "1":
+        raise RuntimeError(f"test hook {action!r} requested but {TEST_HOOKS_ENV} is not 1")
+    if action == "kill-worker":
+        os.kill(os.getpid(), signal.SIGKILL)  # the worker process dies mid-task
+    raise RuntimeError(f"unknown test hook {action!r}")
+
+
+def run_sample(scenario_data: dict, fmus: dict[str, str], extra_files: dict[str, str],
+               overrides: list[str], sample: dict, trajectory_rate_hz: float) -> dict:
+    """Co-simulate one sample on this worker.
+
+    Parameters
+    ----------
+    scenario_data : dict
+        The base scenario's table, ``extends`` merged; instance ``fmu`` fields are replaced.
+    fmus : dict of str to str
+        Instance name → SHA-256 of its FMU (in the cache written by :class:`FMUCachePlugin`).
+    extra_files : dict of str to str
+        Relative path → text of files the scenario refers to (way-point tables).
+    overrides : list of str
+        ``--set`` strings: the campaign's fixed ones, then the sample's.
+    sample : dict
+        ``index``, ``key`` and optionally ``test_action`` of the sample.
+    trajectory_rate_hz : float
+        Rate of the returned trajectory (Hz).
+
+    Returns
+    -------
+    dict
+        ``index``, ``key``, ``status`` (``ok`` or ``failed``), ``reason``, ``metrics`` (flat
+        name → float), ``trajectory`` (lists), ``wall_time_s``, ``worker`` (host:pid).
+    """
+    start = time.perf_counter()
+    result = {"index": sample["index"], "key": sample["key"], "status": "failed",
+              "reason": "", "metrics": {}, "trajectory": {},
+              "worker": f"{socket.gethostname()}:{os.getpid()}"}
+    work = Path(tempfile.mkdtemp(prefix="quadcosim-sample-"))
+    try:
+        _test_hook(sample.get("test_action"))
+        from quadcosim.orchestrator.execution import reference_trajectory, run
+        from quadcosim.orchestrator.scenario import load_scenario
+
+        cache = _cache_root()
+        data = {k: v for k, v in scenario_data.items() if k not in ("out", "extends")}
+        data["instances"] = {name: dict(spec) for name, spec in data["instances"].items()}
+        for name, digest in fmus.items():
+            path = cache / f"{digest}.fmu"
+            if not path.is_file():
+                raise FileNotFoundError(f"FMU {digest[:12]}… of {name!r} is not in the worker's "
+                                        f"cache {cache} (FMUCachePlugin not registered?)")
+            data["instances"][name]["fmu"] = str(path)
+        for rel, text in extra_files.items():
+            write_text_atomic(work / rel, text)
+        scenario_file = work / "scenario.toml"
+        write_text_atomic(scenario_file, toml_document(data))
+        scenario = load_scenario(scenario_file, overrides)
+        outcome = run(scenario, write=False, progress=False, plots=False)
+        states = np.stack([outcome.columns[f"plant.{a}"] for a in
+                           ("x", "y", "z", "phi", "theta", "psi")])
+        if not np.all(np.isfinite(states)):
+            bad = int(np.argmax(~np.all(np.isfinite(states), axis=0)))
+            result["reason"] = f"diverged: non-finite plant state at t = {outcome.time[bad]:g} s"
+            return result
+        metrics = outcome.summary.get("metrics")
+        if metrics is None:
+            result["reason"] = f"no metrics: {outcome.summary.get('metrics_skipped')}"
+            return result
+        flat = flatten_metrics(metrics)
+        if not math.isfinite(flat.get("position.rmse_3d_m", math.nan)):
+            result["reason"] = "diverged: non-finite position error"
+            return result
+        trajectory = reference_trajectory(scenario, scenario.metrics.get("mpc", "mpc"))
+        result.update(status="ok", metrics=flat,
+                      trajectory=_decimated(outcome.time, outcome.columns, trajectory,
+                                            trajectory_rate_hz))
+    except Exception as exc:  # any failure of this sample is data, not a crash
+        result["reason"] = " ".join(f"{type(exc).__name__}: {exc}".split())
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+        result["wall_time_s"] = time.perf_counter() - start
+    return result
