@@ -282,7 +282,7 @@ def test_fmpy_ssp_simulation_against_ours(exported, monkeypatch, capsys):
     init_effect = {"position": gap_fmpy(position), "attitude": gap_fmpy(attitude),
                    "position after 1 s": gap_fmpy(position, slice(1000, 2000))}
     assert single_rate_effect == 0.0  # sampled-data FMU: same samples at any dividing step
-    assert 1e-4 < jacobi_effect < 5e-3  # one step of delay (measured 6.8e-4 m)
+    assert 1e-4 < jacobi_effect < 5e-3  # one step of delay (measured 6.0e-4 m)
     assert events_effect > 0.05  # the disturbance steps FMPy does not apply (0.071 m)
     assert init_effect["position"] > 1e-3  # zero initial connector values (0.028 m)
 
