@@ -516,7 +516,8 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = (),
     Parameters
     ----------
     path : str or Path
-        The TOML scenario file.
+        The TOML scenario file, or an SSP archive (``.ssp``) exported by ``quadcosim
+        export-ssp`` or another tool.
     overrides : sequence of str
         ``inst.var=value`` (a parameter or an unconnected input's start value) or
         ``field=value`` (a top-level field such as ``stop_time``), applied after ``extends``.
@@ -535,6 +536,10 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = (),
         One line naming the file and the field or line, and what was expected.
     """
     path = Path(path)
+    if path.suffix.lower() == ".ssp":  # an SSP archive (docs/interop.md)
+        from quadcosim.interop import scenario_from_ssp
+
+        return scenario_from_ssp(path, overrides, algorithm)
     data, sources = _read_with_extends(path)
     source = sources[0]
     _apply_overrides(data, list(overrides))

@@ -149,6 +149,20 @@ def test_round_trip_gives_the_same_scenario_and_the_same_run(exported):
         [e["event"] for e in a.summary["run"]["applied_events"]]
 
 
+def test_quadcosim_run_takes_the_archive_like_the_toml_file(exported, tmp_path):
+    from quadcosim.cli import main
+    from quadcosim.orchestrator.observers import read_table
+
+    assert main(["run", str(SHORT), "--out", str(tmp_path / "toml"), "--no-progress",
+                 "--no-plots"]) == 0
+    assert main(["run", str(exported["all"]), "--out", str(tmp_path / "ssp"), "--no-progress",
+                 "--no-plots"]) == 0
+    t_toml, toml = read_table(tmp_path / "toml" / "results.csv")
+    t_ssp, ssp = read_table(tmp_path / "ssp" / "results.csv")
+    assert np.array_equal(t_toml, t_ssp) and toml.keys() == ssp.keys()
+    assert all(np.array_equal(toml[c], ssp[c]) for c in toml)
+
+
 def test_import_takes_overrides_like_the_toml_loader(exported):
     from quadcosim.interop import scenario_from_ssp
 
@@ -344,6 +358,11 @@ def _expect_error(path: Path, *fragments: str, capsys=None) -> str:
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and err.startswith("quadcosim export-ssp: error: "), err
         assert not path.with_name("out.ssp").exists()
+        out = path.with_name("run-out")
+        assert main(["run", str(path), "--out", str(out), "--no-progress"]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and err.startswith("quadcosim run: error: "), err
+        assert "Traceback" not in err and not out.exists()
     return message
 
 
