@@ -7,6 +7,7 @@ and can write the metrics as JSON.
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
@@ -20,8 +21,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
     metrics, wall = {}, {}
-    for label, config in paper_variants().items():
+    variants = paper_variants()
+    for label, config in tqdm(variants.items(), total=len(variants), desc="in-process runs",
+                              unit="run", delay=1.0, file=sys.stderr):
         start = time.perf_counter()
         result = simulate(config)
         wall[label] = time.perf_counter() - start
