@@ -99,9 +99,9 @@ def format_summary(summary: dict) -> str:
     lines = [f"campaign {summary['campaign']}: {summary['ok']} ok, {summary['failed']} failed "
              f"of {summary['samples']} ({summary['sampling']}, seed {summary['seed']})"]
     run = summary["run"]
-    if run["this_call_samples"]:
+    if run["samples"]:
         rate = run["samples_per_minute"]
-        lines.append(f"ran {run['this_call_samples']} samples on {run['workers']} workers in "
+        lines.append(f"ran {run['samples']} samples on {run['workers']} workers in "
                      f"{run['wall_time_s']:.1f} s ({rate:.1f} samples/min)")
     lines.append(f"{'metric':44s} {'p5':>11s} {'p50':>11s} {'p95':>11s} {'max':>11s}")
     for name, stats in summary["metrics"].items():

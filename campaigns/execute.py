@@ -255,6 +255,17 @@ def _failure_reason(exc: BaseException) -> str:
     return " ".join(f"{type(exc).__name__}: {exc}".split())
 
 
+def _attribute_crashes(dask_scheduler, allowed_failures: int) -> None:
+    """Make a worker death count against the one sample that caused it.
+
+    ``allowed_failures`` is how often a task may be on a dying worker before it is
+    ``KilledWorker``. A worker-saturation of 1 sends a single-threaded worker only the task
+    it runs (dask's default 1.1 also queues a second one there, which would die with it).
+    """
+    dask_scheduler.allowed_failures = allowed_failures
+    dask_scheduler.WORKER_SATURATION = 1.0
+
+
 def run_campaign(plan: Plan, out_dir: str | Path, *, scheduler: str | None = None,
                  n_workers: int | None = None, allowed_failures: int | None = None,
                  resume: bool = False, force: bool = False, retry_failed: bool = False,
@@ -376,11 +387,10 @@ def _run_samples(plan: Plan, todo: list[Sample], table_path: Path, traj_path: Pa
             client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
         except OSError as exc:
             raise UserError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
-        if allowed_failures is not None:
-            def set_allowed_failures(dask_scheduler, n=allowed_failures):
-                dask_scheduler.allowed_failures = n
-
-            client.run_on_scheduler(set_allowed_failures)
+    if scheduler is None or allowed_failures is not None:
+        client.run_on_scheduler(_attribute_crashes,
+                                allowed_failures=0 if allowed_failures is None
+                                else allowed_failures)
     appender = TableAppender(table_path, columns)
     bar = tqdm(total=len(plan.samples), initial=already, desc=campaign.name, unit="sample",
                disable=not progress, dynamic_ncols=True)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import shlex
@@ -70,6 +71,12 @@ def summarise(plan, result) -> dict:
                           "parameters": {p.name: r[p.name] for p in campaign.parameters},
                           "command": rerun_command(plan, r)} for r in ranked]
     reasons = Counter(r["reason"] for r in failed)
+    this_run = {"samples": len(result.ran), "wall_time_s": result.wall_time_s,
+                "workers": result.workers,
+                "samples_per_minute": (60 * len(result.ran) / result.wall_time_s
+                                       if result.wall_time_s > 0 else None),
+                "mean_sample_wall_time_s": (float(np.mean([r["wall_time_s"] for r in ok]))
+                                            if ok else None)}
     return _json_ready({
         "campaign": campaign.name, "source": campaign.source,
         "scenario": str(campaign.scenario_path), "overrides": campaign.overrides,
@@ -82,13 +89,19 @@ def summarise(plan, result) -> dict:
                             "command": rerun_command(plan, r)} for r in failed],
         "metrics": metrics,
         "worst": worst,
-        "run": {"this_call_samples": len(result.ran), "wall_time_s": result.wall_time_s,
-                "workers": result.workers,
-                "samples_per_minute": (60 * len(result.ran) / result.wall_time_s
-                                       if result.wall_time_s > 0 else None),
-                "mean_sample_wall_time_s": (float(np.mean([r["wall_time_s"] for r in ok]))
-                                            if ok else None)},
+        "run": this_run,
+        "runs": [*_previous_runs(result.out_dir), this_run] if result.ran
+        else _previous_runs(result.out_dir),
     })
+
+
+def _previous_runs(out_dir: Path) -> list[dict]:
+    """The ``runs`` history of an existing ``campaign.json`` (a resumed campaign's earlier
+    calls), or []."""
+    try:
+        return list(json.loads((Path(out_dir) / "campaign.json").read_text()).get("runs", []))
+    except (OSError, ValueError):
+        return []
 
 
 def _json_ready(obj):
@@ -155,7 +168,7 @@ def write_plots(plan, result) -> list[str]:
             ax.grid(alpha=0.3)
     fig.suptitle(f"{campaign.name}: {len(ok)} samples ({len(result.rows) - len(ok)} failed); "
                  f"dotted: p5, p50, p95")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.4 / fig.get_figheight()))
     files.append(_save(fig, result.out_dir / "metrics.png"))
 
     shown = metrics[:MAX_SCATTER_METRICS]
@@ -176,7 +189,7 @@ def write_plots(plan, result) -> list[str]:
                 ax.set_ylabel(metric, fontsize=8)
             ax.grid(alpha=0.3)
     fig.suptitle("metric against each uncertain parameter (dashed: nominal, red: failed)")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.4 / fig.get_figheight()))
     files.append(_save(fig, result.out_dir / "metrics_vs_parameters.png"))
 
     trajectories = read_trajectories(result.out_dir / TRAJECTORIES_NAME)
@@ -186,20 +199,28 @@ def write_plots(plan, result) -> list[str]:
         n = min(len(t["time"]) for t in series)
         time_s = np.array(series[0]["time"][:n])
         names = [a for a in ("x", "y", "z", "error") if all(a in t for t in series)]
-        fig, axes = plt.subplots(len(names), 1, figsize=(9, 2.2 * len(names)), sharex=True,
+        # left: the signals; right: their spread about the median, which is often far too
+        # small to see on the left
+        fig, axes = plt.subplots(len(names), 2, figsize=(13, 2.2 * len(names)), sharex=True,
                                  squeeze=False)
-        for ax, name in zip(axes[:, 0], names):
+        for (ax, dev), name in zip(axes, names):
             values = np.array([t[name][:n] for t in series])
-            ax.fill_between(time_s, values.min(0), values.max(0), color="C0", alpha=0.2,
-                            label="min–max")
-            ax.fill_between(time_s, np.percentile(values, 5, 0), np.percentile(values, 95, 0),
-                            color="C0", alpha=0.4, label="p5–p95")
-            ax.plot(time_s, np.median(values, 0), color="C0", lw=1, label="median")
-            ax.set_ylabel("3-D error (m)" if name == "error" else f"{name} (m)")
-            ax.grid(alpha=0.3)
+            median = np.median(values, 0)
+            for target, shift in ((ax, 0.0), (dev, median)):
+                target.fill_between(time_s, values.min(0) - shift, values.max(0) - shift,
+                                    color="C0", alpha=0.2, label="min–max")
+                target.fill_between(time_s, np.percentile(values, 5, 0) - shift,
+                                    np.percentile(values, 95, 0) - shift, color="C0",
+                                    alpha=0.4, label="p5–p95")
+                target.grid(alpha=0.3)
+            ax.plot(time_s, median, color="C0", lw=1, label="median")
+            unit = "3-D error (m)" if name == "error" else f"{name} (m)"
+            ax.set_ylabel(unit)
+            dev.set_ylabel(f"{name} − median (m)")
         axes[0, 0].legend(loc="upper left", fontsize=8)
         axes[-1, 0].set_xlabel("time (s)")
+        axes[-1, 1].set_xlabel("time (s)")
         fig.suptitle(f"{campaign.name}: envelope of {len(series)} position trajectories")
-        fig.tight_layout()
+        fig.tight_layout(rect=(0, 0, 1, 1 - 0.4 / fig.get_figheight()))
         files.append(_save(fig, result.out_dir / "trajectory_envelope.png"))
     return files

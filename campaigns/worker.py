@@ -35,7 +35,9 @@ CACHE_FOLDER = "quadcosim-fmus"
 # the worker's environment, and test_action can only be set from Python (never from a
 # campaign file or the command line).
 TEST_HOOKS_ENV = "QUADCOSIM_CAMPAIGN_TEST_HOOKS"
-_ROUND_DECIMALS = 6  # trajectories are kept to 1 µm / 1 µs: enough for an envelope plot
+# Trajectories are kept to 1 nm / 1 ns: the spread between samples can be a few µm (the
+# paper's ±20 % inertia moves the position by ~10 µm), which a µm grid would hide.
+_ROUND_DECIMALS = 9
 
 
 def sha256(data: bytes) -> str:

@@ -75,10 +75,16 @@ def short_scenario(tmp_path, project_fmus) -> Path:
     return make_short_scenario(tmp_path / "scenario", project_fmus)
 
 
-def comparable(rows: list[dict]) -> list[dict]:
+def _comparable(rows: list[dict]) -> list[dict]:
     """Table rows without what legitimately differs between runs (timing, worker name)."""
     def exact(value):  # NaN == NaN here; floats compared bit for bit through their hex form
         return value.hex() if isinstance(value, float) else value
 
     return [{k: exact(v) for k, v in row.items() if k not in ("wall_time_s", "worker")}
             for row in rows]
+
+
+@pytest.fixture
+def comparable():
+    """``comparable(rows)``: rows without timing and worker name, floats as exact hex."""
+    return _comparable

@@ -5,10 +5,8 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 
 import pytest
-from conftest import comparable
 
 from quadcosim.campaigns.execute import TABLE_NAME, prepare, read_table, run_campaign
 from quadcosim.campaigns.spec import load_campaign, sample_key
@@ -63,16 +61,17 @@ def test_invalid_parameter_and_killed_worker_are_failed_samples(tmp_path, short_
         set(summary["files"])
 
 
-def test_hooks_do_nothing_but_fail_without_the_environment_variable():
+def test_hooks_do_nothing_but_fail_without_the_environment_variable(monkeypatch):
     from quadcosim.campaigns.worker import run_sample
 
-    assert os.environ.get(TEST_HOOKS_ENV) is None
+    monkeypatch.delenv(TEST_HOOKS_ENV, raising=False)
     outcome = run_sample({"instances": {}}, {}, {}, [], {"index": 0, "key": "k",
                                                          "test_action": "kill-worker"}, 10.0)
     assert outcome["status"] == "failed" and TEST_HOOKS_ENV in outcome["reason"]
 
 
-def test_resume_after_interrupt_runs_only_what_is_missing(tmp_path, short_scenario, cluster):
+def test_resume_after_interrupt_runs_only_what_is_missing(tmp_path, short_scenario, cluster,
+                                                         comparable):
     plan = prepare(campaign(short_scenario, samples=5))
     out = tmp_path / "out"
     written = []

@@ -13,7 +13,6 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import comparable
 
 from quadcosim.campaigns.execute import prepare, run_campaign
 from quadcosim.campaigns.spec import load_campaign
@@ -91,7 +90,8 @@ def loopback_cluster(tmp_path):
         stop(processes)
 
 
-def test_remote_cluster_equals_local_cluster(tmp_path, short_scenario, loopback_cluster):
+def test_remote_cluster_equals_local_cluster(tmp_path, short_scenario, loopback_cluster,
+                                             comparable):
     campaign = load_campaign(scenario=short_scenario, samples=5, seed=11, parameters={
         "plant.Ixx": {"distribution": "uniform", "relative": 0.2},
         "plant.m": {"distribution": "normal", "relative_std": 0.05},

@@ -1,0 +1,54 @@
+"""``quadcosim sweep``: bad input is one line and exit 2; a small campaign end to end, and
+its worst sample re-run as a single scenario from the emitted command line."""
+
+from __future__ import annotations
+
+import json
+import shlex
+
+import pytest
+
+from quadcosim.campaigns.execute import read_table
+from quadcosim.cli import main
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--param", "plant.Ixx=uniform(relative=0.2)", "--samples", "0"],
+     "--samples: expected an integer > 0"),
+    (["--param", "plant.Iyy=gamma(k=2)", "--samples", "2"], "expected one of uniform, normal"),
+    (["--param", "plant.Ixy=uniform(relative=0.2)", "--samples", "2"],
+     "'plant.Ixy' is not a Real parameter"),
+    (["--param", "plant.Ixx=uniform(relative=0.2)", "--samples", "2", "--metric", "rmse"],
+     "unknown metric 'rmse'"),
+])
+def test_bad_input_exits_2_with_one_line(short_scenario, capsys, args, message):
+    assert main(["sweep", "--scenario", str(short_scenario), *args]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("quadcosim sweep: error: ") and message in err
+    assert err.count("\n") == 1
+
+
+def test_sweep_end_to_end_and_rerun_of_the_worst_sample(tmp_path, short_scenario, capsys):
+    out = tmp_path / "sweep"
+    code = main(["sweep", "--scenario", str(short_scenario), "--samples", "3", "--seed", "9",
+                 "--param", "plant.Izz=uniform(relative=0.2)",
+                 "--param", "events[0].value=uniform(low=0.25,high=0.75)",
+                 "--sampling", "monte-carlo", "--workers", "1", "--out", str(out),
+                 "--no-plots", "--no-progress"])
+    printed = capsys.readouterr().out
+    assert code == 0, printed
+    assert "3 ok, 0 failed of 3 (monte-carlo, seed 9)" in printed
+    summary = json.loads((out / "campaign.json").read_text())
+    stats = summary["metrics"]["attitude.peak_error_deg"]
+    assert stats["p5"] <= stats["p50"] <= stats["p95"] <= stats["max"]
+    worst = summary["worst"]["disturbance.psi.peak_deg"][0]
+    _, rows = read_table(out / "samples.csv")
+    assert worst["value"] == max(r["disturbance.psi.peak_deg"] for r in rows)
+
+    argv = shlex.split(worst["command"])
+    assert argv[:2] == ["quadcosim", "run"]
+    argv[argv.index("--out") + 1] = str(tmp_path / "rerun")
+    assert main([*argv[1:], "--no-plots", "--no-progress"]) == 0
+    single = json.loads((tmp_path / "rerun" / "summary.json").read_text())
+    psi = next(r for r in single["metrics"]["disturbance_responses"] if r["axis"] == "psi")
+    assert psi["peak_deg"] == worst["value"]  # exactly the campaign's number
