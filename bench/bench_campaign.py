@@ -23,8 +23,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def bench_campaign(samples: int, stop_time: float):
-    third = stop_time / 4
-    events = [{"time": third * (i + 1), "variable": f"plant.dist_tau_{axis}", "action": "set",
+    quarter = stop_time / 4  # the three steps at 1/4, 2/4, 3/4 of the run
+    events = [{"time": quarter * (i + 1), "variable": f"plant.dist_tau_{axis}", "action": "set",
                "value": value} for i, (axis, value) in enumerate(
                    (("psi", 0.5), ("phi", 1.0), ("theta", 1.0)))]
     return load_campaign(

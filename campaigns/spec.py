@@ -268,11 +268,13 @@ def sample_overrides(values: dict, events: list[dict]) -> list[str]:
 
 # --------------------------------------------------------------------------- metrics
 
-def disturbance_labels(events: list) -> list[str]:
+def disturbance_labels(events: list, stop_time: float = math.inf) -> list[str]:
     """Labels ``phi``, ``psi``, ``phi#2`` … of the disturbance steps that the tracking
-    metrics measure (``set`` events on ``plant.dist_tau_*``), in time order."""
+    metrics measure (``set`` events on ``plant.dist_tau_*`` before ``stop_time`` (s)), in
+    time order."""
     steps = sorted((e for e in events if e.action == "set" and e.variable[0] == "plant"
-                    and e.variable[1] in _DIST_AXIS), key=lambda e: e.time)
+                    and e.variable[1] in _DIST_AXIS and e.time < stop_time),
+                   key=lambda e: e.time)
     labels, seen = [], {}
     for e in steps:
         axis = _DIST_AXIS[e.variable[1]]
@@ -286,7 +288,7 @@ def metric_catalogue(scenario) -> list[str]:
     names = [f"position.{k}" for k in POSITION_KEYS]
     names += [f"attitude.{k}" for k in ATTITUDE_KEYS]
     names += [f"effort.{k}" for k in EFFORT_KEYS]
-    for label in disturbance_labels(scenario.events):
+    for label in disturbance_labels(scenario.events, scenario.stop_time):
         names += [f"disturbance.{label}.{k}" for k in DISTURBANCE_KEYS]
     return names
 
@@ -294,7 +296,7 @@ def metric_catalogue(scenario) -> list[str]:
 def default_metrics(scenario) -> list[str]:
     """The headline metrics: position RMSE and maximum, attitude peaks, settling, effort."""
     names = ["position.rmse_3d_m", "position.max_3d_m", "attitude.peak_error_deg"]
-    for label in disturbance_labels(scenario.events):
+    for label in disturbance_labels(scenario.events, scenario.stop_time):
         names += [f"disturbance.{label}.peak_deg", f"disturbance.{label}.settling_time_2pct_s"]
     names += [f"effort.{k}" for k in EFFORT_KEYS]
     return names
@@ -526,6 +528,9 @@ def load_campaign(path: str | Path | None = None, *, scenario: str | Path | None
                         f"campaign file or --scenario)")
     if not scenario_path.is_file():
         raise UserError(f"{source}: scenario: file not found: {scenario_path}")
+    if scenario_path.suffix.lower() != ".toml":
+        raise UserError(f"{source}: scenario: {scenario_path}: a campaign's base scenario must "
+                        f"be a TOML scenario file (docs/scenarios.md)")
 
     file_overrides = data.get("overrides", [])
     if not isinstance(file_overrides, list) or not all(isinstance(o, str)

@@ -146,3 +146,17 @@ def test_metric_catalogue_matches_a_real_run(short_scenario):
     assert sorted(flat) == sorted(metric_catalogue(scenario))
     assert flat["attitude.peak_error_deg"] == max(flat["disturbance.psi.peak_deg"],
                                                   flat["disturbance.phi.peak_deg"])
+
+
+def test_disturbances_after_the_stop_time_have_no_metrics(short_scenario):
+    campaign = load_campaign(scenario=short_scenario, parameters=INERTIA, samples=2,
+                             overrides=["stop_time=0.8"])
+    assert "disturbance.psi.peak_deg" in campaign.metrics
+    assert not any(m.startswith("disturbance.phi.") for m in campaign.metrics)
+
+
+def test_base_scenario_must_be_toml(tmp_path):
+    archive = tmp_path / "paper.ssp"
+    archive.write_bytes(b"PK")
+    with pytest.raises(UserError, match="must be a TOML scenario file"):
+        load_campaign(scenario=archive, parameters=INERTIA, samples=2)
