@@ -123,15 +123,24 @@ static int category_enabled(const Shim *s, fmi2String category) {
     return 0;
 }
 
-/* pythonfmu passes its messages as the format string without arguments, so they are
- * forwarded verbatim through "%s" (a '%' in a message is not a conversion). */
+/* pythonfmu passes its messages as the format string without arguments. They are forwarded
+ * as a format string without arguments too, with every '%' doubled: a printf-style logger
+ * prints the text unchanged, and a logger that cannot take variadic arguments (ctypes
+ * callbacks, FMPy's) still receives the text itself rather than a bare "%s". */
 static void shim_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
                         fmi2String category, fmi2String message, ...) {
     Shim *s = (Shim *)env;
+    char escaped[4096];
+    size_t j = 0;
     if (status > s->worst) s->worst = status;
-    if (s->environment.logger && (status >= fmi2Warning || category_enabled(s, category)))
-        s->environment.logger(s->environment.componentEnvironment, name, status, category, "%s",
-                              message);
+    if (!s->environment.logger || (status < fmi2Warning && !category_enabled(s, category)))
+        return;
+    for (size_t i = 0; message && message[i] && j + 2 < sizeof escaped; i++) {
+        if (message[i] == '%') escaped[j++] = '%';
+        escaped[j++] = message[i];
+    }
+    escaped[j] = '\0';
+    s->environment.logger(s->environment.componentEnvironment, name, status, category, escaped);
 }
 
 static fmi2Status result(Shim *s, fmi2Status status) {

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from ctypes import byref
-
 import pytest
 from fmpy import calloc as _calloc
 from fmpy import extract, read_model_description
@@ -15,7 +13,6 @@ from fmpy.fmi2 import (
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
 )
-from fmpy.logging import addLoggerProxy
 
 from quadcosim.fmus.build import build_all
 
@@ -35,13 +32,13 @@ class Instance:
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=unzipped or extract(str(path)),
                              modelIdentifier=self.md.coSimulation.modelIdentifier,
                              instanceName=name)
-        # keep the messages for assertions instead of printing them (FMPy's logger proxy
-        # formats the printf-style message before calling back into Python)
+        # keep this instance's messages for assertions instead of printing them (not through
+        # FMPy's logger proxy: it routes every instance to the last registered callback; the
+        # status shim sends each message as a ready string)
         self.callbacks = fmi2CallbackFunctions()
         self.callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
         self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(_calloc)
         self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(_free)
-        addLoggerProxy(byref(self.callbacks))
         self.fmu.instantiate(loggingOn=False, callbacks=self.callbacks)
 
     def _log(self, env, instance, status, category, message):
