@@ -15,6 +15,8 @@ from quadcosim.cli import main as quadcosim
 from quadcosim.orchestrator import SimulationError, run
 from quadcosim.orchestrator.observers import read_table
 
+from .conftest import REPO
+
 GOOD = """
     stop_time = 1.0
     step = 0.01
@@ -159,3 +161,12 @@ def test_fmu_failing_mid_run_keeps_partial_results(mode, capsys, write_scenario,
         with pytest.raises(SimulationError) as info:
             run(scenario, write=False)
         assert not info.value.result.complete and info.value.result.time.size == 50
+
+
+def test_a_bad_parameter_of_a_project_fmu_names_the_fmus_reason(capsys, project_fmus, out_dir):
+    """The FMU's own message (through the status shim) reaches the one-line error."""
+    code, err = run_cli(capsys, REPO / "scenarios" / "paper.toml", out_dir, "--set",
+                        "plant.Ixx=-0.004", "--set", "stop_time=0.4")
+    assert code == 2 and err.count("\n") == 1, err
+    assert "instance 'plant': fmi2ExitInitializationMode returned fmi2Error" in err
+    assert "parameter 'Ixx' must be a finite number > 0, got -0.004" in err
