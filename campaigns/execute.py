@@ -404,7 +404,12 @@ def _run_samples(plan: Plan, todo: list[Sample], table_path: Path, traj_path: Pa
         by_key = {}
         start = time.perf_counter()
         run_id = uuid.uuid4().hex[:8]
-        for sample in todo:
+        pending = iter(todo)
+
+        def submit_next() -> bool:
+            sample = next(pending, None)
+            if sample is None:
+                return False
             task = {"index": sample.index, "key": sample.key}
             if sample.test_action is not None:
                 task["test_action"] = sample.test_action
@@ -416,7 +421,25 @@ def _run_samples(plan: Plan, todo: list[Sample], table_path: Path, traj_path: Pa
                                    retries=0)
             by_key[future.key] = sample
             futures.append(future)
-        for future in as_completed(futures):
+            running.add(future)
+            return True
+
+        # At most one sample per worker thread is in flight, so that a worker never holds a
+        # second sample that would die with it if the first one crashes it (dask queues
+        # only "root-ish" task groups on the scheduler; these one-task groups would all be
+        # sent to the workers at once). The window follows workers that leave or join.
+        running = as_completed()
+        finished = 0
+
+        def fill() -> None:
+            window = max(1, sum(client.nthreads().values()))
+            while len(futures) - finished < window and submit_next():
+                pass
+
+        fill()
+        for future in running:
+            finished += 1
+            fill()
             sample = by_key[future.key]
             if future.status == "finished":
                 outcome = future.result()

@@ -105,3 +105,4 @@ def test_resume_after_interrupt_runs_only_what_is_missing(tmp_path, short_scenar
 
     again = run_campaign(plan, out, scheduler=cluster, progress=False, resume=True, plots=False)
     assert again.ran == [] and comparable(again.rows) == comparable(resumed.rows)
+
