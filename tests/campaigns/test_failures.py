@@ -50,6 +50,7 @@ def test_invalid_parameter_and_killed_worker_are_failed_samples(tmp_path, short_
     assert status == {0: "ok", 1: "failed", 2: "ok", 3: "failed", 4: "ok", 5: "ok"}
     reasons = {r["sample"]: r["reason"] for r in result.rows}
     assert "fmi2Error" in reasons[1] and "plant" in reasons[1]
+    assert "parameter 'Ixx' must be a finite number > 0, got -0.004" in reasons[1]
     assert reasons[3].startswith("worker died while running the sample")
     assert result.failed == 2 and sorted(result.ran) == list(range(6))
     summary = json.loads((tmp_path / "out" / "campaign.json").read_text())
