@@ -27,6 +27,12 @@ from quadcosim.errors import UserError
 
 from .scenario import Instance
 
+#: Set once any instance in this process returned fmi2Fatal. The standard then allows no
+#: further call into that FMU, and a pythonfmu FMU leaves the shared interpreter damaged after
+#: the Python exception behind it: the command line ends the process without the interpreter's
+#: own clean-up (which can then abort) once every result file is written (quadcosim.cli).
+FATAL_IN_PROCESS = False
+
 STATUS_NAMES = ("fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending")
 MAX_KEPT_MESSAGES = 200
 
@@ -105,6 +111,9 @@ class Slave:
             return
         self.failed = True
         self.fatal = status == 4
+        if self.fatal:
+            global FATAL_IN_PROCESS
+            FATAL_IN_PROCESS = True
         at = f" at t = {time:.6g} s" if time is not None else ""
         raise SimulationError(f"{self.instance.fmu_path}: instance {self.name!r}: {function}{at} "
                               f"returned {STATUS_NAMES[status] if status < 6 else status}"

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from .errors import UserError
@@ -66,5 +67,21 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
+def console_main() -> None:
+    """Entry point of the ``quadcosim`` script and ``python -m quadcosim``.
+
+    After an FMU returned fmi2Fatal the process ends at once (files written, streams
+    flushed) instead of through the interpreter's clean-up, which a failed pythonfmu FMU can
+    crash; see ``quadcosim.orchestrator.slave.FATAL_IN_PROCESS``.
+    """
+    code = main()
+    slave = sys.modules.get("quadcosim.orchestrator.slave")
+    if slave is not None and slave.FATAL_IN_PROCESS:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    console_main()
