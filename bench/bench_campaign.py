@@ -17,7 +17,8 @@ import time
 from pathlib import Path
 
 from quadcosim.campaigns.execute import prepare, run_campaign
-from quadcosim.campaigns.spec import load_campaign, toml_value
+from quadcosim.campaigns.spec import load_campaign
+from quadcosim.orchestrator.scenario import toml_value
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from quadcosim.errors import UserError
+from quadcosim.orchestrator.scenario import toml_value
 
 SAMPLING_METHODS = ("lhs", "monte-carlo")
 DISTRIBUTIONS = {
@@ -218,33 +219,6 @@ def draw_samples(parameters: list[UncertainParameter], n: int, method: str,
 
 
 # --------------------------------------------------------------------------- overrides
-
-def toml_value(value) -> str:
-    """``value`` as a one-line TOML value (inline tables and arrays, exact floats)."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        if math.isnan(value):
-            return "nan"
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-        return repr(value)  # shortest text that reads back as the same float
-    if isinstance(value, str):
-        return json.dumps(value)  # a TOML basic string: JSON's escapes are valid TOML
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(toml_value(v) for v in value) + "]"
-    if isinstance(value, dict):
-        return "{" + ", ".join(f"{json.dumps(str(k))} = {toml_value(v)}"
-                               for k, v in value.items()) + "}"
-    raise TypeError(f"cannot write {type(value).__name__} as TOML")
-
-
-def toml_document(data: dict) -> str:
-    """A TOML document of ``data``, one top-level key per line (inline values)."""
-    return "".join(f"{json.dumps(str(k))} = {toml_value(v)}\n" for k, v in data.items())
-
 
 def sample_overrides(values: dict, events: list[dict]) -> list[str]:
     """``--set`` strings for sampled ``values``.

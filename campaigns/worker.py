@@ -26,8 +26,9 @@ import numpy as np
 from distributed.diagnostics.plugin import WorkerPlugin
 
 from quadcosim.fileio import write_bytes_atomic, write_text_atomic
+from quadcosim.orchestrator.scenario import toml_document
 
-from .spec import flatten_metrics, toml_document
+from .spec import flatten_metrics
 
 PLUGIN_NAME = "quadcosim-fmu-cache"
 CACHE_FOLDER = "quadcosim-fmus"

@@ -26,6 +26,7 @@ from pathlib import Path
 from urllib.parse import unquote, urlparse
 
 from quadcosim.errors import UserError
+from quadcosim.orchestrator.scenario import toml_document
 
 from .common import (
     FMU_MIME_TYPE,
@@ -415,29 +416,6 @@ def ssp_table(path: str | Path, extract_to: str | Path | None = None) -> tuple[d
 
 # --------------------------------------------------------------------------- to a Scenario
 
-def _toml_value(value) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        return repr(value) if math.isfinite(value) else ("nan" if value != value else
-                                                         ("inf" if value > 0 else "-inf"))
-    if isinstance(value, str):
-        return json.dumps(value)  # JSON string escapes are valid TOML basic-string escapes
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    if isinstance(value, dict):
-        return "{" + ", ".join(f"{json.dumps(str(k))} = {_toml_value(v)}"
-                               for k, v in value.items()) + "}"
-    raise TypeError(f"cannot write {type(value).__name__} as TOML")
-
-
-def to_toml(data: dict) -> str:
-    """A scenario table as TOML text (every value on one ``key = value`` line)."""
-    return "".join(f"{json.dumps(key)} = {_toml_value(value)}\n" for key, value in data.items())
-
-
 def scenario_from_ssp(path: str | Path, overrides=(), algorithm: str | None = None,
                       extract_to: str | Path | None = None):
     """Read an SSP archive as the orchestrator's :class:`Scenario`.
@@ -477,7 +455,7 @@ def scenario_from_ssp(path: str | Path, overrides=(), algorithm: str | None = No
     data, labels = ssp_table(path, extract_to)
     with tempfile.TemporaryDirectory(prefix="quadcosim-ssp-") as tmp:
         table = Path(tmp) / f"{data['name']}.toml"
-        table.write_text(to_toml(data), encoding="utf-8")
+        table.write_text(toml_document(data), encoding="utf-8")
         try:
             scenario = load_scenario(table, list(overrides), algorithm)
         except UserError as exc:
@@ -492,4 +470,4 @@ def scenario_from_ssp(path: str | Path, overrides=(), algorithm: str | None = No
     return scenario
 
 
-__all__ = ["scenario_from_ssp", "ssp_table", "to_toml"]
+__all__ = ["scenario_from_ssp", "ssp_table"]

@@ -688,5 +688,36 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = (),
         overrides=list(overrides))
 
 
+# --------------------------------------------------------------------------- writing TOML
+
+def toml_value(value) -> str:
+    """``value`` as a one-line TOML value (inline tables and arrays, exact floats)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "nan"
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+        return repr(value)  # shortest text that reads back as the same float
+    if isinstance(value, str):
+        return json.dumps(value)  # a TOML basic string: JSON's escapes are valid TOML
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{json.dumps(str(k))} = {toml_value(v)}"
+                               for k, v in value.items()) + "}"
+    raise TypeError(f"cannot write {type(value).__name__} as TOML")
+
+
+def toml_document(data: dict) -> str:
+    """A TOML document of ``data``, one top-level key per line (inline values): how a scenario
+    built in memory (a campaign sample, an imported SSP system) reaches :func:`load_scenario`."""
+    return "".join(f"{json.dumps(str(k))} = {toml_value(v)}\n" for k, v in data.items())
+
+
 __all__ = ["ALGORITHMS", "Connection", "EVENT_ACTIONS", "EventSpec", "Instance", "PROJECT_FMUS",
-           "Scenario", "Variable", "load_scenario", "project_fmu_dir", "read_fmu"]
+           "Scenario", "Variable", "load_scenario", "project_fmu_dir", "read_fmu",
+           "toml_document", "toml_value"]

@@ -15,9 +15,9 @@ from quadcosim.campaigns.spec import (
     parse_distribution_option,
     sample_key,
     sample_overrides,
-    toml_document,
 )
 from quadcosim.errors import UserError
+from quadcosim.orchestrator.scenario import toml_document
 
 INERTIA = {"plant.Ixx": {"distribution": "uniform", "relative": 0.2}}
 
