@@ -69,7 +69,7 @@ class Plan:
 
 def prepare(campaign: Campaign) -> Plan:
     """Read the FMUs and the scenario into memory and draw the samples."""
-    from .spec import merged_scenario_data
+    from quadcosim.orchestrator.scenario import merged_scenario_data
 
     data = merged_scenario_data(campaign.scenario_path)
     fmus, bundle = {}, {}

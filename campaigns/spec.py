@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from quadcosim.errors import UserError
-from quadcosim.orchestrator.scenario import toml_value
+from quadcosim.orchestrator.scenario import merged_scenario_data, toml_value
 
 SAMPLING_METHODS = ("lhs", "monte-carlo")
 DISTRIBUTIONS = {
@@ -420,31 +420,6 @@ def _merged_events(scenario_path: Path, overrides: list[str]) -> list[dict]:
         if name.strip() == "events":
             data["events"] = tomllib.loads(f"v = {value}")["v"]
     return [dict(e) for e in data.get("events", [])]
-
-
-def merged_scenario_data(path: Path, chain: tuple = ()) -> dict:
-    """A scenario file's table with its ``extends`` chain merged (tables key by key, arrays
-    and values replaced: the orchestrator's rule, docs/scenarios.md)."""
-    path = Path(path)
-    if path.resolve() in chain:
-        raise UserError(f"{path}: extends: circular reference")
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise UserError(f"{path}: cannot read the scenario ({exc})") from None
-    parent = data.pop("extends", None)
-    if parent is None:
-        return data
-    base = merged_scenario_data(path.parent / parent, chain + (path.resolve(),))
-
-    def merge(a: dict, b: dict) -> dict:
-        out = dict(a)
-        for k, v in b.items():
-            out[k] = merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) \
-                else v
-        return out
-
-    return merge(base, data)
 
 
 def load_campaign(path: str | Path | None = None, *, scenario: str | Path | None = None,

@@ -251,6 +251,13 @@ def _read_with_extends(path: Path, chain: tuple[Path, ...] = ()) -> tuple[dict, 
     return _deep_merge(parent, data), [source, *parent_sources]
 
 
+def merged_scenario_data(path: str | Path) -> dict:
+    """A scenario file's table with its ``extends`` chain merged (the rule of
+    docs/scenarios.md), before overrides, validation and resolution: for tools that build
+    scenarios from a file (campaigns)."""
+    return _read_with_extends(Path(path))[0]
+
+
 def _parse_literal(text: str):
     """A --set value as TOML would read it (number, boolean, quoted string), else a string."""
     try:
@@ -719,5 +726,5 @@ def toml_document(data: dict) -> str:
 
 
 __all__ = ["ALGORITHMS", "Connection", "EVENT_ACTIONS", "EventSpec", "Instance", "PROJECT_FMUS",
-           "Scenario", "Variable", "load_scenario", "project_fmu_dir", "read_fmu",
-           "toml_document", "toml_value"]
+           "Scenario", "Variable", "load_scenario", "merged_scenario_data", "project_fmu_dir",
+           "read_fmu", "toml_document", "toml_value"]
