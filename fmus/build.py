@@ -103,7 +103,7 @@ def _compile_shim(work: Path) -> Path:
                         "(fmus/shim/fmi2_status_shim.c): install gcc")
     out = work / "shim.so"
     cmd = [compiler, "-O2", "-shared", "-fPIC", "-Wall", f"-I{_fmi_headers()}",
-           "-o", str(out), str(SHIM_SOURCE), "-ldl", "-lpthread"]
+           "-o", str(out), str(SHIM_SOURCE), "-ldl"]
     done = subprocess.run(cmd, capture_output=True, text=True)
     if done.returncode != 0:
         raise UserError(f"{SHIM_SOURCE}: C compilation failed: {done.stderr.strip()}")

@@ -16,7 +16,6 @@
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
-#include <pthread.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -61,6 +60,7 @@ typedef struct {
 
 typedef struct {
     fmi2Component inner;
+    Inner fn;                           /* pythonfmu's functions */
     fmi2CallbackFunctions environment;  /* the host's callbacks */
     fmi2CallbackFunctions wrapped;      /* given to the inner library: our logger */
     fmi2Status worst;                   /* worst status logged during the current call */
@@ -69,37 +69,47 @@ typedef struct {
     char *categories[MAX_CATEGORIES];
 } Shim;
 
-static Inner inner;
-static const char *load_error = NULL;
-static pthread_once_t load_once = PTHREAD_ONCE_INIT;
-
-static void *resolve(void *handle, const char *name) {
-    void *f = dlsym(handle, name);
-    if (f == NULL && load_error == NULL) load_error = "a function is missing in the pythonfmu library";
-    return f;
+/* pythonfmu's library is found from the resource location of each instantiation
+ * (<FMU>/resources -> <FMU>/binaries/linux64/), not from this library's own file name: a host
+ * that extracts FMUs into temporary folders and deletes them can have a new copy of this file
+ * get the inode of a deleted one, and the dynamic loader then hands back the old, already
+ * loaded copy, whose file name points into the deleted folder. The library is never closed:
+ * unloading pythonfmu's library while Python objects it created live crashes the host. */
+static const char *inner_path(const char *resource_location, char *path, size_t size) {
+    const char *p = resource_location;
+    size_t j = 0;
+    if (p == NULL) return "no resource location";
+    if (strncmp(p, "file://", 7) == 0) {
+        p += 7;
+        if (strncmp(p, "localhost/", 10) == 0) p += 9;
+    } else if (strncmp(p, "file:", 5) == 0) {
+        p += 5;
+    }
+    for (; *p && j + 1 < size; p++) {  /* percent-decoding of the URI path */
+        if (p[0] == '%' && p[1] && p[2]) {
+            char hex[3] = {p[1], p[2], 0};
+            path[j++] = (char)strtol(hex, NULL, 16);
+            p += 2;
+        } else {
+            path[j++] = *p;
+        }
+    }
+    while (j > 0 && path[j - 1] == '/') j--;
+    path[j] = '\0';
+    if (j + strlen("/../binaries/linux64/" PYTHONFMU_LIBRARY) + 1 > size) return "path too long";
+    strcat(path, "/../binaries/linux64/" PYTHONFMU_LIBRARY);
+    return NULL;
 }
 
-static void load_inner(void) {
-    Dl_info info;
+static const char *load_inner(Inner *fn, const char *resource_location) {
     char path[4096];
-    if (dladdr((void *)&load_inner, &info) == 0 || info.dli_fname == NULL) {
-        load_error = "cannot locate the FMU binary";
-        return;
-    }
-    const char *slash = strrchr(info.dli_fname, '/');
-    size_t dir_len = slash ? (size_t)(slash - info.dli_fname) : 0;
-    if (dir_len + strlen(PYTHONFMU_LIBRARY) + 2 > sizeof path) {
-        load_error = "FMU path too long";
-        return;
-    }
-    memcpy(path, info.dli_fname, dir_len);
-    snprintf(path + dir_len, sizeof path - dir_len, "%s%s", dir_len ? "/" : "", PYTHONFMU_LIBRARY);
+    const char *problem = inner_path(resource_location, path, sizeof path);
+    if (problem) return problem;
     void *h = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-    if (h == NULL) {
-        load_error = dlerror();
-        return;
-    }
-#define LOAD(field) inner.field = (fmi2##field##TYPE *)resolve(h, "fmi2" #field)
+    if (h == NULL) return dlerror();
+    int missing = 0;
+#define LOAD(field) \
+    if ((fn->field = (fmi2##field##TYPE *)dlsym(h, "fmi2" #field)) == NULL) missing = 1
     LOAD(GetTypesPlatform); LOAD(GetVersion); LOAD(SetDebugLogging); LOAD(Instantiate);
     LOAD(FreeInstance); LOAD(SetupExperiment); LOAD(EnterInitializationMode);
     LOAD(ExitInitializationMode); LOAD(Terminate); LOAD(Reset); LOAD(GetReal); LOAD(GetInteger);
@@ -108,11 +118,7 @@ static void load_inner(void) {
     LOAD(SerializedFMUstateSize); LOAD(SerializeFMUstate); LOAD(DeSerializeFMUstate);
     LOAD(DoStep); LOAD(GetRealStatus);
 #undef LOAD
-}
-
-static int loaded(void) {
-    pthread_once(&load_once, load_inner);
-    return load_error == NULL;
+    return missing ? "a function is missing in the pythonfmu library" : NULL;
 }
 
 static int category_enabled(const Shim *s, fmi2String category) {
@@ -157,22 +163,23 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                               fmi2String fmuResourceLocation,
                               const fmi2CallbackFunctions *functions, fmi2Boolean visible,
                               fmi2Boolean loggingOn) {
-    if (!loaded()) {
-        if (functions && functions->logger)
-            functions->logger(functions->componentEnvironment, instanceName, fmi2Fatal,
-                              "logStatusFatal", "cannot load the pythonfmu library: %s",
-                              load_error);
-        return NULL;
-    }
     Shim *s = (Shim *)calloc(1, sizeof(Shim));
     if (s == NULL) return NULL;
+    const char *problem = load_inner(&s->fn, fmuResourceLocation);
+    if (problem) {
+        if (functions && functions->logger)
+            functions->logger(functions->componentEnvironment, instanceName, fmi2Fatal,
+                              "logStatusFatal", "cannot load the pythonfmu library: %s", problem);
+        free(s);
+        return NULL;
+    }
     if (functions) s->environment = *functions;
     s->wrapped = s->environment;
     s->wrapped.logger = shim_logger;
     s->wrapped.componentEnvironment = s;
     s->logging_on = loggingOn == fmi2True;
-    s->inner = inner.Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, &s->wrapped,
-                                 visible, fmi2True);
+    s->inner = s->fn.Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation,
+                                 &s->wrapped, visible, fmi2True);
     if (s->inner == NULL) {
         free(s);
         return NULL;
@@ -183,7 +190,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
 void fmi2FreeInstance(fmi2Component c) {
     Shim *s = (Shim *)c;
     if (s == NULL) return;
-    inner.FreeInstance(s->inner);
+    s->fn.FreeInstance(s->inner);
     for (size_t i = 0; i < s->n_categories; i++) free(s->categories[i]);
     free(s);
 }
@@ -203,14 +210,14 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
                                fmi2Real startTime, fmi2Boolean stopTimeDefined,
                                fmi2Real stopTime) {
     BEGIN(c);
-    return result(s, inner.SetupExperiment(s->inner, toleranceDefined, tolerance, startTime,
+    return result(s, s->fn.SetupExperiment(s->inner, toleranceDefined, tolerance, startTime,
                                            stopTimeDefined, stopTime));
 }
 
 #define FORWARD0(NAME)                                      \
     fmi2Status fmi2##NAME(fmi2Component c) {                \
         BEGIN(c);                                           \
-        return result(s, inner.NAME(s->inner));             \
+        return result(s, s->fn.NAME(s->inner));             \
     }
 FORWARD0(EnterInitializationMode)
 FORWARD0(ExitInitializationMode)
@@ -221,7 +228,7 @@ FORWARD0(Reset)
     fmi2Status fmi2##NAME(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,    \
                           T value[]) {                                                   \
         BEGIN(c);                                                                        \
-        return result(s, inner.NAME(s->inner, vr, nvr, value));                          \
+        return result(s, s->fn.NAME(s->inner, vr, nvr, value));                          \
     }
 FORWARD_GET(GetReal, fmi2Real)
 FORWARD_GET(GetInteger, fmi2Integer)
@@ -234,47 +241,47 @@ FORWARD_GET(SetString, const fmi2String)
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
     BEGIN(c);
-    return result(s, inner.GetFMUstate(s->inner, state));
+    return result(s, s->fn.GetFMUstate(s->inner, state));
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
     BEGIN(c);
-    return result(s, inner.SetFMUstate(s->inner, state));
+    return result(s, s->fn.SetFMUstate(s->inner, state));
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
     BEGIN(c);
-    return result(s, inner.FreeFMUstate(s->inner, state));
+    return result(s, s->fn.FreeFMUstate(s->inner, state));
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size) {
     BEGIN(c);
-    return result(s, inner.SerializedFMUstateSize(s->inner, state, size));
+    return result(s, s->fn.SerializedFMUstateSize(s->inner, state, size));
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[],
                                  size_t size) {
     BEGIN(c);
-    return result(s, inner.SerializeFMUstate(s->inner, state, bytes, size));
+    return result(s, s->fn.SerializeFMUstate(s->inner, state, bytes, size));
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size,
                                    fmi2FMUstate *state) {
     BEGIN(c);
-    return result(s, inner.DeSerializeFMUstate(s->inner, bytes, size, state));
+    return result(s, s->fn.DeSerializeFMUstate(s->inner, bytes, size, state));
 }
 
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
                       fmi2Real communicationStepSize,
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
     BEGIN(c);
-    return result(s, inner.DoStep(s->inner, currentCommunicationPoint, communicationStepSize,
+    return result(s, s->fn.DoStep(s->inner, currentCommunicationPoint, communicationStepSize,
                                   noSetFMUStatePriorToCurrentPoint));
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind kind, fmi2Real *value) {
     BEGIN(c);
-    return result(s, inner.GetRealStatus(s->inner, kind, value));
+    return result(s, s->fn.GetRealStatus(s->inner, kind, value));
 }
 
 static fmi2Status unsupported(fmi2Component c, const char *what) {
