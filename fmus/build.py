@@ -49,12 +49,23 @@ BUILD_INFO = "resources/quadcosim_build.json"
 # namespace is freed on the first instantiation and a second instance of the FMU in the same
 # process fails ("module has no attribute ..."), or worse. One reference per execution balances
 # the release exactly (tested by instantiating an FMU many times in one process).
+#
+# pythonfmu also puts the FMU's resources/ first on the host's sys.path at every
+# instantiation; the script takes it out again once its own imports are done, so that the
+# host does not import other modules (pythonfmu's copy shipped in resources/, for one) from
+# inside an FMU.
 SCRIPT_TEMPLATE = '''"""FMU entry point: {name} from the quadcosim code bundled in resources/."""
 import ctypes as _ctypes
+import os as _os
+import sys as _sys
 
 _ctypes.pythonapi.Py_IncRef(_ctypes.py_object(globals()))
 
 from {package}.fmus.{module} import {name}  # noqa: E402,F401
+
+_resources = _os.path.dirname(_os.path.abspath(__file__))
+if _os.path.basename(_resources) == "resources":  # in an FMU (not in pythonfmu's builder)
+    _sys.path[:] = [p for p in _sys.path if _os.path.abspath(p or ".") != _resources]
 '''
 
 
@@ -88,6 +99,21 @@ def built_hash(fmu: Path) -> str | None:
             return json.loads(zf.read(BUILD_INFO))["content_hash"]
     except (OSError, KeyError, ValueError, zipfile.BadZipFile):
         return None
+
+
+def _pythonfmu_library() -> Path:
+    """pythonfmu's linux64 export library, from the *installed* distribution.
+
+    Not from ``pythonfmu.__file__``: once a pythonfmu FMU has been instantiated in this
+    process, ``pythonfmu`` may be the copy an FMU carries in its resources/, which has no
+    binaries (pythonfmu's own builder then silently builds an FMU without one).
+    """
+    library = Path(importlib.metadata.distribution("pythonfmu").locate_file(
+        "pythonfmu/resources/binaries/linux64/libpythonfmu-export.so"))
+    if not library.is_file():
+        raise UserError(f"{library}: pythonfmu's linux64 export library is missing; "
+                        "reinstall pythonfmu")
+    return library
 
 
 def _fmi_headers() -> Path:
@@ -145,17 +171,17 @@ def _build_one(name: str, module: str, work: Path, package: str, shim: Path,
 
 
 def _repackage(fmu: Path, name: str, shim: Path, digest: str) -> bytes:
-    """Swap in the status shim, drop binaries we cannot shim, record the build info."""
+    """Put in the status shim and pythonfmu's library (linux64 only: the platform the shim is
+    built for), record the build info."""
     out = io.BytesIO()
     with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as dst:
         for item in src.infolist():
             if item.filename.startswith("binaries/"):
-                if item.filename == f"binaries/linux64/{name}.so":
-                    dst.writestr("binaries/linux64/pythonfmu-export.so", src.read(item))
                 continue
             if "__pycache__" in item.filename:
                 continue
             dst.writestr(item, src.read(item))
+        dst.write(_pythonfmu_library(), "binaries/linux64/pythonfmu-export.so")
         dst.write(shim, f"binaries/linux64/{name}.so")
         info = {"content_hash": digest, "fmu": name,
                 "quadcosim_version": _version(),

@@ -69,3 +69,32 @@ def test_validate_missing_file_is_a_one_line_error(tmp_path, capsys):
     assert main(["validate", str(tmp_path / "nope.fmu")]) == 2
     err = capsys.readouterr().err
     assert err.strip().endswith("nope.fmu: no such FMU file") and len(err.splitlines()) == 1
+
+
+def test_instantiating_an_fmu_first_does_not_break_a_later_build(fmus, tmp_path):
+    """In a fresh interpreter: an FMU instantiated before the host imports pythonfmu leaves
+    sys.path as it was, and a build afterwards still ships pythonfmu's library."""
+    import subprocess
+    import sys
+    import textwrap
+
+    code = textwrap.dedent(f"""
+        import sys, zipfile
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import FMU2Slave
+        path = {str(fmus["HinfAttitudeController"])!r}
+        md = read_model_description(path)
+        before = list(sys.path)
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path),
+                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName="h")
+        fmu.instantiate()
+        assert sys.path == before, set(sys.path) - set(before)
+        from quadcosim.fmus.build import build_all
+        for p in build_all({str(tmp_path)!r}).values():
+            names = zipfile.ZipFile(p).namelist()
+            assert "binaries/linux64/pythonfmu-export.so" in names, (p, names)
+        print("ok")
+    """)
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0 and done.stdout.strip() == "ok", done.stderr
