@@ -123,6 +123,8 @@ def tracking_metrics(time: np.ndarray, columns: Mapping[str, np.ndarray],
     """
     time = np.asarray(time, dtype=float)
     window = (max(window[0], float(time[0])), min(window[1], float(time[-1])))
+    if window[0] >= window[1]:  # a run shorter than the window: measure all of it
+        window = (float(time[0]), float(time[-1]))
     att_err = {a: columns[f"{hinf}.{a}_d"] - columns[f"{plant}.{a}"] for a in ANGLES}
     result = {"position": position_metrics(time, columns, trajectory, window, plant)}
     steps = sorted((d for d in disturbances if d.channel in _CHANNEL_AXIS
@@ -136,8 +138,9 @@ def tracking_metrics(time: np.ndarray, columns: Mapping[str, np.ndarray],
         responses.append(response)
     result["disturbance_responses"] = responses
     tail = time >= time[-1] - 1.0
+    settled = time >= min(time[0] + 2.0, time[-1])
     result["attitude"] = {
-        "max_abs_error_after_2s_rad": float(max(np.abs(att_err[a][time >= time[0] + 2.0]).max()
+        "max_abs_error_after_2s_rad": float(max(np.abs(att_err[a][settled]).max()
                                                 for a in ANGLES)),
         **{f"steady_state_error_{a}_rad": float(np.mean(att_err[a][tail])) for a in ANGLES},
     }

@@ -54,3 +54,17 @@ def test_tracking_metrics_effort_integrals():
     assert m["effort"]["integral_U1_squared_N2s"] == pytest.approx(16.0)
     assert m["effort"]["integral_tau_squared_N2m2s"] == pytest.approx(1.0)
     assert m["disturbance_responses"][0]["peak_rad"] == 0.0
+
+
+def test_a_run_shorter_than_the_window_is_measured_whole():
+    t = np.linspace(0, 0.4, 401)
+    zeros = np.zeros_like(t)
+    cols = {f"plant.{a}": zeros for a in ("x", "y", "phi", "theta", "psi")}
+    cols |= {"plant.z": np.full_like(t, 1.1)}
+    cols |= {f"hinf.{a}_d": zeros for a in ("phi", "theta", "psi")}
+    cols |= {"mpc.U1": zeros, "hinf.tau_phi": zeros, "hinf.tau_theta": zeros,
+             "hinf.tau_psi": zeros}
+    m = tracking_metrics(t, cols, Hover(0, 0, 1), window=(10, 40))
+    assert m["position"]["window_s"] == [0.0, 0.4]
+    assert m["position"]["rmse_3d_m"] == pytest.approx(0.1)
+    assert m["attitude"]["max_abs_error_after_2s_rad"] == 0.0
