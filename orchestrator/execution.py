@@ -8,8 +8,6 @@ the output folder.
 
 from __future__ import annotations
 
-import shutil
-import tempfile
 import time as _time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -183,17 +181,16 @@ def run(scenario: str | Path | Scenario, out: str | Path | None = None,
         "events": [{"time_s": e.time, "variable": ".".join(e.variable), "action": e.action,
                     "value": e.value, "duration_s": e.duration} for e in scenario.events],
     }
-    work_dir = Path(tempfile.mkdtemp(prefix="quadcosim-"))
     slaves: dict[str, Slave] = {}
     try:
         for name in order:
-            slaves[name] = Slave(scenario.instances[name], work_dir)
+            slaves[name] = Slave(scenario.instances[name])
         master = FixedStepMaster(scenario, slaves, order)
         master.initialize()
         # Nothing is written before the FMUs are up: bad input leaves the folder untouched.
         writer = TableWriter(out_dir, columns, scenario.record_format) if write else None
     except BaseException:
-        _free(slaves, work_dir)
+        _free(slaves)
         raise
     setup_time = _time.perf_counter() - wall_start
     bar = ProgressBar(scenario.name, scenario.start_time, scenario.stop_time, progress)
@@ -211,7 +208,7 @@ def run(scenario: str | Path | Scenario, out: str | Path | None = None,
         loop_time = _time.perf_counter() - loop_start
         bar.close()
         fmu_warnings = {name: slave.warnings for name, slave in slaves.items()}
-        _free(slaves, work_dir)
+        _free(slaves)
 
     time_col = table[:rows, 0].copy()
     data = {name: table[:rows, i].copy() for i, name in enumerate(columns) if i}
@@ -276,14 +273,13 @@ def run(scenario: str | Path | Scenario, out: str | Path | None = None,
     return result
 
 
-def _free(slaves: dict[str, Slave], work_dir: Path) -> None:
+def _free(slaves: dict[str, Slave]) -> None:
     for slave in slaves.values():
         try:
             slave.free()
         except Exception:  # freeing a failed FMU must not hide the original error
             pass
     slaves.clear()
-    shutil.rmtree(work_dir, ignore_errors=True)
 
 
 __all__ = ["RunResult", "reference_trajectory", "run"]

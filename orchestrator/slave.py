@@ -9,7 +9,9 @@ call. Log messages of the FMU are collected per instance so that an error names 
 
 from __future__ import annotations
 
+import atexit
 import ctypes
+import hashlib
 import shutil
 import tempfile
 from pathlib import Path
@@ -54,6 +56,34 @@ def one_line(text: str) -> str:
     return " | ".join(part.strip() for part in str(text).splitlines() if part.strip())
 
 
+_EXTRACTED: dict[str, Path] = {}
+_EXTRACT_ROOT: list[Path] = []
+
+
+def extracted_fmu(fmu_path: Path) -> Path:
+    """The folder this process extracted ``fmu_path`` into, extracting it on first use.
+
+    One folder per FMU content (SHA-256) and process, shared by every instance and run: the
+    FMU's shared library is then loaded once and reused (a new folder per run would load one
+    more copy each time, since the libraries are never unloaded — see :meth:`Slave.free`), and
+    no folder of a loaded library is ever deleted while the process lives (the dynamic loader
+    can hand back a loaded library for a new file that reuses a deleted one's inode). The
+    folders are removed when the process exits.
+    """
+    digest = hashlib.sha256(Path(fmu_path).read_bytes()).hexdigest()
+    if digest not in _EXTRACTED:
+        if not _EXTRACT_ROOT:
+            _EXTRACT_ROOT.append(Path(tempfile.mkdtemp(prefix="quadcosim-fmus-")))
+            atexit.register(shutil.rmtree, _EXTRACT_ROOT[0], True)
+        target = _EXTRACT_ROOT[0] / digest[:16]
+        partial = target.with_name(target.name + ".partial")
+        shutil.rmtree(partial, ignore_errors=True)
+        extract(str(fmu_path), str(partial))
+        partial.rename(target)
+        _EXTRACTED[digest] = target
+    return _EXTRACTED[digest]
+
+
 class Slave:
     """An instantiated FMU of a scenario instance.
 
@@ -61,19 +91,20 @@ class Slave:
     ----------
     instance : Instance
         The scenario's description of the instance.
-    work_dir : Path
-        Folder under which the FMU is extracted (removed by :meth:`free`).
     """
 
-    def __init__(self, instance: Instance, work_dir: Path):
+    def __init__(self, instance: Instance):
         self.instance = instance
         self.name = instance.name
         self.messages: list[tuple[int, str]] = []
         self.warnings = 0
         self.failed = self.fatal = False
         md = instance.model_description
-        self.unzip_dir = Path(tempfile.mkdtemp(prefix=f"{instance.name}-", dir=work_dir))
-        extract(str(instance.fmu_path), str(self.unzip_dir))
+        try:
+            self.unzip_dir = extracted_fmu(instance.fmu_path)
+        except Exception as exc:
+            raise UserError(f"{instance.fmu_path}: instance {instance.name!r}: cannot extract "
+                            f"the FMU: {one_line(exc)}") from None
         # The callbacks must outlive the instance: keep references on self.
         self._callbacks = fmi2CallbackFunctions()
         self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
@@ -85,7 +116,6 @@ class Slave:
                                  instanceName=instance.name)
             self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
         except Exception as exc:
-            shutil.rmtree(self.unzip_dir, ignore_errors=True)
             raise UserError(f"{instance.fmu_path}: instance {instance.name!r}: cannot load or "
                             f"instantiate the FMU: {one_line(exc)} "
                             f"{self.last_messages()}".strip()) from None
@@ -148,19 +178,18 @@ class Slave:
                    "fmi2ExitInitializationMode")
 
     def free(self) -> None:
-        """Terminate (unless the FMU failed), free the instance, remove the extracted files."""
-        try:
-            if self.component is not None:
-                if not self.failed:
-                    self.dll.fmi2Terminate(self.component)
-                # After fmi2Fatal no FMI function may be called, not even fmi2FreeInstance
-                # (with pythonfmu it corrupts the shared interpreter): the instance is leaked.
-                # The shared library stays loaded (no FMU2Slave.freeInstance, which also
-                # unloads it): a pythonfmu binary leaves objects in the shared interpreter that
-                # the garbage collector visits later, and a segmentation fault follows if the
-                # library was unloaded. Linux keeps the mapping when the files are removed.
-                if not self.fatal:
-                    self.dll.fmi2FreeInstance(self.component)
-                self.component = None
-        finally:
-            shutil.rmtree(self.unzip_dir, ignore_errors=True)
+        """Terminate (unless the FMU failed) and free the instance (the extracted files and the
+        library stay for the next instance of this FMU in the process)."""
+        if self.component is not None:
+            if not self.failed:
+                self.dll.fmi2Terminate(self.component)
+            # After fmi2Fatal no FMI function may be called, not even fmi2FreeInstance
+            # (with pythonfmu it corrupts the shared interpreter): the instance is leaked.
+            # The shared library stays loaded (no FMU2Slave.freeInstance, which also
+            # unloads it): a pythonfmu binary leaves objects in the shared interpreter that
+            # the garbage collector visits later, and a segmentation fault follows if the
+            # library was unloaded. The next instance of this FMU reuses the library and the
+            # extracted folder (extracted_fmu).
+            if not self.fatal:
+                self.dll.fmi2FreeInstance(self.component)
+            self.component = None

@@ -170,3 +170,20 @@ def test_a_bad_parameter_of_a_project_fmu_names_the_fmus_reason(capsys, project_
     assert code == 2 and err.count("\n") == 1, err
     assert "instance 'plant': fmi2ExitInitializationMode returned fmi2Error" in err
     assert "parameter 'Ixx' must be a finite number > 0, got -0.004" in err
+
+
+def test_repeated_runs_reuse_one_extracted_copy_of_each_fmu(project_fmus):
+    """Runs in one process (a campaign worker) load each FMU's library once, not once per run."""
+    from pathlib import Path
+
+    def loaded_plant_binaries() -> set[str]:
+        maps = Path("/proc/self/maps").read_text().splitlines()
+        return {line.split()[-1] for line in maps if line.endswith("/QuadrotorPlant.so")}
+
+    scenario = REPO / "scenarios" / "paper.toml"
+    run(scenario, overrides=["stop_time=0.4"], write=False)
+    after_first = loaded_plant_binaries()
+    for _ in range(3):
+        run(scenario, overrides=["stop_time=0.4"], write=False)
+    assert loaded_plant_binaries() == after_first and len(after_first) >= 1
+    assert all(Path(p).exists() for p in after_first)  # no loaded library lost its file
