@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from quadcosim.errors import UserError
-from quadcosim.orchestrator.scenario import merged_scenario_data, toml_value
+from quadcosim.orchestrator.scenario import merged_scenario_data, read_toml_file, toml_value
 
 SAMPLING_METHODS = ("lhs", "monte-carlo")
 DISTRIBUTIONS = {
@@ -399,19 +399,6 @@ def _parameter(name: str, spec, nominal: float, where: str) -> UncertainParamete
     return UncertainParameter(name, kind, nominal, mean=mean, std=std)
 
 
-def _read_campaign_file(path: Path) -> dict:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise UserError(f"{path}: campaign file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UserError(f"{path}: cannot read the campaign file ({exc})") from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise UserError(f"{path}: TOML syntax error: {exc}") from None
-
-
 def _merged_events(scenario_path: Path, overrides: list[str]) -> list[dict]:
     """The base scenario's ``events`` array (file order) after ``extends`` and ``--set``."""
     data = merged_scenario_data(scenario_path)
@@ -455,7 +442,7 @@ def load_campaign(path: str | Path | None = None, *, scenario: str | Path | None
     base_dir = Path.cwd()
     if path is not None:
         path = Path(path)
-        data = _read_campaign_file(path)
+        data, _ = read_toml_file(path, "campaign")
         source = str(path)
         base_dir = path.parent
     allowed = {"name", "description", "scenario", "overrides", "samples", "sampling", "seed",

@@ -203,20 +203,26 @@ class _Source:
         return f"{self.path}:{line}" if line else f"{self.path}"
 
 
-def _read_toml(path: Path) -> tuple[dict, _Source]:
+def read_toml_file(path: Path, what: str = "scenario") -> tuple[dict, str]:
+    """Table and text of a TOML file (a ``what`` file: scenario, campaign ...), or a one-line
+    UserError naming the file, and the line of a syntax error."""
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise UserError(f"{path}: scenario file not found") from None
+        raise UserError(f"{path}: {what} file not found") from None
     except (OSError, UnicodeDecodeError) as exc:
-        raise UserError(f"{path}: cannot read the scenario file ({exc})") from None
+        raise UserError(f"{path}: cannot read the {what} file ({exc})") from None
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text), text
     except tomllib.TOMLDecodeError as exc:
         # tomllib's message ends with "(at line L, column C)".
         match = re.search(r"at line (\d+)", str(exc))
         where = f"{path}:{match.group(1)}" if match else str(path)
         raise UserError(f"{where}: TOML syntax error: {exc}") from None
+
+
+def _read_toml(path: Path) -> tuple[dict, _Source]:
+    data, text = read_toml_file(path)
     return data, _Source(path, text)
 
 
@@ -727,4 +733,4 @@ def toml_document(data: dict) -> str:
 
 __all__ = ["ALGORITHMS", "Connection", "EVENT_ACTIONS", "EventSpec", "Instance", "PROJECT_FMUS",
            "Scenario", "Variable", "load_scenario", "merged_scenario_data", "project_fmu_dir",
-           "read_fmu", "toml_document", "toml_value"]
+           "read_fmu", "read_toml_file", "toml_document", "toml_value"]
