@@ -11,7 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from quadcosim.fileio import write_bytes_atomic, write_json_atomic
+from quadcosim.fileio import write_json_atomic
+from quadcosim.orchestrator.observers import save_figure
 
 from .execute import TRAJECTORIES_NAME, read_trajectories
 
@@ -125,18 +126,6 @@ def write_report(plan, result, plots: bool = True) -> tuple[dict, list[str]]:
 
 # --------------------------------------------------------------------------- plots
 
-def _save(fig, path: Path) -> str:
-    import io
-
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=110)
-    write_bytes_atomic(path, buffer.getvalue())
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
-    return path.name
-
-
 def write_plots(plan, result) -> list[str]:
     """Histograms and ECDFs, metric vs parameter scatter, trajectory envelope."""
     import matplotlib
@@ -169,7 +158,7 @@ def write_plots(plan, result) -> list[str]:
     fig.suptitle(f"{campaign.name}: {len(ok)} samples ({len(result.rows) - len(ok)} failed); "
                  f"dotted: p5, p50, p95")
     fig.tight_layout(rect=(0, 0, 1, 1 - 0.4 / fig.get_figheight()))
-    files.append(_save(fig, result.out_dir / "metrics.png"))
+    files.append(save_figure(fig, result.out_dir / "metrics.png"))
 
     shown = metrics[:MAX_SCATTER_METRICS]
     params = campaign.parameters
@@ -190,7 +179,7 @@ def write_plots(plan, result) -> list[str]:
             ax.grid(alpha=0.3)
     fig.suptitle("metric against each uncertain parameter (dashed: nominal, red: failed)")
     fig.tight_layout(rect=(0, 0, 1, 1 - 0.4 / fig.get_figheight()))
-    files.append(_save(fig, result.out_dir / "metrics_vs_parameters.png"))
+    files.append(save_figure(fig, result.out_dir / "metrics_vs_parameters.png"))
 
     trajectories = read_trajectories(result.out_dir / TRAJECTORIES_NAME)
     keys = {r["key"] for r in ok}
@@ -222,5 +211,5 @@ def write_plots(plan, result) -> list[str]:
         axes[-1, 1].set_xlabel("time (s)")
         fig.suptitle(f"{campaign.name}: envelope of {len(series)} position trajectories")
         fig.tight_layout(rect=(0, 0, 1, 1 - 0.4 / fig.get_figheight()))
-        files.append(_save(fig, result.out_dir / "trajectory_envelope.png"))
+        files.append(save_figure(fig, result.out_dir / "trajectory_envelope.png"))
     return files

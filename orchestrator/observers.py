@@ -208,10 +208,15 @@ def write_summary(path: Path, summary: dict) -> None:
 
 # --------------------------------------------------------------------------- plots
 
-def _save(fig, path: Path) -> None:
+def save_figure(fig, path: Path) -> str:
+    """Write ``fig`` atomically to ``path`` as PNG, close it, and return the file name."""
+    import matplotlib.pyplot as plt
+
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=110)
     write_bytes_atomic(path, buffer.getvalue())
+    plt.close(fig)
+    return Path(path).name
 
 
 def plot_results(out_dir: Path, time: np.ndarray, columns: dict[str, np.ndarray],
@@ -267,9 +272,7 @@ def plot_results(out_dir: Path, time: np.ndarray, columns: dict[str, np.ndarray]
     ax.set_zlabel("z (m)")
     ax.set_title("Path in 3-D (paper Fig. 2)")
     ax.legend(loc="upper left")
-    _save(fig, out_dir / "fig2_path_3d.png")
-    plt.close(fig)
-    written.append("fig2_path_3d.png")
+    written.append(save_figure(fig, out_dir / "fig2_path_3d.png"))
 
     fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
     for ax, axis, actual, ref in zip(axes, "xyz", position, reference):
@@ -282,9 +285,7 @@ def plot_results(out_dir: Path, time: np.ndarray, columns: dict[str, np.ndarray]
     axes[0].set_title("Positions and references (paper Fig. 3)")
     axes[-1].set_xlabel("time (s)")
     fig.tight_layout()
-    _save(fig, out_dir / "fig3_positions.png")
-    plt.close(fig)
-    written.append("fig3_positions.png")
+    written.append(save_figure(fig, out_dir / "fig3_positions.png"))
 
     angles = [col(plant, a) for a in ("phi", "theta", "psi")]
     if all(a is not None for a in angles):
@@ -303,9 +304,7 @@ def plot_results(out_dir: Path, time: np.ndarray, columns: dict[str, np.ndarray]
         axes[0].set_title("Attitudes and references (paper Fig. 4)")
         axes[-1].set_xlabel("time (s)")
         fig.tight_layout()
-        _save(fig, out_dir / "fig4_attitudes.png")
-        plt.close(fig)
-        written.append("fig4_attitudes.png")
+        written.append(save_figure(fig, out_dir / "fig4_attitudes.png"))
 
     thrust = col(mpc, "U1")
     torques = {name: col(hinf, name) for name in ("tau_phi", "tau_theta", "tau_psi")}
@@ -333,9 +332,7 @@ def plot_results(out_dir: Path, time: np.ndarray, columns: dict[str, np.ndarray]
         for ax in axes:
             ax.grid(alpha=0.3)
         fig.tight_layout()
-        _save(fig, out_dir / "fig5_inputs_disturbances.png")
-        plt.close(fig)
-        written.append("fig5_inputs_disturbances.png")
+        written.append(save_figure(fig, out_dir / "fig5_inputs_disturbances.png"))
     return written
 
 
