@@ -19,6 +19,19 @@ import pytest
 SOURCES = Path(__file__).with_name("fmu_sources")
 REPO = Path(__file__).resolve().parents[2]
 
+#: An integrator in a loop with a sampled-data gain: the master's tests' smallest scenario
+#: (``{integrator}``, ``{gain}`` are replaced by the test FMUs' paths).
+GAIN_LOOP = """
+    stop_time = 1.0
+    step = 0.01
+    connections = ["int.x -> gain.u", "gain.y -> int.u"]
+    [instances.int]
+    fmu = "{integrator}"
+    [instances.gain]
+    fmu = "{gain}"
+    sampled_data = true
+    """
+
 
 @pytest.fixture(scope="session")
 def test_fmus(tmp_path_factory) -> dict[str, Path]:

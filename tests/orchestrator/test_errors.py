@@ -15,18 +15,9 @@ from quadcosim.cli import main as quadcosim
 from quadcosim.orchestrator import SimulationError, run
 from quadcosim.orchestrator.observers import read_table
 
-from .conftest import REPO
+from .conftest import GAIN_LOOP, REPO
 
-GOOD = """
-    stop_time = 1.0
-    step = 0.01
-    connections = ["int.x -> gain.u", "gain.y -> int.u"]
-    [instances.int]
-    fmu = "{integrator}"
-    [instances.gain]
-    fmu = "{gain}"
-    sampled_data = true
-    """
+GOOD = GAIN_LOOP
 
 
 @pytest.fixture

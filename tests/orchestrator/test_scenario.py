@@ -13,17 +13,9 @@ from quadcosim.orchestrator import load_scenario, run
 from quadcosim.orchestrator.observers import read_table
 from quadcosim.orchestrator.scenario import SCHEMA_PATH
 
-BASE = """
-    stop_time = 1.0
-    step = 0.01
-    connections = ["int.x -> gain.u", "gain.y -> int.u"]
-    [instances.int]
-    fmu = "{integrator}"
-    [instances.gain]
-    fmu = "{gain}"
-    sampled_data = true
-    parameters = { k = -1.0 }
-    """
+from .conftest import GAIN_LOOP
+
+BASE = GAIN_LOOP + "    parameters = { k = -1.0 }\n"
 
 
 def test_schema_is_a_valid_json_schema():
