@@ -18,7 +18,7 @@ from pathlib import Path
 
 from quadcosim.campaigns.execute import prepare, run_campaign
 from quadcosim.campaigns.spec import load_campaign
-from quadcosim.orchestrator.scenario import toml_value
+from quadcosim.orchestrator.parse import toml_literal
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -30,7 +30,7 @@ def bench_campaign(samples: int, stop_time: float):
                    (("psi", 0.5), ("phi", 1.0), ("theta", 1.0)))]
     return load_campaign(
         scenario=ROOT / "scenarios" / "paper.toml", samples=samples, seed=1, name="bench",
-        overrides=[f"stop_time={stop_time!r}", f"events={toml_value(events)}"],
+        overrides=[f"stop_time={stop_time!r}", f"events={toml_literal(events)}"],
         parameters={f"plant.{p}": {"distribution": "uniform", "relative": 0.2}
                     for p in ("Ixx", "Iyy", "Izz")},
         metrics=["position.rmse_3d_m", "attitude.peak_error_deg"])

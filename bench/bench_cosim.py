@@ -17,7 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from quadcosim.models.closed_loop import ClosedLoopConfig, simulate
-from quadcosim.orchestrator import load_scenario, run
+from quadcosim.paper.project import load
+from quadcosim.paper.run import run
 
 SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "paper.toml"
 
@@ -26,12 +27,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3, help="runs of each (best is kept)")
     args = parser.parse_args()
-    scenario = load_scenario(SCENARIO)  # builds the FMUs if needed, outside the timing
+    scenario = load(SCENARIO)  # builds the FMUs if needed, outside the timing
     cosim = inprocess = None
     best_cosim = best_inprocess = float("inf")
     with tempfile.TemporaryDirectory() as out:
         for _ in range(args.repeat):
-            result = run(scenario, out=Path(out), plots=False)
+            result = run(scenario, out=Path(out), plots=False, collect=True)
             if result.summary["run"]["loop_time_s"] < best_cosim:
                 best_cosim, cosim = result.summary["run"]["loop_time_s"], result
             start = time.perf_counter()
@@ -49,8 +50,7 @@ def main() -> None:
     print(f"  in the FMUs                 {stats['fmu_time_total_s']:6.2f} s ({per_fmu})")
     print(f"  master's own share          {stats['master_time_s']:6.2f} s "
           f"({100 * stats['master_overhead_fraction']:.1f} % of the loop; writing the table "
-          f"{stats['writer_time_s']:.2f} s in the loop, "
-          f"{stats['writer_process_time_s']:.2f} s in the writer process)")
+          f"{stats['writer_time_s']:.2f} s)")
     print(f"in-process closed loop        {best_inprocess:6.2f} s")
     print(f"ratio co-simulation / in-process  {best_cosim / best_inprocess:.2f}")
     print(f"largest difference co-simulation vs in-process  {error:.3g}")

@@ -69,12 +69,12 @@ class Plan:
 
 def prepare(campaign: Campaign) -> Plan:
     """Read the FMUs and the scenario into memory and draw the samples."""
-    from quadcosim.orchestrator.scenario import merged_scenario_data
+    from quadcosim.orchestrator.parse import parse_toml
 
-    data = merged_scenario_data(campaign.scenario_path)
+    data = parse_toml(campaign.scenario_path).data
     fmus, bundle = {}, {}
     for name, inst in campaign.scenario.instances.items():
-        content = Path(inst.fmu_path).read_bytes()
+        content = Path(inst.fmu.path).read_bytes()
         digest = sha256(content)
         fmus[name], bundle[digest] = digest, content
     extra = {}
@@ -126,7 +126,7 @@ def _parse(value: str, column: str):
     return float(value) if value != "" else math.nan
 
 
-def read_table(path: Path) -> tuple[list[str], list[dict]]:
+def read_samples(path: Path) -> tuple[list[str], list[dict]]:
     """Columns and rows of a campaign table; a torn last row (no newline) is dropped."""
     text = Path(path).read_text(encoding="utf-8")
     if text and not text.endswith("\n"):
@@ -321,7 +321,7 @@ def run_campaign(plan: Plan, out_dir: str | Path, *, scheduler: str | None = Non
     columns = plan.columns
     done: dict[int, dict] = {}
     if table_path.is_file():
-        existing_columns, rows = read_table(table_path)
+        existing_columns, rows = read_samples(table_path)
         if existing_columns and existing_columns != columns:
             raise UserError(f"{table_path}: its columns differ from this campaign's (other "
                             f"parameters or metrics); use another --out or --force")
@@ -351,7 +351,7 @@ def run_campaign(plan: Plan, out_dir: str | Path, *, scheduler: str | None = Non
                      already_failed=sum(r["status"] != "ok" for r in done.values()),
                      on_result=on_result)
 
-    _, rows = read_table(table_path) if table_path.is_file() else ([], [])
+    _, rows = read_samples(table_path) if table_path.is_file() else ([], [])
     latest = {}
     for row in rows:  # a re-run sample's newest row wins
         latest[row["sample"]] = row

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
+from quadcosim.figures import save_figure
 from quadcosim.fileio import write_json_atomic
-from quadcosim.orchestrator.observers import save_figure
 
 from .execute import TRAJECTORIES_NAME, read_trajectories
 

@@ -15,14 +15,13 @@ import json
 import math
 import os
 import re
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from quadcosim.errors import UserError
-from quadcosim.orchestrator.scenario import merged_scenario_data, read_toml_file, toml_value
+from quadcosim.orchestrator.parse import parse_toml, read_toml_file, toml_literal, with_overrides
 
 SAMPLING_METHODS = ("lhs", "monte-carlo")
 DISTRIBUTIONS = {
@@ -234,9 +233,9 @@ def sample_overrides(values: dict, events: list[dict]) -> list[str]:
                 new_events = [dict(e) for e in events]
             new_events[int(match.group(1))][match.group(2)] = float(value)
         else:
-            overrides.append(f"{name}={toml_value(float(value))}")
+            overrides.append(f"{name}={toml_literal(float(value))}")
     if new_events is not None:
-        overrides.append(f"events={toml_value(new_events)}")
+        overrides.append(f"events={toml_literal(new_events)}")
     return overrides
 
 
@@ -401,11 +400,7 @@ def _parameter(name: str, spec, nominal: float, where: str) -> UncertainParamete
 
 def _merged_events(scenario_path: Path, overrides: list[str]) -> list[dict]:
     """The base scenario's ``events`` array (file order) after ``extends`` and ``--set``."""
-    data = merged_scenario_data(scenario_path)
-    for item in overrides:
-        name, _, value = item.partition("=")
-        if name.strip() == "events":
-            data["events"] = tomllib.loads(f"v = {value}")["v"]
+    data = with_overrides(parse_toml(scenario_path), overrides).data
     return [dict(e) for e in data.get("events", [])]
 
 
@@ -489,9 +484,9 @@ def load_campaign(path: str | Path | None = None, *, scenario: str | Path | None
     rate = data.get("trajectory_rate_hz", DEFAULT_TRAJECTORY_RATE_HZ)
     rate = _number(rate, f"{source}: trajectory_rate_hz", positive=True)
 
-    from quadcosim.orchestrator.scenario import load_scenario
+    from quadcosim.paper.project import load
 
-    base = load_scenario(scenario_path, all_overrides)
+    base = load(scenario_path, all_overrides)
     events = _merged_events(scenario_path, all_overrides)
 
     specs = dict(data.get("parameters", {}))

@@ -5,9 +5,10 @@ A worker needs no shared filesystem with the driver. The FMUs travel once per wo
 hands it to workers that join or restart later) and are written, named by their SHA-256,
 into the worker's own local directory. Each task carries the base scenario as data (its
 ``extends`` chain already merged) and the sample's ``--set`` overrides; :func:`run_sample`
-writes the scenario into a private temporary folder with the instances pointing at the
-cached FMUs, runs it in memory and returns the metrics and a decimated trajectory. It never
-raises for a bad sample: the reason is returned, so one sample cannot stop the campaign.
+resolves that data with the instances pointing at the cached FMUs (no file is parsed),
+runs it without writing a table and returns the metrics and a decimated trajectory (an
+observer keeps it while the run goes). It never raises for a bad sample: the reason is
+returned, so one sample cannot stop the campaign.
 """
 
 from __future__ import annotations
@@ -26,7 +27,6 @@ import numpy as np
 from distributed.diagnostics.plugin import WorkerPlugin
 
 from quadcosim.fileio import write_bytes_atomic, write_text_atomic
-from quadcosim.orchestrator.scenario import toml_document
 
 from .spec import flatten_metrics
 
@@ -86,15 +86,11 @@ class FMUCachePlugin(WorkerPlugin):
         cache_fmus(self.bundle, worker.local_directory)
 
 
-def _decimated(time_s: np.ndarray, columns: dict, trajectory, rate_hz: float) -> dict:
-    """Positions and the 3-D position error at ``rate_hz`` (rounded, JSON-ready)."""
-    if time_s.size < 2:
+def _trajectory(decimated, trajectory) -> dict:
+    """The decimated positions and 3-D position error (rounded, JSON-ready)."""
+    if decimated.time.size == 0:
         return {}
-    every = max(1, int(round(1.0 / (rate_hz * float(time_s[1] - time_s[0])))))
-    idx = np.arange(0, time_s.size, every)
-    out = {"time": time_s[idx]}
-    for axis in "xyz":
-        out[axis] = columns[f"plant.{axis}"][idx]
+    out = {"time": decimated.time, **{a: decimated.columns[f"plant.{a}"] for a in "xyz"}}
     if trajectory is not None:
         ref = np.array([trajectory.evaluate(float(t)).position for t in out["time"]])
         pos = np.stack([out[a] for a in "xyz"], axis=1)
@@ -144,8 +140,12 @@ def run_sample(scenario_data: dict, fmus: dict[str, str], extra_files: dict[str,
     work = Path(tempfile.mkdtemp(prefix="quadcosim-sample-"))
     try:
         _test_hook(sample.get("test_action"))
-        from quadcosim.orchestrator.execution import reference_trajectory, run
-        from quadcosim.orchestrator.scenario import load_scenario
+        from quadcosim.orchestrator.fmu import PathResolver
+        from quadcosim.orchestrator.observers import Decimator
+        from quadcosim.orchestrator.parse import ScenarioDocument
+        from quadcosim.orchestrator.resolve import resolve_scenario
+        from quadcosim.paper.project import absolute_paths
+        from quadcosim.paper.run import run
 
         cache = _cache_root()
         data = {k: v for k, v in scenario_data.items() if k not in ("out", "extends")}
@@ -158,16 +158,14 @@ def run_sample(scenario_data: dict, fmus: dict[str, str], extra_files: dict[str,
             data["instances"][name]["fmu"] = str(path)
         for rel, text in extra_files.items():
             write_text_atomic(work / rel, text)
-        scenario_file = work / "scenario.toml"
-        write_text_atomic(scenario_file, toml_document(data))
-        scenario = load_scenario(scenario_file, overrides)
-        outcome = run(scenario, write=False, progress=False, plots=False)
-        states = np.stack([outcome.columns[f"plant.{a}"] for a in
-                           ("x", "y", "z", "phi", "theta", "psi")])
-        if not np.all(np.isfinite(states)):
-            bad = int(np.argmax(~np.all(np.isfinite(states), axis=0)))
-            result["reason"] = f"diverged: non-finite plant state at t = {outcome.time[bad]:g} s"
-            return result
+        document = ScenarioDocument(data, Path(f"sample {sample['index']}"), work)
+        overrides = absolute_paths(document, overrides)
+        scenario = resolve_scenario(document, overrides, PathResolver())
+        dt = scenario.base_step * scenario.recording.every
+        decimated = Decimator(["plant.x", "plant.y", "plant.z"],
+                              every=max(1, int(round(1.0 / (trajectory_rate_hz * dt)))))
+        outcome = run(scenario, write=False, progress=False, plots=False,
+                      observers=[decimated])
         metrics = outcome.summary.get("metrics")
         if metrics is None:
             result["reason"] = f"no metrics: {outcome.summary.get('metrics_skipped')}"
@@ -176,10 +174,10 @@ def run_sample(scenario_data: dict, fmus: dict[str, str], extra_files: dict[str,
         if not math.isfinite(flat.get("position.rmse_3d_m", math.nan)):
             result["reason"] = "diverged: non-finite position error"
             return result
-        trajectory = reference_trajectory(scenario, scenario.metrics.get("mpc", "mpc"))
+        from quadcosim.paper.metrics import reference_trajectory
+
         result.update(status="ok", metrics=flat,
-                      trajectory=_decimated(outcome.time, outcome.columns, trajectory,
-                                            trajectory_rate_hz))
+                      trajectory=_trajectory(decimated, reference_trajectory(scenario)))
     except Exception as exc:  # any failure of this sample is data, not a crash
         result["reason"] = " ".join(f"{type(exc).__name__}: {exc}".split())
     finally:

@@ -20,6 +20,7 @@ import hashlib
 import importlib.metadata
 import io
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -33,7 +34,20 @@ from ..fileio import write_bytes_atomic
 FMUS_DIR = Path(__file__).resolve().parent
 SHIM_SOURCE = FMUS_DIR / "shim" / "fmi2_status_shim.c"
 ADAPTER_FILES = ("base.py", "plant_fmu.py", "esspc_fmu.py", "hinf_fmu.py")
-DEFAULT_OUT = Path("build/fmus")
+
+
+def _default_out() -> Path:
+    """Where the project's FMUs are built unless told otherwise (the one rule for it):
+    ``build/fmus/`` of the source checkout this package runs from, else the user's cache
+    (``$XDG_CACHE_HOME/quadcosim/fmus``, by default ``~/.cache/quadcosim/fmus``)."""
+    root = FMUS_DIR.parent
+    if (root / "pyproject.toml").is_file() and (root / "models").is_dir():
+        return root / "build" / "fmus"
+    cache = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(cache) / "quadcosim" / "fmus"
+
+
+DEFAULT_OUT = _default_out()
 
 # FMU name -> adapter module (in fmus/)
 FMUS = {

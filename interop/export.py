@@ -62,7 +62,7 @@ def _fmu_members(scenario) -> dict[Path, str]:
     the member; different files with one name get a numeric suffix)."""
     members: dict[Path, str] = {}
     for inst in scenario.instances.values():
-        path = Path(inst.fmu_path).resolve()
+        path = Path(inst.fmu.path).resolve()
         if path in members:
             continue
         stem, candidate, n = path.stem, f"resources/{path.name}", 1
@@ -134,16 +134,17 @@ def _scenario_annotation(parent, scenario) -> None:
                          variable=".".join(event.variable), action=event.action,
                          value=format_real(event.value), duration=format_real(event.duration),
                          label=event.label)
+    recording = scenario.recording
     record = etree.SubElement(content, q("qc", "Record"),
-                              interval=format_real(scenario.record_every * scenario.base_step),
-                              every=str(scenario.record_every), format=scenario.record_format,
-                              plots="true" if scenario.plots else "false")
-    for instance, name in scenario.record_variables:
+                              interval=format_real(recording.every * scenario.base_step),
+                              every=str(recording.every), format=recording.format,
+                              plots="true" if recording.plots else "false")
+    for instance, name in scenario.recording.variables:
         etree.SubElement(record, q("qc", "Variable"), name=f"{instance}.{name}")
-    etree.SubElement(content, q("qc", "Metrics")).text = json.dumps(scenario.metrics,
-                                                                    sort_keys=True)
+    metrics = dict(scenario.options.get("metrics", {}))
+    etree.SubElement(content, q("qc", "Metrics")).text = json.dumps(metrics, sort_keys=True)
     provenance = etree.SubElement(content, q("qc", "Provenance"),
-                                  scenarioFile=str(scenario.path))
+                                  scenarioFile=str(scenario.origin))
     for item in scenario.overrides:  # already applied; kept to say where the values came from
         etree.SubElement(provenance, q("qc", "Override")).text = item
 
@@ -154,16 +155,13 @@ def _units(root_units, units_used: dict) -> None:
     for name, definition in units_used.items():
         unit = etree.SubElement(root_units, q("ssc", "Unit"), name=name)
         base = etree.SubElement(unit, q("ssc", "BaseUnit"))
-        base_unit = getattr(definition, "baseUnit", None)
-        if base_unit is None:
-            continue
         for exponent in ("kg", "m", "s", "A", "K", "mol", "cd", "rad"):
-            if getattr(base_unit, exponent, 0):
-                base.set(exponent, str(int(getattr(base_unit, exponent))))
-        if getattr(base_unit, "factor", 1.0) != 1.0:
-            base.set("factor", format_real(base_unit.factor))
-        if getattr(base_unit, "offset", 0.0) != 0.0:
-            base.set("offset", format_real(base_unit.offset))
+            if definition.get(exponent, 0):
+                base.set(exponent, str(int(definition[exponent])))
+        if definition.get("factor", 1.0) != 1.0:
+            base.set("factor", format_real(definition["factor"]))
+        if definition.get("offset", 0.0) != 0.0:
+            base.set("offset", format_real(definition["offset"]))
 
 
 def parameter_set_xml(name: str, parameters: dict, variables: dict) -> bytes:
@@ -209,9 +207,8 @@ def system_structure_xml(scenario, fmu_members: dict[Path, str], ssv_members: di
     for inst in scenario.instances.values():
         component = etree.SubElement(elements, q("ssd", "Component"), name=inst.name,
                                      type=FMU_MIME_TYPE,
-                                     source=fmu_members[Path(inst.fmu_path).resolve()])
-        unit_definitions = {u.name: u for u in
-                            getattr(inst.model_description, "unitDefinitions", []) or []}
+                                     source=fmu_members[Path(inst.fmu.path).resolve()])
+        unit_definitions = inst.fmu.units
         chosen = _connector_variables(inst, connected_inputs, connectors)
         if chosen:
             box = etree.SubElement(component, q("ssd", "Connectors"))
@@ -249,20 +246,16 @@ def _check(document: bytes, kind: str, member: str) -> None:
                         f"({errors[0]}; {len(errors)} error(s))")
 
 
-def export_ssp(scenario, out: str | Path, overrides=(), algorithm: str | None = None,
-               connectors: str = "all") -> Path:
-    """Write a scenario as an SSP 1.0 archive.
+def export_ssp(scenario, out: str | Path, connectors: str = "all") -> Path:
+    """Write a resolved scenario as an SSP 1.0 archive.
 
     Parameters
     ----------
-    scenario : Scenario, str or Path
-        A resolved scenario, or a scenario file (``.toml``, or ``.ssp`` to re-export).
+    scenario : Scenario
+        A resolved scenario (quadcosim.orchestrator.resolve_scenario; ``quadcosim export-ssp``
+        loads files with quadcosim.paper.project.load).
     out : str or Path
         The ``.ssp`` file to write (replaced atomically if it exists).
-    overrides : sequence of str
-        ``inst.var=value`` / ``field=value`` applied when ``scenario`` is a file.
-    algorithm : str, optional
-        ``gauss-seidel`` or ``jacobi``, when ``scenario`` is a file.
     connectors : str
         ``all`` declares every input, output and parameter of each FMU as a connector;
         ``connected`` leaves out the inputs that no connection feeds (FMPy 0.3.32's SSP
@@ -277,24 +270,14 @@ def export_ssp(scenario, out: str | Path, overrides=(), algorithm: str | None = 
     Raises
     ------
     UserError
-        Bad scenario, or an XML document that does not validate.
+        An output that is a folder, or an XML document that does not validate.
     """
-    from quadcosim.orchestrator.scenario import Scenario, load_scenario
-
     require_lxml("export-ssp")
     if connectors not in CONNECTOR_MODES:
         raise UserError(f"export-ssp: connectors: expected one of {', '.join(CONNECTOR_MODES)}, "
                         f"got {connectors!r}")
-    if not isinstance(scenario, Scenario):
-        path = Path(scenario)
-        if path.suffix.lower() == ".ssp":
-            from .load import scenario_from_ssp
-
-            scenario = scenario_from_ssp(path, overrides, algorithm)
-        else:
-            scenario = load_scenario(path, overrides, algorithm)
-    elif overrides or algorithm:
-        raise UserError("export-ssp: overrides and algorithm apply to a scenario file")
+    if Path(out).is_dir():
+        raise UserError(f"-o {out}: is a folder; expected the name of the .ssp file to write")
     out = Path(out)
     fmu_members = _fmu_members(scenario)
     ssv_members = {name: f"resources/{name}.ssv" for name, inst in scenario.instances.items()

@@ -4,11 +4,12 @@
 ``SystemStructure.ssd`` valid against the SSP 1.0 schema, every component's FMU present,
 every connector a variable of its FMU with the matching causality, every connection between
 declared connectors), extracts the FMUs, reads the parameter sets and quadcosim's
-annotations, and then hands the result to the orchestrator's own
-:func:`~quadcosim.orchestrator.scenario.load_scenario` as an equivalent scenario table, so
-that an SSP archive and a TOML file are validated and resolved by the same code and give the
-same :class:`Scenario` (hence the same run). Every problem is one :class:`UserError` line
-naming the archive, the member and the element.
+annotations, and produces the same plain data a TOML scenario file holds, as a
+:class:`~quadcosim.orchestrator.parse.ScenarioDocument` whose locations are the archive's
+elements (:func:`parse_ssp`). The orchestrator's
+:func:`~quadcosim.orchestrator.resolve.resolve_scenario` then validates and resolves it with
+the same code as a TOML file, so both give the same :class:`Scenario` (hence the same run).
+Every problem is one :class:`UserError` line naming the archive, the member and the element.
 """
 
 from __future__ import annotations
@@ -22,11 +23,14 @@ import shutil
 import tempfile
 import warnings
 import zipfile
+import zlib
 from pathlib import Path
 from urllib.parse import unquote, urlparse
 
 from quadcosim.errors import UserError
-from quadcosim.orchestrator.scenario import toml_document
+from quadcosim.orchestrator.fmu import PathResolver, read_fmu
+from quadcosim.orchestrator.parse import ScenarioDocument
+from quadcosim.orchestrator.resolve import resolve_scenario
 
 from .common import (
     FMU_MIME_TYPE,
@@ -42,6 +46,10 @@ from .common import (
     schema_errors,
 )
 
+#: Size limits of the members read (uncompressed bytes): XML documents are parsed in memory,
+#: FMUs are streamed to disk.
+MAX_XML_BYTES = 16 * 2**20
+MAX_FMU_BYTES = 2**30
 _KIND_CAUSALITY = {"input": "input", "output": "output", "parameter": "parameter",
                    "calculatedParameter": "calculatedParameter"}
 _NAME_PATTERN = re.compile(r"[^A-Za-z0-9_.+-]")
@@ -71,10 +79,40 @@ class _Archive:
     def at(self, member: str, line: int | None = None) -> str:
         return f"{self.path}!/{member}" + (f":{line}" if line else "")
 
-    def read(self, member: str, where: str) -> bytes:
+    def _open(self, member: str, where: str, limit: int):
         if member not in self.names:
             raise UserError(f"{where}: {member} is missing from the archive")
-        return self.zip.read(member)
+        info = self.zip.getinfo(member)
+        if info.file_size > limit:
+            raise UserError(f"{self.at(member)}: {info.file_size} bytes uncompressed, more "
+                            f"than the limit of {limit} bytes for this member")
+        return self.zip.open(info)
+
+    def _copy(self, member: str, where: str, limit: int, sink) -> None:
+        """Stream ``member`` into ``sink`` (``write``), at most ``limit`` bytes."""
+        total = 0
+        try:
+            with self._open(member, where, limit) as stream:
+                while chunk := stream.read(1 << 20):
+                    total += len(chunk)
+                    if total > limit:  # the declared size can lie (a zip bomb)
+                        raise UserError(f"{self.at(member)}: more than the limit of {limit} "
+                                        f"bytes for this member")
+                    sink(chunk)
+        except (zipfile.BadZipFile, zlib.error, EOFError, OSError) as exc:
+            raise UserError(f"{self.at(member)}: the archive is corrupt "
+                            f"({' '.join(str(exc).split())})") from None
+
+    def read(self, member: str, where: str) -> bytes:
+        """An XML member's bytes (at most MAX_XML_BYTES)."""
+        parts: list[bytes] = []
+        self._copy(member, where, MAX_XML_BYTES, parts.append)
+        return b"".join(parts)
+
+    def extract_member(self, member: str, target: Path, where: str) -> None:
+        """Stream an FMU member to ``target`` (at most MAX_FMU_BYTES)."""
+        with open(target, "wb") as f:
+            self._copy(member, where, MAX_FMU_BYTES, f.write)
 
     def xml(self, member: str, where: str, kind: str):
         """Parse and schema-validate an XML member (``kind`` ``ssd`` or ``ssv``)."""
@@ -218,8 +256,10 @@ def _float(element, attribute: str, where: str) -> float:
         raise UserError(f"{where}: {attribute}: expected a number, got {text!r}") from None
 
 
-def _multirate_table(archive, content, data: dict) -> None:
+def _multirate_table(archive, content, data: dict, places: dict) -> None:
     where = _element_where(archive, content, f"annotation {MULTIRATE_ANNOTATION}")
+    for key in ("step", "algorithm", "order"):
+        places[(key,)] = archive.at(SSD_NAME, content.sourceline)
     data["step"] = _float(content, "baseStep", where)
     data["algorithm"] = content.get("algorithm", "gauss-seidel")
     if content.get("order"):
@@ -231,29 +271,42 @@ def _multirate_table(archive, content, data: dict) -> None:
             raise UserError(f"{_element_where(archive, component, label)}: no such component "
                             f"(components: {', '.join(data['instances'])})")
         spec = data["instances"][name]
+        places[("instances", name, "step")] = places[("instances", name, "sampled_data")] = \
+            archive.at(SSD_NAME, component.sourceline)
         spec["step"] = _float(component, "step", _element_where(archive, component, label))
         spec["sampled_data"] = component.get("sampledData", "false") in ("true", "1")
 
 
-def _scenario_table(archive, content, data: dict) -> list[str]:
-    """Events, recording, metrics and output folder into ``data``; the event labels."""
+def _scenario_table(archive, content, data: dict, places: dict) -> None:
+    """Events, recording, metrics and output folder into ``data``."""
     where = _element_where(archive, content, f"annotation {SCENARIO_ANNOTATION}")
-    if content.get("out"):
-        data["out"] = content.get("out")
-    events, labels = [], []
-    for event in content.iterfind(f"{q('qc', 'Events')}/{q('qc', 'Event')}"):
+    out = content.get("out")
+    if out:
+        parts = Path(out).parts
+        if Path(out).is_absolute() or ".." in parts:
+            # an archive never chooses where results go outside the working folder
+            warnings.warn(f"{where}: ignoring out={out!r}: an archive may only name a folder "
+                          f"inside the working folder (give --out)", SSPWarning, stacklevel=3)
+        else:
+            data["out"] = out
+            places[("out",)] = archive.at(SSD_NAME, content.sourceline)
+    events = []
+    for index, event in enumerate(content.iterfind(f"{q('qc', 'Events')}/{q('qc', 'Event')}")):
+        places[("events", index)] = archive.at(SSD_NAME, event.sourceline)
         at = _element_where(archive, event, f"annotation {SCENARIO_ANNOTATION} Event")
         spec = {"time": _float(event, "time", at), "variable": event.get("variable", ""),
                 "action": event.get("action", ""), "value": _float(event, "value", at)}
         duration = _float(event, "duration", at) if event.get("duration") else 0.0
         if duration:
             spec["duration"] = duration
+        if event.get("label"):
+            spec["label"] = event.get("label")
         events.append(spec)
-        labels.append(event.get("label", ""))
     if events:
         data["events"] = events
     record = content.find(q("qc", "Record"))
     if record is not None:
+        places[("record",)] = archive.at(SSD_NAME, record.sourceline)
         table = {"interval": _float(record, "interval", where),
                  "format": record.get("format", "csv"),
                  "plots": record.get("plots", "true") in ("true", "1")}
@@ -262,16 +315,16 @@ def _scenario_table(archive, content, data: dict) -> list[str]:
         data["record"] = table
     metrics = content.find(q("qc", "Metrics"))
     if metrics is not None and (metrics.text or "").strip():
+        places[("metrics",)] = archive.at(SSD_NAME, metrics.sourceline)
         try:
             data["metrics"] = json.loads(metrics.text)
         except json.JSONDecodeError as exc:
             raise UserError(f"{_element_where(archive, metrics, 'Metrics')}: not JSON "
                             f"({exc})") from None
-    return labels
 
 
-def ssp_table(path: str | Path, extract_to: str | Path | None = None) -> tuple[dict, list[str]]:
-    """The scenario table (what a TOML scenario file holds) of an SSP archive.
+def parse_ssp(path: str | Path, extract_to: str | Path | None = None) -> ScenarioDocument:
+    """An SSP archive as scenario data (what a TOML scenario file holds), with locations.
 
     Parameters
     ----------
@@ -282,20 +335,16 @@ def ssp_table(path: str | Path, extract_to: str | Path | None = None) -> tuple[d
 
     Returns
     -------
-    data : dict
-        ``name``, ``description``, ``start_time``, ``stop_time``, ``step``, ``algorithm``,
-        ``instances`` (``fmu`` = the extracted file), ``connections``, ``events``, ``record``,
-        ``metrics`` … as :func:`load_scenario` reads them from TOML.
-    event_labels : list of str
-        The exported events' labels, in order.
+    ScenarioDocument
+        ``data`` has ``name``, ``description``, ``start_time``, ``stop_time``, ``step``,
+        ``algorithm``, ``instances`` (``fmu`` = the extracted file), ``connections``,
+        ``events``, ``record``, ``metrics`` …; each field's place is its SSD element.
 
     Raises
     ------
     UserError
         Malformed archive or system structure.
     """
-    from quadcosim.orchestrator.scenario import read_fmu
-
     require_lxml("reading an SSP archive")
     archive = _Archive(Path(path))
     if SSD_NAME not in archive.names:
@@ -303,8 +352,9 @@ def ssp_table(path: str | Path, extract_to: str | Path | None = None) -> tuple[d
                         f"{', '.join(sorted(archive.names)[:8]) or 'none'})")
     root = archive.xml(SSD_NAME, archive.at(SSD_NAME), "ssd")
     system = root.find(q("ssd", "System"))
-    data: dict = {"name": _NAME_PATTERN.sub("_", root.get("name") or archive.path.stem),
-                  "instances": {}}
+    name = _NAME_PATTERN.sub("_", root.get("name") or archive.path.stem).lstrip(".") or "ssp"
+    data: dict = {"name": name, "instances": {}}
+    places: dict[tuple, str] = {("name",): archive.at(SSD_NAME, root.sourceline)}
     if root.get("description"):
         data["description"] = root.get("description")
 
@@ -334,15 +384,16 @@ def ssp_table(path: str | Path, extract_to: str | Path | None = None) -> tuple[d
                             f"the archive")
         if member not in extracted:
             target = folder / f"{len(extracted)}-{posixpath.basename(member)}"
-            target.write_bytes(archive.zip.read(member))
+            archive.extract_member(member, target, f"{where}: source")
             extracted[member] = target
-        _, variables = read_fmu(extracted[member], f"{where}: source {member}")
+        variables = read_fmu(extracted[member], f"{where}: source {member}").variables
         variables_of[name] = variables
         declared[name] = {}
         for connector in component.iterfind(f"{q('ssd', 'Connectors')}/{q('ssd', 'Connector')}"):
             _check_connector(archive, name, connector, variables, member)
             declared[name][connector.get("name")] = connector.get("kind")
         data["instances"][name] = {"fmu": str(extracted[member].resolve()), "parameters": {}}
+        places[("instances", name)] = archive.at(SSD_NAME, component.sourceline)
         for binding in component.iterfind(f"{q('ssd', 'ParameterBindings')}/"
                                           f"{q('ssd', 'ParameterBinding')}"):
             bwhere = _element_where(archive, binding, f"Component {name!r} ParameterBinding")
@@ -350,6 +401,7 @@ def ssp_table(path: str | Path, extract_to: str | Path | None = None) -> tuple[d
                 if pname not in variables:
                     raise UserError(f"{pwhere}: {member} has no variable {pname!r}")
                 data["instances"][name]["parameters"][pname] = value
+                places[("instances", name, "parameters", pname)] = pwhere.rsplit(": ", 1)[0]
 
     # A binding on the system itself names parameters hierarchically: "component.variable".
     for binding in system.iterfind(f"{q('ssd', 'ParameterBindings')}/"
@@ -361,6 +413,7 @@ def ssp_table(path: str | Path, extract_to: str | Path | None = None) -> tuple[d
                 raise UserError(f"{pwhere}: no component variable {pname!r} (expected "
                                 f"'component.variable')")
             data["instances"][inst]["parameters"][var] = value
+            places[("instances", inst, "parameters", var)] = pwhere.rsplit(": ", 1)[0]
 
     connections = []
     for index, connection in enumerate(system.iterfind(f"{q('ssd', 'Connections')}/"
@@ -387,41 +440,46 @@ def ssp_table(path: str | Path, extract_to: str | Path | None = None) -> tuple[d
         # LinearTransformation, BooleanMappingTransformation, ... (ssc:GTransformationChoice)
         if any(str(child.tag).startswith(f"{{{NS['ssc']}}}") for child in connection):
             raise UserError(f"{where}: transformations on connections are not supported")
+        places[("connections", len(connections))] = archive.at(SSD_NAME, connection.sourceline)
         connections.append(f"{ends[0][0]}.{ends[0][1]} -> {ends[1][0]}.{ends[1][1]}")
     data["connections"] = connections
 
     experiment = root.find(q("ssd", "DefaultExperiment"))
     if experiment is not None:
         ewhere = _element_where(archive, experiment, "DefaultExperiment")
-        if experiment.get("startTime") is not None:
-            data["start_time"] = _float(experiment, "startTime", ewhere)
-        if experiment.get("stopTime") is not None:
-            data["stop_time"] = _float(experiment, "stopTime", ewhere)
+        for key, attribute in (("start_time", "startTime"), ("stop_time", "stopTime")):
+            if experiment.get(attribute) is not None:
+                data[key] = _float(experiment, attribute, ewhere)
+                places[(key,)] = archive.at(SSD_NAME, experiment.sourceline)
 
     found = _annotations(archive, root)
-    labels: list[str] = []
     if MULTIRATE_ANNOTATION in found:
-        _multirate_table(archive, found[MULTIRATE_ANNOTATION], data)
+        _multirate_table(archive, found[MULTIRATE_ANNOTATION], data, places)
     else:
         warnings.warn(f"{archive.at(SSD_NAME)}: no {MULTIRATE_ANNOTATION} annotation: each "
-                      f"component steps at its sample_time if it has one, else at the "
-                      f"smallest of those (or --set step=...)", SSPWarning, stacklevel=2)
+                      f"component steps at its sample period or default step (or give "
+                      f"--set step=...)", SSPWarning, stacklevel=2)
     if SCENARIO_ANNOTATION in found:
-        labels = _scenario_table(archive, found[SCENARIO_ANNOTATION], data)
+        _scenario_table(archive, found[SCENARIO_ANNOTATION], data, places)
     for spec in data["instances"].values():
         if not spec["parameters"]:
             del spec["parameters"]
-    return data, labels
+
+    def locate(field_path: tuple) -> str | None:
+        for length in range(len(field_path), 0, -1):
+            place = places.get(tuple(field_path[:length]))
+            if place is not None:
+                return place
+        return None
+
+    return ScenarioDocument(data, archive.path, archive.path.parent, locate)
 
 
 # --------------------------------------------------------------------------- to a Scenario
 
 def scenario_from_ssp(path: str | Path, overrides=(), algorithm: str | None = None,
                       extract_to: str | Path | None = None):
-    """Read an SSP archive as the orchestrator's :class:`Scenario`.
-
-    Same signature and result as :func:`quadcosim.orchestrator.scenario.load_scenario`, so the
-    loader can dispatch on the file suffix.
+    """Read and resolve an SSP archive (its FMUs are the files it carries).
 
     Parameters
     ----------
@@ -437,7 +495,7 @@ def scenario_from_ssp(path: str | Path, overrides=(), algorithm: str | None = No
     Returns
     -------
     Scenario
-        ``path`` is the archive, each instance's ``fmu_path`` the FMU extracted from it.
+        ``origin`` is the archive, each instance's FMU the one extracted from it.
 
     Raises
     ------
@@ -449,25 +507,7 @@ def scenario_from_ssp(path: str | Path, overrides=(), algorithm: str | None = No
     SSPWarning
         An annotation quadcosim does not know, or a missing quadcosim annotation.
     """
-    from quadcosim.orchestrator.scenario import load_scenario
-
-    path = Path(path)
-    data, labels = ssp_table(path, extract_to)
-    with tempfile.TemporaryDirectory(prefix="quadcosim-ssp-") as tmp:
-        table = Path(tmp) / f"{data['name']}.toml"
-        table.write_text(toml_document(data), encoding="utf-8")
-        try:
-            scenario = load_scenario(table, list(overrides), algorithm)
-        except UserError as exc:
-            # Lines of the generated table mean nothing to the user: name the archive.
-            message = re.sub(rf"{re.escape(str(table))}(:\d+)?",
-                             f"{path} (scenario from {SSD_NAME})", str(exc))
-            raise UserError(message) from None
-    scenario.path = path
-    if len(labels) == len(scenario.events) and all(labels):
-        scenario.events = [type(e)(e.time, e.variable, e.action, e.value, e.duration, label)
-                           for e, label in zip(scenario.events, labels)]
-    return scenario
+    return resolve_scenario(parse_ssp(path, extract_to), overrides, PathResolver(), algorithm)
 
 
-__all__ = ["scenario_from_ssp", "ssp_table"]
+__all__ = ["parse_ssp", "scenario_from_ssp"]

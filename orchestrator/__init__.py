@@ -1,15 +1,28 @@
-"""The FMPy co-simulation master, in libcosim's separation.
+"""The co-simulation master, in libcosim's separation; it knows no particular FMU.
 
-- :mod:`.scenario` — *what*: FMU instances, parameters, connections, steps, events, recording
-  (TOML files, validated; ``docs/scenarios.md``).
-- :mod:`.algorithm` — *how*: fixed-step multi-rate Gauss–Seidel or Jacobi.
-- :mod:`.events` — manipulators: set, bias, ramp, reset (disturbances, sensor faults).
-- :mod:`.observers` — results table, summary.json, progress bar, plots.
-- :mod:`.execution` — :func:`run`, the Python API behind ``quadcosim run``.
+- :mod:`.structure` — the system structure: a resolved scenario as frozen, typed data;
+- :mod:`.parse` — a scenario file (TOML) → plain data with source locations;
+- :mod:`.resolve` — data + an FMU resolver → a validated :class:`Scenario`;
+- :mod:`.fmu` — model descriptions and FMU resolvers; :mod:`.slave` — running instances;
+- :mod:`.algorithm` — *how*: fixed-step multi-rate Gauss–Seidel or Jacobi;
+- :mod:`.manipulators` — what is changed during the run (events, fault injection);
+- :mod:`.observers` — what is watched (results table, progress, non-finite guard, ...);
+- :mod:`.execution` — ``step()`` = manipulators → algorithm → observers; :func:`run`;
+- :mod:`.tables` — the results table files.
+
+Format of scenario files: ``docs/scenarios.md``; architecture: ``docs/architecture.md``.
 """
 
-from .execution import RunResult, run
-from .scenario import Scenario, load_scenario
-from .slave import SimulationError
+from quadcosim.errors import SimulationError
 
-__all__ = ["RunResult", "Scenario", "SimulationError", "load_scenario", "run"]
+from .execution import Execution, RunResult, run
+from .fmu import FmuResolver, PathResolver
+from .manipulators import Manipulator
+from .observers import Observer
+from .parse import ScenarioDocument, parse_toml
+from .resolve import load_scenario, resolve_scenario
+from .structure import Scenario
+
+__all__ = ["Execution", "FmuResolver", "Manipulator", "Observer", "PathResolver", "RunResult",
+           "Scenario", "ScenarioDocument", "SimulationError", "load_scenario", "parse_toml",
+           "resolve_scenario", "run"]

@@ -9,16 +9,20 @@ instance's inputs are gathered from the bus with one ``numpy.take`` and sent wit
 ``fmi2SetReal``; its outputs come back with one ``fmi2GetReal``. An instance's outputs are
 *published* to the bus when they become valid:
 
-- a sampled-data instance (``sampled_data = true``: a digital controller whose outputs after
-  doStep(t, h) hold over [t, t + h)) publishes at once under Gauss–Seidel — the instances
-  after it in the order see the value computed at t — and at the end of the macro step under
-  Jacobi, where every instance steps on the values of the previous exchange (one step of
-  delay);
-- any other instance (outputs after doStep(t, H) belong to t + H) publishes at t + H.
+- a sampled-data instance (a digital controller whose outputs after doStep(t, h) hold over
+  [t, t + h)) publishes at once under Gauss–Seidel — the instances after it in the order see
+  the value computed at t — and at the end of the macro step under Jacobi, where every
+  instance steps on the values of the previous exchange (one step of delay);
+- any other instance (outputs after doStep(t, H) belong to t + H) publishes them for t + H:
+  :meth:`FixedStepAlgorithm.publish` after the observers of the last step before t + H.
 
-Recording row k is taken after the macro step at t_k: the published outputs of continuous
-instances at t_k and the outputs the sampled-data instances computed at t_k (held when they
-did not step). This is exactly the in-process loop's recording (models/closed_loop.py).
+The contract with the execution (libcosim's algorithm.hpp documents its call order the same
+way): :meth:`~FixedStepAlgorithm.initialize` once; then for k = 0 … n − 1:
+manipulators at t_k → :meth:`~FixedStepAlgorithm.do_step` (k) → observers at t_k →
+:meth:`~FixedStepAlgorithm.publish` (k + 1); finally manipulators and observers at t_n. The
+observers at t_k therefore see the continuous instances' outputs at t_k and what the
+sampled-data instances computed at t_k (held when they did not step): exactly what an
+in-process loop of a digital controller records.
 
 Gauss–Seidel order: an instance that reads a sampled-data output must step after its source;
 a sampled-data instance that reads a continuous instance's output must step before it (to
@@ -28,17 +32,15 @@ between direct-feedthrough (sampled-data) instances: it is reported, with Jacobi
 
 from __future__ import annotations
 
-import ctypes
 import time as _time
-from collections.abc import Callable
+from collections.abc import Mapping
 
 import numpy as np
 
 from quadcosim.errors import UserError
 
-from .events import Manipulation, event_step
-from .scenario import Scenario
-from .slave import SimulationError, Slave
+from .slave import SlaveProtocol
+from .structure import Scenario
 
 
 def stepping_order(scenario: Scenario) -> tuple[list[str], list[str]]:
@@ -84,7 +86,7 @@ def stepping_order(scenario: Scenario) -> tuple[list[str], list[str]]:
             loop = _find_cycle(before, remaining)
             if scenario.algorithm == "jacobi":
                 return list(instances), []
-            raise UserError(f"{scenario.path}: connections: algebraic loop between the "
+            raise UserError(f"{scenario.origin}: connections: algebraic loop between the "
                             f"sampled-data instances {' -> '.join(loop)} (each needs the "
                             f"other's output at the same instant); break it with an instance "
                             f"that is not sampled_data, or use algorithm = 'jacobi'")
@@ -116,159 +118,133 @@ def _find_cycle(before: dict[str, set[str]], nodes: list[str]) -> list[str]:
     return nodes
 
 
-class _Port:
-    """Precomputed FMI call arguments and buffers of one instance (no per-step allocation)."""
+class Bus:
+    """The signals of a scenario on one float64 array, and where each one is.
 
-    def __init__(self, slave: Slave, out_names: list[str], out_offset: int,
-                 in_names: list[str], in_src: list[int], publish_now: bool):
-        variables = slave.instance.variables
-        self.slave = slave
-        self.name = slave.name
-        self.component = slave.component
-        self.ratio = slave.instance.ratio
-        self.step = slave.instance.step
-        self.sampled_data = slave.instance.sampled_data
-        self.publish_now = publish_now
-        self.set_real = slave.dll.fmi2SetReal
-        self.get_real = slave.dll.fmi2GetReal
-        self.do_step = slave.dll.fmi2DoStep
-        self.n_out = len(out_names)
-        self.out_vr = (ctypes.c_uint * self.n_out)(*(variables[n].value_reference
-                                                      for n in out_names))
-        self.out_buf = np.zeros(self.n_out)
-        self.out_ptr = self.out_buf.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
-        self.out_slice = slice(out_offset, out_offset + self.n_out)
-        self.n_in = len(in_names)
-        self.in_names = in_names
-        self.in_vr = (ctypes.c_uint * self.n_in)(*(variables[n].value_reference
-                                                    for n in in_names))
-        self.in_src = np.array(in_src, dtype=np.intp)
-        self.in_buf = np.zeros(self.n_in)
-        self.in_ptr = self.in_buf.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
-        # (position in in_buf, Manipulation) of connections that events alter: a sensor fault.
-        self.faults: list[tuple[int, Manipulation]] = []
-        self.fmu_time = 0.0
-        self.calls = 0
+    Slots: every Real output of every instance (instance by instance, model-description
+    order), then the master's own signals: unconnected Real inputs and the tunable Real
+    parameters that events change, each starting at its start value.
 
-    def get_outputs(self, t: float | None) -> None:
-        if self.n_out:
-            self.slave.check(self.get_real(self.component, self.out_vr, self.n_out,
-                                           self.out_ptr), "fmi2GetReal", t)
-
-
-class FixedStepMaster:
-    """Multi-rate fixed-step master over instantiated slaves.
-
-    Parameters
+    Attributes
     ----------
-    scenario : Scenario
-        The resolved scenario.
-    slaves : dict of str to Slave
-        One instantiated FMU per scenario instance, not yet set up.
-    order : list of str
-        Gauss–Seidel stepping order (also used, for determinism, by Jacobi).
+    index : dict of (str, str) to int
+        (instance, variable) → slot.
+    values : ndarray
+        The current value of every slot.
+    base : dict of int to float
+        Master-owned slot → its value before any manipulation (its start value).
+    owner : list of str
+        The instance each slot belongs to.
     """
 
-    def __init__(self, scenario: Scenario, slaves: dict[str, Slave], order: list[str]):
-        self.scenario = scenario
-        self.slaves = slaves
-        self.order = order
-        self.gauss_seidel = scenario.algorithm == "gauss-seidel"
-        self.rows = 0
-        self.applied_events: list[dict] = []
-        connected = scenario.connected_inputs
-        # Bus layout: outputs per instance, then the master's own signals.
+    def __init__(self, scenario: Scenario):
         self.index: dict[tuple[str, str], int] = {}
-        out_names: dict[str, list[str]] = {}
-        offsets: dict[str, int] = {}
+        self.owner: list[str] = []
+        self.outputs: dict[str, list[str]] = {}
         for name, inst in scenario.instances.items():
-            offsets[name] = len(self.index)
-            out_names[name] = [v.name for v in inst.variables.values()
-                               if v.type == "Real" and v.causality == "output"]
-            for var in out_names[name]:
-                self.index[(name, var)] = len(self.index)
-        self.slot_base: dict[int, float] = {}  # master-owned slot -> its base (start) value
-        master_inputs: dict[str, list[str]] = {name: [] for name in scenario.instances}
+            self.outputs[name] = [v.name for v in inst.variables.values()
+                                  if v.type == "Real" and v.causality == "output"]
+            for var in self.outputs[name]:
+                self._add(name, var)
+        connected = scenario.connected_inputs
         event_params = {e.variable for e in scenario.events
                         if scenario.instances[e.variable[0]].variables[e.variable[1]].causality
                         == "parameter"}
+        self.base: dict[int, float] = {}
+        self.master_inputs: dict[str, list[str]] = {name: [] for name in scenario.instances}
         for name, inst in scenario.instances.items():
             for var in inst.variables.values():
                 key = (name, var.name)
                 unconnected_input = var.causality == "input" and key not in connected
                 if var.type == "Real" and (unconnected_input or key in event_params):
-                    self.index[key] = len(self.index)
-                    start = inst.parameters.get(var.name, var.start)
-                    self.slot_base[self.index[key]] = float(start if start is not None else 0.0)
-                    master_inputs[name].append(var.name)
-        self.bus = np.zeros(len(self.index))
-        for slot, base in self.slot_base.items():
-            self.bus[slot] = base
-        self.ports: dict[str, _Port] = {}
-        for name in scenario.instances:
-            inst = scenario.instances[name]
-            in_names = [v.name for v in inst.variables.values()
-                        if v.type == "Real" and v.causality == "input" and (name, v.name)
-                        in connected] + master_inputs[name]
-            in_src = [self.index[connected[(name, n)]] if (name, n) in connected
-                      else self.index[(name, n)] for n in in_names]
-            publish_now = inst.sampled_data and self.gauss_seidel
-            self.ports[name] = _Port(slaves[name], out_names[name], offsets[name], in_names,
-                                     in_src, publish_now)
-        self.record_index = np.array([self.index[v] for v in scenario.record_variables],
-                                     dtype=np.intp)
-        self._resolve_events()
+                    start = inst.value(var.name)
+                    self.base[self._add(name, var.name)] = float(start if start is not None
+                                                                 else 0.0)
+                    self.master_inputs[name].append(var.name)
+        self.values = np.zeros(len(self.index))
+        for slot, base in self.base.items():
+            self.values[slot] = base
 
-    def _resolve_events(self) -> None:
-        """Event targets: a master-owned bus slot, or the connections into inputs (faults)."""
-        sc = self.scenario
-        connected = sc.connected_inputs
-        self.manipulations: dict[tuple[str, str], Manipulation] = {}
-        self.event_targets: dict[tuple[str, str], tuple[str, object]] = {}
-        for event in sc.events:
-            key = event.variable
-            if key in self.event_targets:
-                continue
-            self.manipulations[key] = Manipulation()
-            var = sc.instances[key[0]].variables[key[1]]
-            if var.causality == "output":
-                consumers = [c.target for c in sc.connections if c.source == key]
-            elif key in connected:
-                consumers = [key]
-            else:
-                self.event_targets[key] = ("slot", self.index[key])
-                continue
-            positions = [(t[0], self.ports[t[0]].in_names.index(t[1])) for t in consumers]
-            self.event_targets[key] = ("connection", positions)
-        self.event_steps = [event_step(e, sc.start_time, sc.base_step) for e in sc.events]
+    def _add(self, instance: str, variable: str) -> int:
+        slot = self.index[(instance, variable)] = len(self.index)
+        self.owner.append(instance)
+        return slot
 
-    def _apply_events(self, k: int, t: float) -> None:
-        while self._next_event < len(self.event_steps) and self.event_steps[self._next_event] <= k:
-            event = self.scenario.events[self._next_event]
-            self._next_event += 1
-            manipulation = self.manipulations[event.variable]
-            manipulation.apply_event(event, t)
-            kind, target = self.event_targets[event.variable]
-            if kind == "slot":
-                self.bus[target] = manipulation.value(self.slot_base[target], t)
-                if manipulation.ramping(t) and target not in self._ramping:
-                    self._ramping.append(target)
-            else:
-                for instance, position in target:
-                    port = self.ports[instance]
-                    port.faults = [(p, m) for p, m in port.faults if p != position]
-                    if manipulation.active:
-                        port.faults.append((position, manipulation))
-            self.applied_events.append({"time_s": t, "event": event.label,
-                                        "value": event.value})
-        if self._ramping:
-            slot_manipulation = {self.index[key]: m for key, m in self.manipulations.items()
-                                 if self.event_targets[key][0] == "slot"}
-            for slot in list(self._ramping):
-                manipulation = slot_manipulation[slot]
-                self.bus[slot] = manipulation.value(self.slot_base[slot], t)
-                if not manipulation.ramping(t):
-                    self._ramping.remove(slot)
+    def offset(self, instance: str) -> int:
+        """First slot of ``instance``'s outputs."""
+        outputs = self.outputs[instance]
+        return self.index[(instance, outputs[0])] if outputs else 0
+
+
+class Port:
+    """One instance as the algorithm steps it: its exchange function, buffers and counters.
+
+    Attributes
+    ----------
+    in_src : ndarray of intp
+        Bus slot of each input, in ``in_names`` order.
+    faults : list of (int, Manipulation)
+        Inputs whose delivered value a manipulation alters (a sensor fault), by position.
+    fmu_time : float
+        Wall time spent in the instance's FMI calls during stepping (s).
+    calls : int
+        Number of fmi2DoStep calls.
+    """
+
+    def __init__(self, slave: SlaveProtocol, scenario: Scenario, bus: Bus,
+                 gauss_seidel: bool):
+        inst = scenario.instances[slave.name]
+        connected = scenario.connected_inputs
+        variables = inst.variables
+        self.slave, self.name = slave, slave.name
+        self.ratio, self.step, self.sampled_data = inst.ratio, inst.step, inst.sampled_data
+        self.publish_now = inst.sampled_data and gauss_seidel
+        out_names = bus.outputs[self.name]
+        self.out_vr = np.array([variables[n].value_reference for n in out_names], dtype=np.uint32)
+        self.out_buf = np.zeros(len(out_names))
+        start = bus.offset(self.name)
+        self.out_slice = slice(start, start + len(out_names))
+        self.in_names = [v.name for v in variables.values() if v.type == "Real"
+                         and v.causality == "input" and (self.name, v.name) in connected] \
+            + bus.master_inputs[self.name]
+        self.in_src = np.array([bus.index[connected.get((self.name, n), (self.name, n))]
+                                for n in self.in_names], dtype=np.intp)
+        self.in_vr = np.array([variables[n].value_reference for n in self.in_names],
+                              dtype=np.uint32)
+        self.in_buf = np.zeros(len(self.in_names))
+        self.exchange = slave.exchange_function(self.in_vr, self.in_buf, self.out_vr,
+                                                self.out_buf)
+        self.faults: list = []
+        self.fmu_time = 0.0
+        self.calls = 0
+
+
+class FixedStepAlgorithm:
+    """Multi-rate fixed-step master over instantiated slaves (contract in the module docstring).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The resolved scenario.
+    slaves : mapping of str to SlaveProtocol
+        One instantiated FMU per scenario instance, not yet set up.
+    order : list of str
+        Gauss–Seidel stepping order (also used, for determinism, by Jacobi).
+    """
+
+    def __init__(self, scenario: Scenario, slaves: Mapping[str, SlaveProtocol],
+                 order: list[str]):
+        self.scenario = scenario
+        self.slaves = slaves
+        self.order = order
+        self.bus = Bus(scenario)
+        gauss_seidel = scenario.algorithm == "gauss-seidel"
+        self.ports = {name: Port(slaves[name], scenario, self.bus, gauss_seidel)
+                      for name in order}
+        ports = [self.ports[name] for name in order]
+        self._ports = ports
+        self._continuous = [p for p in ports if not p.sampled_data]
+        self._jacobi_sampled = [p for p in ports if p.sampled_data and not p.publish_now]
 
     def initialize(self) -> None:
         """Set up every instance, initialise it, and publish its initial outputs.
@@ -281,96 +257,37 @@ class FixedStepMaster:
             self.slaves[name].setup(sc.start_time, sc.stop_time)
         for name in self.order:
             self.slaves[name].exit_initialization()
-        for name in self.order:
-            port = self.ports[name]
-            port.get_outputs(None)
-            self.bus[port.out_slice] = port.out_buf
+        for port in self._ports:
+            port.slave.read_reals(port.out_vr, port.out_buf)
+            self.bus.values[port.out_slice] = port.out_buf
 
-    def run(self, table: np.ndarray, on_rows: Callable[[int], None],
-            on_progress: Callable[[float], None] | None = None) -> int:
-        """Step from start to stop, filling ``table`` (time, then the recorded variables).
-
-        Parameters
-        ----------
-        table : ndarray of shape (n_rows, 1 + n_recorded)
-            Preallocated result table, filled row by row.
-        on_rows : callable
-            Called with the number of rows filled so far, every few hundred rows and at the
-            end (the incremental writer).
-        on_progress : callable, optional
-            Called with the simulated time (s) about 200 times per run.
-
-        Returns
-        -------
-        int
-            Number of rows filled (all of them unless an exception propagates; the rows
-            filled before it are reported through ``on_rows`` first).
-        """
-        sc = self.scenario
-        h, t0, n = sc.base_step, sc.start_time, sc.n_steps
-        bus = self.bus
-        ports = [self.ports[name] for name in self.order]
-        continuous = [p for p in ports if not p.sampled_data]
-        jacobi_sampled = [p for p in ports if p.sampled_data and not p.publish_now]
-        record_every, record_index = sc.record_every, self.record_index
-        record_all = np.array_equal(record_index, np.arange(bus.size))
-        flush_every = max(1, 500 // record_every) * record_every
-        progress_every = max(1, n // 200)
-        self._next_event, self._ramping, self.applied_events = 0, [], []
+    def do_step(self, k: int, t: float) -> None:
+        """Step every instance due at t_k (inputs from the bus, sampled-data outputs published)."""
+        bus = self.bus.values
         perf = _time.perf_counter
-        row = self.rows = 0
-        for k in range(n + 1):
-            t = t0 + k * h
-            if k:
-                for p in continuous:
-                    if k % p.ratio == 0:
-                        bus[p.out_slice] = p.out_buf
-            if self._next_event < len(self.event_steps) or self._ramping:
-                self._apply_events(k, t)
-            if k < n:
-                for p in ports:
-                    if k % p.ratio:
-                        continue
-                    np.take(bus, p.in_src, out=p.in_buf)
-                    if p.faults:
-                        for position, manipulation in p.faults:
-                            p.in_buf[position] = manipulation.value(p.in_buf[position], t)
-                    start = perf()
-                    status = p.set_real(p.component, p.in_vr, p.n_in, p.in_ptr)
-                    if status:
-                        p.slave.check(status, "fmi2SetReal", t)
-                    status = p.do_step(p.component, t, p.step, 1)
-                    if status:
-                        p.slave.check(status, f"fmi2DoStep(h = {p.step:g} s)", t)
-                    status = p.get_real(p.component, p.out_vr, p.n_out, p.out_ptr)
-                    if status:
-                        p.slave.check(status, "fmi2GetReal", t)
-                    p.fmu_time += perf() - start
-                    p.calls += 1
-                    if p.publish_now:
-                        bus[p.out_slice] = p.out_buf
-                for p in jacobi_sampled:
-                    if k % p.ratio == 0:
-                        bus[p.out_slice] = p.out_buf
-            if k % record_every == 0:
-                line = table[row]
-                line[0] = t
-                if record_all:
-                    line[1:] = bus
-                else:
-                    np.take(bus, record_index, out=line[1:])
-                row += 1
-                self.rows = row
-                if row % flush_every == 0:
-                    on_rows(row)
-            if on_progress is not None and k % progress_every == 0:
-                on_progress(t)
-        on_rows(row)
-        if not np.all(np.isfinite(table[:row, 1:])):
-            bad = int(np.argmax(~np.all(np.isfinite(table[:row, 1:]), axis=1)))
-            raise SimulationError(f"{sc.path}: the co-simulation diverged: non-finite values "
-                                  f"at t = {table[bad, 0]:.6g} s")
-        return row
+        for p in self._ports:
+            if k % p.ratio:
+                continue
+            np.take(bus, p.in_src, out=p.in_buf)
+            if p.faults:
+                for position, manipulation in p.faults:
+                    p.in_buf[position] = manipulation.value(p.in_buf[position], t)
+            start = perf()
+            p.exchange(t, p.step)
+            p.fmu_time += perf() - start
+            p.calls += 1
+            if p.publish_now:
+                bus[p.out_slice] = p.out_buf
+        for p in self._jacobi_sampled:
+            if k % p.ratio == 0:
+                bus[p.out_slice] = p.out_buf
+
+    def publish(self, k: int) -> None:
+        """Publish the outputs of the continuous instances that belong to t_k."""
+        bus = self.bus.values
+        for p in self._continuous:
+            if k % p.ratio == 0:
+                bus[p.out_slice] = p.out_buf
 
 
-__all__ = ["FixedStepMaster", "stepping_order"]
+__all__ = ["Bus", "FixedStepAlgorithm", "Port", "stepping_order"]

@@ -1,63 +1,199 @@
-"""Execution: one co-simulation run of a scenario, from the file to the results folder.
+"""Execution: one co-simulation run — the step loop and the run's files.
 
-:func:`run` is the Python API that ``quadcosim run`` calls: load and validate the scenario
-(building the project's FMUs when needed), instantiate the FMUs, step them with the
-scenario's algorithm, record, and leave ``results.csv``, ``summary.json`` and the plots in
-the output folder.
+:class:`Execution` is libcosim's ``execution``: it owns the slaves, the algorithm, the
+manipulators and the observers, and :meth:`Execution.step` is its whole contract —
+manipulators, then the algorithm, then the observers::
+
+    def step(self):
+        k, t = self.k, self.time
+        for manipulator in self.manipulators: manipulator.step_commencing(k, t)
+        self.algorithm.do_step(k, t)
+        self._record(k, t)                       # a row into the recording block
+        for observer in self.stepping: observer.step_complete(k, t, bus)
+        self.algorithm.publish(k + 1)            # continuous outputs now belong to t_k+1
+        self.k = k + 1
+
+:func:`run` is the Python API behind ``quadcosim run``: it instantiates the FMUs of a
+resolved :class:`~.structure.Scenario`, runs the execution with the standard observers
+(results table, progress bar, non-finite guard) and the caller's, and leaves
+``results.csv`` (or ``.parquet``) and ``summary.json`` in the output folder — or, when the
+run fails or is interrupted, the partial table and ``summary.partial.json`` marked
+``"status": "incomplete"`` (the files of an earlier complete run in the folder are left as
+they were). The folder is locked for the run: a second run into it is refused.
 """
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
+import os
 import time as _time
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from quadcosim.errors import UserError
+from quadcosim import signals
+from quadcosim.errors import Interrupted, SimulationError, UserError
+from quadcosim.fileio import write_json_atomic
 
-from .algorithm import FixedStepMaster, stepping_order
-from .observers import ProgressBar, TableWriter, plot_results, write_summary
-from .scenario import Scenario, load_scenario
-from .slave import SimulationError, Slave
+from .algorithm import FixedStepAlgorithm, stepping_order
+from .manipulators import Manipulator, ScenarioEvents
+from .observers import NonFiniteGuard, Observer, ProgressBar, TableCollector, TableRecorder
+from .slave import Slave, SlaveProtocol
+from .structure import Scenario
 
-TRAJECTORY_PARAMETERS = {"center_x": "traj_center_x", "center_y": "traj_center_y",
-                         "z0": "traj_z0", "radius": "traj_radius", "omega": "traj_omega",
-                         "climb_rate": "traj_climb_rate", "yaw": "traj_yaw"}
+#: Recorded rows handed to the observers at a time (bounded memory, cheap per row).
+BLOCK_ROWS = 512
+STALE_FILES = ("results.csv.partial", "results.parquet.partial", "summary.partial.json")
+
+
+def _overrides(cls, name: str) -> bool:
+    return getattr(type(cls), name) is not getattr(Observer, name)
+
+
+class Execution:
+    """A scenario's slaves stepped by its algorithm, with manipulators and observers.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    slaves : mapping of str to SlaveProtocol
+        One instantiated slave per instance.
+    manipulators : sequence of Manipulator
+        Called before each step, after the scenario's events.
+    observers : sequence of Observer
+        Called after each step and with the recorded rows.
+    """
+
+    def __init__(self, scenario: Scenario, slaves: Mapping[str, SlaveProtocol],
+                 manipulators: Sequence[Manipulator] = (), observers: Sequence[Observer] = ()):
+        self.scenario = scenario
+        self.order, self.order_warnings = stepping_order(scenario)
+        self.algorithm = FixedStepAlgorithm(scenario, slaves, self.order)
+        self.events = ScenarioEvents()
+        self.manipulators = [self.events, *manipulators]
+        self.observers = list(observers)
+        self.stepping = [o for o in self.observers if _overrides(o, "step_complete")]
+        self.recording = [o for o in self.observers if _overrides(o, "recorded")]
+        self.columns = list(scenario.recording.columns)
+        self.n_rows = scenario.n_steps // scenario.recording.every + 1
+        bus = self.algorithm.bus
+        self._record_index = np.array([bus.index[v] for v in scenario.recording.variables],
+                                      dtype=np.intp)
+        self._block = np.zeros((BLOCK_ROWS, len(self.columns)))
+        self._filled = 0
+        self.rows = 0
+        self.k = 0
+
+    @property
+    def time(self) -> float:
+        """The current communication point t_k (s)."""
+        return self.scenario.time_at(self.k)
+
+    @property
+    def done(self) -> bool:
+        return self.k >= self.scenario.n_steps
+
+    def initialize(self) -> None:
+        """Initialise the instances (:meth:`FixedStepAlgorithm.initialize`), then :meth:`start`."""
+        self.algorithm.initialize()
+        self.start()
+
+    def start(self) -> None:
+        """Attach the manipulators and start the observers (the instances are initialised)."""
+        for manipulator in self.manipulators:
+            manipulator.attach(self)
+        for observer in self.observers:
+            observer.started(self)
+
+    def step(self) -> None:
+        """One macro step: manipulators → algorithm → observers (module docstring)."""
+        k = self.k
+        t = self.scenario.time_at(k)
+        for manipulator in self.manipulators:
+            manipulator.step_commencing(k, t)
+        self.algorithm.do_step(k, t)
+        self._observe(k, t)
+        self.algorithm.publish(k + 1)
+        self.k = k + 1
+
+    def _observe(self, k: int, t: float) -> None:
+        bus = self.algorithm.bus.values
+        if k % self.scenario.recording.every == 0:
+            row = self._block[self._filled]
+            row[0] = t
+            np.take(bus, self._record_index, out=row[1:])
+            self._filled += 1
+            self.rows += 1
+            if self._filled == BLOCK_ROWS:
+                self.flush()
+        for observer in self.stepping:
+            observer.step_complete(k, t, bus)
+
+    def flush(self) -> None:
+        """Hand the recorded rows not yet seen to the observers."""
+        if self._filled:
+            rows = self._block[:self._filled]
+            self._filled = 0
+            for observer in self.recording:
+                observer.recorded(rows)
+
+    def finish(self) -> None:
+        """The stop time t_n: manipulators and observers once more, without stepping."""
+        k = self.k
+        t = self.scenario.time_at(k)
+        for manipulator in self.manipulators:
+            manipulator.step_commencing(k, t)
+        self._observe(k, t)
+        self.flush()
+
+    def run(self) -> None:
+        """Step to the stop time. SIGINT/SIGTERM stop it at a step boundary (Interrupted)."""
+        n = self.scenario.n_steps
+        step, check = self.step, signals.check
+        # invalid="ignore": the non-finite guard's 0·x is NaN for x = ±inf, which it reports
+        with signals.deferred(), np.errstate(invalid="ignore"):
+            while self.k < n:
+                step()
+                check(self.time)
+            self.finish()
+        check(self.time)
 
 
 @dataclass
 class RunResult:
-    """A recorded co-simulation run.
+    """What a co-simulation run produced.
 
     Attributes
     ----------
-    time : ndarray of shape (n,)
-        Recorded instants (s).
-    columns : dict of str to ndarray of shape (n,)
-        ``instance.variable`` → values (SI units), in the table's column order.
     complete : bool
-        False when the run stopped early (the arrays hold the rows recorded until then).
+        False when the run stopped early.
     summary : dict
-        What ``summary.json`` holds: run statistics, metrics, status.
+        What ``summary.json`` holds: run statistics, status, the observers' entries.
     out_dir : Path or None
         Output folder (None when nothing was written).
     files : list of str
         Files written in ``out_dir``.
+    time : ndarray
+        Recorded instants (s), when the run was asked to ``collect`` the table (else empty).
+    columns : dict of str to ndarray
+        ``instance.variable`` → values, likewise.
     """
 
-    time: np.ndarray
-    columns: dict[str, np.ndarray]
     complete: bool
     summary: dict
     out_dir: Path | None = None
     files: list[str] = field(default_factory=list)
+    time: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    columns: dict[str, np.ndarray] = field(default_factory=dict)
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.time if name == "time" else self.columns[name]
 
     def to_structured(self) -> np.ndarray:
-        """The table as a numpy structured array with fields ``time``, ``plant.x`` …"""
+        """The collected table as a numpy structured array with fields ``time``, ``plant.x`` …"""
         names = ["time", *self.columns]
         table = np.empty(self.time.size, dtype=[(n, "f8") for n in names])
         for name in names:
@@ -65,78 +201,125 @@ class RunResult:
         return table
 
 
-def _value(scenario: Scenario, instance: str, name: str):
-    inst = scenario.instances[instance]
-    return inst.parameters.get(name, inst.variables[name].start)
+def check_output_folder(out_dir: Path) -> None:
+    """Raise a UserError now if ``out_dir`` cannot become the run's folder (nothing is written).
+
+    It must be a folder or not exist yet, below a folder this process can write into.
+    """
+    out_dir = Path(out_dir)
+    if out_dir.exists():
+        if not out_dir.is_dir():
+            raise UserError(f"--out {out_dir}: exists and is not a folder")
+        if not os.access(out_dir, os.W_OK | os.X_OK):
+            raise UserError(f"--out {out_dir}: the folder is not writable")
+        return
+    parent = out_dir.parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise UserError(f"--out {out_dir}: {parent} is a file, not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise UserError(f"--out {out_dir}: cannot create it, {parent} is not writable")
 
 
-def reference_trajectory(scenario: Scenario, mpc: str = "mpc"):
-    """The E-SSPC instance's reference trajectory, from its parameters (None if it has none)."""
-    from quadcosim.models.trajectories import TrajectorySpec
+@contextlib.contextmanager
+def locked_output_folder(out_dir: Path):
+    """Create ``out_dir`` if needed and hold an exclusive lock on it for the block.
 
-    inst = scenario.instances.get(mpc)
-    if inst is None or "trajectory" not in inst.variables:
-        return None
-    kwargs = {key: float(_value(scenario, mpc, name)) for key, name in
-              TRAJECTORY_PARAMETERS.items() if name in inst.variables}
-    kind = str(_value(scenario, mpc, "trajectory"))
-    if kind == "waypoints" and "waypoints_file" in inst.variables:
-        path = Path(str(_value(scenario, mpc, "waypoints_file")))
-        path = path if path.is_absolute() else scenario.path.parent / path
-        kwargs.update(waypoints_csv=path.read_text(encoding="utf-8"), source=str(path))
-    return TrajectorySpec(kind=kind, **kwargs).build()
+    The lock is ``flock`` on the folder itself (no lock file is left behind; the kernel
+    releases it when the process ends, however it ends).
 
-
-def _metrics(scenario: Scenario, time: np.ndarray, columns: dict) -> tuple[dict | None, str]:
-    """tracking_metrics of the run, or None and the reason it was not computed."""
-    from quadcosim.models.metrics import tracking_metrics
-    from quadcosim.models.parameters import DisturbanceStep
-
-    config = scenario.metrics
-    names = {role: config.get(role, role) for role in ("plant", "mpc", "hinf")}
-    if not config.get("enabled", True):
-        return None, "disabled in the scenario"
-    needed = ([f"{names['plant']}.{a}" for a in ("x", "y", "z", "phi", "theta", "psi")]
-              + [f"{names['hinf']}.{a}_d" for a in ("phi", "theta", "psi")]
-              + [f"{names['hinf']}.tau_{a}" for a in ("phi", "theta", "psi")]
-              + [f"{names['mpc']}.U1"])
-    missing = [c for c in needed if c not in columns]
-    trajectory = reference_trajectory(scenario, names["mpc"]) if not missing else None
-    if missing or trajectory is None:
-        return None, ("columns not recorded: " + ", ".join(missing) if missing
-                      else f"instance {names['mpc']!r} has no trajectory parameters")
-    disturbances = [DisturbanceStep(e.time, e.variable[1], e.value) for e in scenario.events
-                    if e.action == "set" and e.variable[0] == names["plant"]
-                    and e.variable[1].startswith("dist_")]
-    window = tuple(config.get("window", (10.0, 40.0)))
-    if time[-1] < window[0]:
-        window = (float(time[0]), float(time[-1]))
-    metrics = tracking_metrics(time, columns, trajectory, disturbances, window=window,
-                               tolerance=config.get("tolerance", 0.01), **names)
-    return metrics, ""
+    Raises
+    ------
+    UserError
+        The folder cannot be created, or another run holds its lock.
+    """
+    out_dir = Path(out_dir)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        fd = os.open(out_dir, os.O_RDONLY | os.O_DIRECTORY)
+    except OSError as exc:
+        raise UserError(f"--out {out_dir}: cannot write there ({exc.strerror})") from None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise UserError(f"--out {out_dir}: another quadcosim run is writing there; wait "
+                            f"for it or choose another --out") from None
+        yield out_dir
+    finally:
+        os.close(fd)  # releases the lock
 
 
-def run(scenario: str | Path | Scenario, out: str | Path | None = None,
-        overrides: list[str] | tuple[str, ...] = (), algorithm: str | None = None,
-        progress: bool = False, plots: bool | None = None, write: bool = True) -> RunResult:
-    """Co-simulate a scenario.
+def _free(slaves: dict[str, SlaveProtocol]) -> None:
+    for slave in slaves.values():
+        try:
+            slave.free()
+        except Exception:  # freeing a failed FMU must not hide the original error
+            pass
+    slaves.clear()
+
+
+def _base_summary(scenario: Scenario, execution: Execution | None, order: list[str]) -> dict:
+    return {
+        "scenario": scenario.name, "file": str(scenario.origin),
+        "overrides": list(scenario.overrides), "algorithm": scenario.algorithm,
+        "order": order, "order_warnings": execution.order_warnings if execution else [],
+        "start_time_s": scenario.start_time, "stop_time_s": scenario.stop_time,
+        "base_step_s": scenario.base_step,
+        "instances": {name: {"fmu": str(inst.fmu.path), "step_s": inst.step,
+                             "sampled_data": inst.sampled_data,
+                             "parameters": dict(inst.parameters)}
+                      for name, inst in scenario.instances.items()},
+        "connections": [str(c) for c in scenario.connections],
+        "events": [{"time_s": e.time, "variable": ".".join(e.variable), "action": e.action,
+                    "value": e.value, "duration_s": e.duration} for e in scenario.events],
+    }
+
+
+def _run_statistics(execution: Execution, slaves, setup_time: float, loop_time: float) -> dict:
+    ports = execution.algorithm.ports
+    fmu_time = {name: port.fmu_time for name, port in ports.items()}
+    fmu_total = sum(fmu_time.values())
+    simulated = execution.scenario.time_at(max(execution.k, 0)) - execution.scenario.start_time
+    master = loop_time - fmu_total
+    return {
+        "wall_time_s": None, "setup_time_s": setup_time, "loop_time_s": loop_time,
+        "simulated_time_s": simulated,
+        "real_time_factor": simulated / loop_time if loop_time > 0 else None,
+        "fmu_time_s": fmu_time, "fmu_time_total_s": fmu_total, "master_time_s": master,
+        "master_overhead_fraction": master / loop_time if loop_time else None,
+        "writer_time_s": 0.0, "steps": {name: port.calls for name, port in ports.items()},
+        "rows": execution.rows,
+        "fmu_warnings": {name: slave.warnings for name, slave in slaves.items()},
+        "applied_events": execution.events.applied,
+    }
+
+
+def run(scenario: Scenario, out: str | Path | None = None, *,
+        observers: Sequence[Observer] = (), manipulators: Sequence[Manipulator] = (),
+        progress: bool = False, write: bool = True, collect: bool = False,
+        slave_factory: Callable[..., SlaveProtocol] = Slave) -> RunResult:
+    """Co-simulate a resolved scenario.
 
     Parameters
     ----------
-    scenario : str, Path or Scenario
-        A scenario file, or one already loaded with :func:`load_scenario`.
+    scenario : Scenario
+        From :func:`~.resolve.resolve_scenario` / :func:`~.resolve.load_scenario`.
     out : str or Path, optional
         Output folder; default the scenario's ``out``, else ``results/<name>/``.
-    overrides : sequence of str
-        ``inst.var=value`` or ``field=value`` (files only; see :func:`load_scenario`).
-    algorithm : str, optional
-        ``gauss-seidel`` or ``jacobi``, overriding the scenario (files only).
+    observers : sequence of Observer
+        Added to the standard ones (table, progress, non-finite guard).
+    manipulators : sequence of Manipulator
+        Added after the scenario's events.
     progress : bool
         Show a progress bar (simulated time, ETA) on stderr.
-    plots : bool, optional
-        Write the PNG plots; default the scenario's ``record.plots``.
     write : bool
-        False runs in memory only (no folder, no table file, no plots).
+        False runs without a folder (no table file, no summary file).
+    collect : bool
+        Keep the table in memory (``RunResult.time`` / ``columns``); memory grows with the run.
+    slave_factory : callable
+        Instance → slave (default :class:`~.slave.Slave`, FMPy).
 
     Returns
     -------
@@ -147,139 +330,123 @@ def run(scenario: str | Path | Scenario, out: str | Path | None = None,
     UserError
         Bad input, before anything is written.
     SimulationError
-        An FMU failed during the run; ``exc.result`` holds the partial result, and the
-        partial table and ``summary.partial.json`` are in the output folder.
+        An FMU failed or the run diverged; ``exc.result`` holds the partial RunResult.
+    Interrupted
+        SIGINT/SIGTERM; ``exc.result`` holds the partial RunResult.
     """
     wall_start = _time.perf_counter()
-    if not isinstance(scenario, Scenario):
-        scenario = load_scenario(scenario, overrides, algorithm)
-    elif overrides or algorithm:
-        raise UserError("overrides and algorithm apply to a scenario file; load_scenario() "
-                        "takes them for a loaded Scenario")
-    order, order_warnings = stepping_order(scenario)
     out_dir = Path(out) if out is not None else (scenario.out or Path("results") / scenario.name)
-    if write and scenario.record_format == "parquet":
-        try:
-            import pyarrow  # noqa: F401
-        except ImportError:
-            raise UserError(f"{scenario.path}: record.format: 'parquet' needs pyarrow, which is "
-                            f"not installed (pip install pyarrow); or use 'csv'") from None
-    if write and out_dir.exists() and not out_dir.is_dir():
-        raise UserError(f"--out {out_dir}: exists and is not a folder")
-    columns = ["time"] + [".".join(v) for v in scenario.record_variables]
-    n_rows = scenario.n_steps // scenario.record_every + 1
-    table = np.full((n_rows, len(columns)), np.nan)
-    summary = {
-        "scenario": scenario.name, "file": str(scenario.path), "overrides": scenario.overrides,
-        "algorithm": scenario.algorithm, "order": order, "order_warnings": order_warnings,
-        "start_time_s": scenario.start_time, "stop_time_s": scenario.stop_time,
-        "base_step_s": scenario.base_step,
-        "instances": {name: {"fmu": str(inst.fmu_path), "step_s": inst.step,
-                             "sampled_data": inst.sampled_data, "parameters": inst.parameters}
-                      for name, inst in scenario.instances.items()},
-        "connections": [str(c) for c in scenario.connections],
-        "events": [{"time_s": e.time, "variable": ".".join(e.variable), "action": e.action,
-                    "value": e.value, "duration_s": e.duration} for e in scenario.events],
-    }
-    slaves: dict[str, Slave] = {}
+    if write:
+        check_output_folder(out_dir)
+    with contextlib.ExitStack() as folder:
+        return _run_in(scenario, out_dir if write else None, list(observers),
+                       list(manipulators), progress, collect, slave_factory, wall_start,
+                       folder)
+
+
+def _run_in(scenario, out_dir, observers, manipulators, progress, collect, slave_factory,
+            wall_start, folder: contextlib.ExitStack) -> RunResult:
+    collector = TableCollector() if collect else None
+    recorder = TableRecorder(out_dir, scenario.recording.format) if out_dir else None
+    standard = [o for o in (recorder, collector) if o is not None]
+    standard += [ProgressBar(progress), NonFiniteGuard()]
+    slaves: dict[str, SlaveProtocol] = {}
+    execution = None
     try:
-        for name in order:
-            slaves[name] = Slave(scenario.instances[name])
-        master = FixedStepMaster(scenario, slaves, order)
-        master.initialize()
+        with signals.deferred():  # a signal while the FMUs load stops at the next check
+            for name in scenario.instances:
+                slaves[name] = slave_factory(scenario.instances[name])
+            execution = Execution(scenario, slaves, manipulators, standard + observers)
+            execution.algorithm.initialize()
+        signals.check(scenario.start_time)
         # Nothing is written before the FMUs are up: bad input leaves the folder untouched.
-        writer = TableWriter(out_dir, columns, scenario.record_format) if write else None
-    except BaseException:
+        if out_dir is not None:
+            folder.enter_context(locked_output_folder(out_dir))
+        execution.start()
+    except BaseException as exc:
+        if execution is not None:
+            for observer in execution.observers:
+                with contextlib.suppress(Exception):
+                    observer.finished(execution, False)
         _free(slaves)
+        if isinstance(exc, SimulationError):
+            # an FMU that rejects its parameters or start values: the input was bad
+            raise UserError(str(exc)) from None
         raise
     setup_time = _time.perf_counter() - wall_start
-    bar = ProgressBar(scenario.name, scenario.start_time, scenario.stop_time, progress)
     error: BaseException | None = None
     loop_start = _time.perf_counter()
     try:
-        master.run(table, lambda filled: writer.write(table, filled) if writer else None, bar)
-    except BaseException as exc:  # FMU failure, divergence, Ctrl-C: keep what was recorded
-        error = exc
-    finally:
-        rows = master.rows
-        if writer is not None:  # every recorded row reaches the file, complete run or not
-            writer.write(table, rows)
-            writer.close()
-        loop_time = _time.perf_counter() - loop_start
-        bar.close()
-        fmu_warnings = {name: slave.warnings for name, slave in slaves.items()}
-        _free(slaves)
-
-    time_col = table[:rows, 0].copy()
-    data = {name: table[:rows, i].copy() for i, name in enumerate(columns) if i}
-    fmu_time = {name: port.fmu_time for name, port in master.ports.items()}
-    writer_time = writer.write_time if writer is not None else 0.0
-    fmu_total = sum(fmu_time.values())
-    simulated = float(time_col[-1] - scenario.start_time) if rows else 0.0
-    summary["run"] = {
-        "wall_time_s": None, "setup_time_s": setup_time, "loop_time_s": loop_time,
-        "simulated_time_s": simulated,
-        "real_time_factor": simulated / loop_time if loop_time > 0 else None,
-        "fmu_time_s": fmu_time, "fmu_time_total_s": fmu_total,
-        "master_time_s": loop_time - fmu_total,
-        "master_overhead_fraction": (loop_time - fmu_total) / loop_time if loop_time else None,
-        "writer_time_s": writer_time,
-        "writer_process_time_s": writer.format_time if writer is not None else 0.0,
-        "master_overhead_excluding_writer_fraction":
-            (loop_time - fmu_total - writer_time) / loop_time if loop_time else None,
-        "steps": {name: port.calls for name, port in master.ports.items()},
-        "rows": rows, "fmu_warnings": fmu_warnings, "applied_events": master.applied_events,
-    }
-    result = RunResult(time_col, data, error is None, summary, out_dir if write else None)
-
+        execution.run()
+    except BaseException as exc:  # FMU failure, divergence, a signal: keep what was recorded
+        error = exc if not isinstance(exc, KeyboardInterrupt) else Interrupted(
+            f"interrupted (SIGINT) at t = {execution.time:.6g} s", time=execution.time)
+        with contextlib.suppress(Exception):
+            execution.flush()
+    loop_time = _time.perf_counter() - loop_start
+    summary = _base_summary(scenario, execution, execution.order)
+    summary["run"] = _run_statistics(execution, slaves, setup_time, loop_time)
+    _free(slaves)
+    complete = error is None
+    failures: list[BaseException] = []
+    for observer in execution.observers:  # the table first: nothing computed is lost
+        try:
+            observer.finished(execution, complete)
+            observer.contribute(summary)
+        except Exception as exc:  # noqa: PERF203 - each observer's failure is reported
+            failures.append(exc)
+            summary.setdefault("observer_errors", []).append(
+                " ".join(f"{type(exc).__name__}: {exc}".split()))
+    result = RunResult(complete, summary, out_dir)
+    if collector is not None:
+        result.time, result.columns = collector.time, collector.columns
     if error is not None:
-        message = str(error) if isinstance(error, UserError) else \
-            f"{type(error).__name__}: {error}"
         summary["status"] = "incomplete"
-        summary["error"] = " ".join(message.split())
-        summary["run"]["wall_time_s"] = _time.perf_counter() - wall_start
-        if writer is not None:
-            result.files = [writer.partial_path.name, "summary.partial.json"]
-            write_summary(out_dir / "summary.partial.json", summary)
-        if isinstance(error, SimulationError):
-            where = f"; partial results in {writer.partial_path}" if writer is not None else ""
-            exc = SimulationError(f"{error}{where}")
-            exc.result = result
-            raise exc from None
-        raise error
-
-    summary["status"] = "complete"
-    metrics, reason = _metrics(scenario, time_col, data) if rows > 1 else (None, "no rows")
-    summary["metrics"] = metrics
-    if metrics is None:
-        summary["metrics_skipped"] = reason
-    if writer is not None:
-        result.files.append(writer.finish().name)
-        want_plots = scenario.plots if plots is None else plots
-        if want_plots:
-            trajectory = reference_trajectory(scenario, scenario.metrics.get("mpc", "mpc"))
-            result.files += plot_results(out_dir, time_col, data, trajectory,
-                                         **{r: scenario.metrics.get(r, r)
-                                            for r in ("plant", "mpc", "hinf")})
-        (out_dir / "summary.partial.json").unlink(missing_ok=True)
-        for stale in ("results.csv.partial", "results.parquet.partial"):
-            if stale != writer.partial_path.name:
-                (out_dir / stale).unlink(missing_ok=True)
+        summary["error"] = " ".join(str(error).split()) if isinstance(
+            error, (UserError, SimulationError, Interrupted)) else \
+            " ".join(f"{type(error).__name__}: {error}".split())
+        if isinstance(error, Interrupted):
+            summary["interrupted_at_s"] = execution.time
+    else:
+        summary["status"] = "complete"
     summary["run"]["wall_time_s"] = _time.perf_counter() - wall_start
-    if writer is not None:
-        summary["files"] = result.files + ["summary.json"]
-        write_summary(out_dir / "summary.json", summary)
-        result.files.append("summary.json")
+    if out_dir is not None:
+        name = "summary.json" if complete else "summary.partial.json"
+        result.files = [*summary.get("files", []), name]
+        summary["files"] = result.files
+        write_json_atomic(out_dir / name, _json_ready(summary))
+        if complete:
+            for stale in STALE_FILES:
+                (out_dir / stale).unlink(missing_ok=True)
+    if error is not None:
+        where = f"; partial results in {out_dir}" if out_dir is not None else ""
+        if isinstance(error, SimulationError):
+            raised = SimulationError(f"{error}{where}", instance=error.instance,
+                                     function=error.function, status=error.status,
+                                     time=error.time, log=error.log)
+        elif isinstance(error, Interrupted):
+            raised = Interrupted(f"{error}{where}", error.signal_number, execution.time)
+        else:
+            raise error
+        raised.result = result
+        raise raised from None
+    if failures:
+        raise failures[0]
     return result
 
 
-def _free(slaves: dict[str, Slave]) -> None:
-    for slave in slaves.values():
-        try:
-            slave.free()
-        except Exception:  # freeing a failed FMU must not hide the original error
-            pass
-    slaves.clear()
+def _json_ready(value):
+    """NaN and infinities become null (any JSON reader accepts the file); numpy → Python."""
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_ready(v) for v in value]
+    if isinstance(value, np.generic):
+        return _json_ready(value.item())
+    return value
 
 
-__all__ = ["RunResult", "reference_trajectory", "run"]
+__all__ = ["BLOCK_ROWS", "Execution", "RunResult", "check_output_folder", "locked_output_folder",
+           "run"]

@@ -1,10 +1,15 @@
-"""One running FMU instance on FMPy's ``FMU2Slave``: load, set parameters, initialise, free.
+"""Slaves: the running FMU instances the algorithm steps, and the protocol they follow.
 
-The hot path (setReal, doStep, getReal at every step) is not here: the algorithm calls the
-FMI functions that ``FMU2Slave`` has loaded from the shared library (``slave.dll.fmi2DoStep``
-...) with precomputed value-reference arrays and buffers, and checks each status itself.
-``FMU2Slave.doStep`` would drop the status, and its wrappers build ctypes arrays on every
-call. Log messages of the FMU are collected per instance so that an error names them.
+:class:`Slave` is an FMU instance on FMPy's ``FMU2Slave``: it loads and instantiates the FMU,
+sets the scenario's parameters, initialises it and frees it. The hot path is a closure made
+once per instance by :meth:`Slave.exchange_function`: fmi2SetReal, fmi2DoStep, fmi2GetReal
+through the function pointers FMPy has loaded, with precomputed value-reference arrays and
+buffers, each status checked (``FMU2Slave.doStep`` would drop it, and its wrappers build ctypes
+arrays on every call). Log messages of the FMU are collected per instance so that an error
+names them.
+
+Anything with the methods of :class:`SlaveProtocol` can be stepped by the algorithm; the
+orchestrator's tests use a pure-Python slave (as libcosim's tests use a mock slave).
 """
 
 from __future__ import annotations
@@ -14,20 +19,15 @@ import ctypes
 import hashlib
 import shutil
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
+from typing import Protocol
 
-from fmpy import calloc, extract, free
-from fmpy.fmi2 import (
-    FMU2Slave,
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
-)
+import numpy as np
 
-from quadcosim.errors import UserError
+from quadcosim.errors import SimulationError, UserError
 
-from .scenario import Instance
+from .structure import Instance
 
 #: Set once any instance in this process returned fmi2Fatal. The standard then allows no
 #: further call into that FMU, and a pythonfmu FMU leaves the shared interpreter damaged after
@@ -38,17 +38,31 @@ FATAL_IN_PROCESS = False
 STATUS_NAMES = ("fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending")
 MAX_KEPT_MESSAGES = 200
 
+#: fmi2SetReal + fmi2DoStep + fmi2GetReal of one instance at (t, h); raises SimulationError.
+Exchange = Callable[[float, float], None]
 
-class SimulationError(UserError):
-    """An FMU failed (fmi2Discard, fmi2Error, fmi2Fatal) or the run was stopped.
 
-    Attributes
-    ----------
-    result : RunResult or None
-        The partial result, set by the execution before the error propagates.
-    """
+class SlaveProtocol(Protocol):
+    """What the algorithm needs of an instance (see :class:`Slave`)."""
 
-    result = None
+    name: str
+    warnings: int
+
+    def setup(self, start_time: float, stop_time: float) -> None:
+        """Set up the experiment, set the scenario's parameters, enter initialisation mode."""
+
+    def exit_initialization(self) -> None:
+        """Leave initialisation mode."""
+
+    def read_reals(self, value_references: np.ndarray, out: np.ndarray) -> None:
+        """fmi2GetReal of ``value_references`` into ``out``."""
+
+    def exchange_function(self, in_vr: np.ndarray, in_buf: np.ndarray, out_vr: np.ndarray,
+                          out_buf: np.ndarray) -> Exchange:
+        """A function that sets ``in_buf``, steps, and reads into ``out_buf``."""
+
+    def free(self) -> None:
+        """Terminate and free the instance."""
 
 
 def one_line(text: str) -> str:
@@ -70,6 +84,8 @@ def extracted_fmu(fmu_path: Path) -> Path:
     can hand back a loaded library for a new file that reuses a deleted one's inode). The
     folders are removed when the process exits.
     """
+    from fmpy import extract
+
     digest = hashlib.sha256(Path(fmu_path).read_bytes()).hexdigest()
     if digest not in _EXTRACTED:
         if not _EXTRACT_ROOT:
@@ -84,6 +100,15 @@ def extracted_fmu(fmu_path: Path) -> Path:
     return _EXTRACTED[digest]
 
 
+def _uint_array(values) -> ctypes.Array:
+    values = [int(v) for v in values]
+    return (ctypes.c_uint * len(values))(*values)
+
+
+def _double_pointer(buffer: np.ndarray):
+    return buffer.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+
 class Slave:
     """An instantiated FMU of a scenario instance.
 
@@ -94,31 +119,43 @@ class Slave:
     """
 
     def __init__(self, instance: Instance):
+        from fmpy import calloc, free
+        from fmpy.fmi2 import (
+            FMU2Slave,
+            fmi2CallbackAllocateMemoryTYPE,
+            fmi2CallbackFreeMemoryTYPE,
+            fmi2CallbackFunctions,
+            fmi2CallbackLoggerTYPE,
+        )
+
         self.instance = instance
         self.name = instance.name
         self.messages: list[tuple[int, str]] = []
         self.warnings = 0
         self.failed = self.fatal = False
-        md = instance.model_description
+        self.component = None
+        fmu = instance.fmu
         try:
-            self.unzip_dir = extracted_fmu(instance.fmu_path)
+            self.unzip_dir = extracted_fmu(fmu.path)
         except Exception as exc:
-            raise UserError(f"{instance.fmu_path}: instance {instance.name!r}: cannot extract "
-                            f"the FMU: {one_line(exc)}") from None
+            raise UserError(f"{fmu.path}: instance {instance.name!r}: cannot extract the FMU: "
+                            f"{one_line(exc)}") from None
         # The callbacks must outlive the instance: keep references on self.
         self._callbacks = fmi2CallbackFunctions()
         self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         try:
-            self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(self.unzip_dir),
-                                 modelIdentifier=md.coSimulation.modelIdentifier,
+            self.fmu = FMU2Slave(guid=fmu.guid, unzipDirectory=str(self.unzip_dir),
+                                 modelIdentifier=fmu.model_identifier,
                                  instanceName=instance.name)
             self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
         except Exception as exc:
-            raise UserError(f"{instance.fmu_path}: instance {instance.name!r}: cannot load or "
-                            f"instantiate the FMU: {one_line(exc)} "
-                            f"{self.last_messages()}".strip()) from None
+            raise SimulationError(f"{fmu.path}: instance {instance.name!r}: cannot load or "
+                                  f"instantiate the FMU: {one_line(exc)} "
+                                  f"{self.last_messages()}".strip(), instance=instance.name,
+                                  function="fmi2Instantiate",
+                                  log=tuple(m for _, m in self.messages[-3:])) from None
         self.component = self.fmu.component
         self.dll = self.fmu.dll
 
@@ -145,14 +182,17 @@ class Slave:
             global FATAL_IN_PROCESS
             FATAL_IN_PROCESS = True
         at = f" at t = {time:.6g} s" if time is not None else ""
-        raise SimulationError(f"{self.instance.fmu_path}: instance {self.name!r}: {function}{at} "
-                              f"returned {STATUS_NAMES[status] if status < 6 else status}"
-                              + (f". {self.last_messages()}" if self.messages else ""))
+        name = STATUS_NAMES[status] if status < len(STATUS_NAMES) else str(status)
+        raise SimulationError(f"{self.instance.fmu.path}: instance {self.name!r}: {function}{at} "
+                              f"returned {name}"
+                              + (f". {self.last_messages()}" if self.messages else ""),
+                              instance=self.name, function=function, status=name, time=time,
+                              log=tuple(m for _, m in self.messages[-3:]))
 
     def set_value(self, name: str, value) -> None:
         """Set one variable by name (parameters and start values; not for the hot path)."""
         var = self.instance.variables[name]
-        vr = (ctypes.c_uint * 1)(var.value_reference)
+        vr = _uint_array([var.value_reference])
         if var.type == "Real":
             status = self.dll.fmi2SetReal(self.component, vr, 1, (ctypes.c_double * 1)(value))
         elif var.type in ("Integer", "Enumeration"):
@@ -177,6 +217,40 @@ class Slave:
         self.check(self.dll.fmi2ExitInitializationMode(self.component),
                    "fmi2ExitInitializationMode")
 
+    def read_reals(self, value_references: np.ndarray, out: np.ndarray) -> None:
+        if out.size:
+            self.check(self.dll.fmi2GetReal(self.component, _uint_array(value_references),
+                                            out.size, _double_pointer(out)), "fmi2GetReal")
+
+    def exchange_function(self, in_vr: np.ndarray, in_buf: np.ndarray, out_vr: np.ndarray,
+                          out_buf: np.ndarray) -> Exchange:
+        """fmi2SetReal(in_buf) → fmi2DoStep(t, h) → fmi2GetReal(out_buf), statuses checked.
+
+        The arguments are converted once; the buffers must stay allocated (the algorithm
+        owns them).
+        """
+        component, check = self.component, self.check
+        set_real, do_step, get_real = (self.dll.fmi2SetReal, self.dll.fmi2DoStep,
+                                       self.dll.fmi2GetReal)
+        n_in, n_out = in_buf.size, out_buf.size
+        in_vrs, out_vrs = _uint_array(in_vr), _uint_array(out_vr)
+        in_ptr, out_ptr = _double_pointer(in_buf), _double_pointer(out_buf)
+
+        def exchange(t: float, h: float) -> None:
+            if n_in:
+                status = set_real(component, in_vrs, n_in, in_ptr)
+                if status:
+                    check(status, "fmi2SetReal", t)
+            status = do_step(component, t, h, 1)
+            if status:
+                check(status, f"fmi2DoStep(h = {h:g} s)", t)
+            if n_out:
+                status = get_real(component, out_vrs, n_out, out_ptr)
+                if status:
+                    check(status, "fmi2GetReal", t)
+
+        return exchange
+
     def free(self) -> None:
         """Terminate (unless the FMU failed) and free the instance (the extracted files and the
         library stay for the next instance of this FMU in the process)."""
@@ -193,3 +267,7 @@ class Slave:
             if not self.fatal:
                 self.dll.fmi2FreeInstance(self.component)
             self.component = None
+
+
+__all__ = ["Exchange", "STATUS_NAMES", "Slave", "SlaveProtocol",
+           "extracted_fmu", "one_line"]

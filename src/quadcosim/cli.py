@@ -1,10 +1,11 @@
 """The ``quadcosim`` command line: one sub-command per job, each with ``--help``.
 
-Each sub-command lives beside the code it drives (``quadcosim.<package>.cli`` modules with
-``add_arguments(parser)`` and ``main(args) -> int``) and is imported only when it is used, so
-that ``quadcosim --help`` is fast and one broken optional dependency does not take down the
-others. Bad input (:class:`UserError`, :class:`ParameterError`) becomes one line on stderr and
-exit code 2, never a traceback.
+Each sub-command lives beside the code it drives (a module with ``add_arguments(parser)`` and
+``main(args) -> int`` that imports its heavy dependencies inside ``main``), so that
+``quadcosim --help`` imports neither numpy nor FMPy. Every failure ends in one line on stderr
+and an exit code (quadcosim.errors): bad input 2, a failed run 3, SIGINT 130, SIGTERM 143;
+an unexpected exception (a bug) 1, with the full traceback in a log file whose path the line
+gives.
 """
 
 from __future__ import annotations
@@ -13,58 +14,86 @@ import argparse
 import importlib
 import os
 import sys
+import tempfile
+import time
+import traceback
+from pathlib import Path
 
-from .errors import UserError
+from . import signals
+from .errors import Interrupted, QuadcosimError
 
 # name -> (module, one-line help)
 SUBCOMMANDS = {
-    "inprocess": ("quadcosim.inprocess",
-                  "run the paper's scenario in-process (no FMI) and print the tracking table"),
-    "build": ("quadcosim.fmus.cli", "build the three FMUs into build/fmus/"),
-    "validate": ("quadcosim.fmus.validate_cli", "validate FMUs (FMPy's checks plus ours)"),
-    "run": ("quadcosim.orchestrator.cli", "co-simulate a scenario through the FMUs"),
-    "report": ("quadcosim.analysis.cli", "write the linear stability report"),
+    "build": ("quadcosim.fmus.cli", "build the project's FMUs into build/fmus/"),
+    "validate": ("quadcosim.fmus.validate_cli",
+                 "check FMUs (FMPy's checks plus ours; runs their code unless --no-run)"),
+    "run": ("quadcosim.paper.cli", "co-simulate a scenario through its FMUs"),
+    "inprocess": ("quadcosim.paper.inprocess",
+                  "run scenarios in-process (no FMI), the reference of the co-simulation"),
+    "report": ("quadcosim.analysis.cli", "write the linear stability report of a scenario"),
     "sweep": ("quadcosim.campaigns.cli", "run a robustness campaign on Dask"),
-    "export-ssp": ("quadcosim.interop.cli", "export a scenario as an SSP archive"),
+    "export-ssp": ("quadcosim.paper.ssp_cli", "export a scenario as an SSP archive"),
 }
 
 
-def _load(module_name: str):
-    try:
-        return importlib.import_module(module_name)
-    except ModuleNotFoundError as exc:
-        if exc.name == module_name:
-            return None  # sub-command not built yet
-        raise
+class OneLineParser(argparse.ArgumentParser):
+    """Argument errors as one line (``quadcosim run: error: …``), exit code 2; the usage
+    stays in ``--help``."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="quadcosim", description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    parser = OneLineParser(prog="quadcosim", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     sub.required = True
     for name, (module_name, help_text) in SUBCOMMANDS.items():
-        module = _load(module_name)
-        if module is None:
-            continue
-        p = sub.add_parser(name, help=help_text, description=help_text)
+        module = importlib.import_module(module_name)
+        p = sub.add_parser(name, help=help_text, description=module.__doc__.split("\n\n")[0]
+                           if module.__doc__ else help_text)
         module.add_arguments(p)
         p.set_defaults(_main=module.main)
     return parser
 
 
+def _crash_log(command: str) -> Path:
+    """Write the current exception's traceback to a log file; return its path."""
+    folder = Path(tempfile.gettempdir()) / "quadcosim-logs"
+    folder.mkdir(exist_ok=True)
+    path = folder / f"{command}-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}.log"
+    path.write_text(f"quadcosim {' '.join(sys.argv[1:])}\n\n{traceback.format_exc()}",
+                    encoding="utf-8")
+    return path
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Run one command; returns its exit code (never raises, but SystemExit from argparse)."""
+    signals.install()
+    try:
+        args = build_parser().parse_args(argv)
+    except Interrupted as exc:
+        return exc.exit_code
     from .models.parameters import ParameterError
 
-    parser = build_parser()
-    args = parser.parse_args(argv)
     try:
         return int(args._main(args) or 0)
-    except (UserError, ParameterError) as exc:
-        print(f"quadcosim {args.command}: error: {exc}", file=sys.stderr)
+    except QuadcosimError as exc:
+        print(f"quadcosim {args.command}: error: {' '.join(str(exc).split())}",
+              file=sys.stderr)
+        return exc.exit_code
+    except ParameterError as exc:  # bad input detected by the FMI-free models
+        print(f"quadcosim {args.command}: error: {' '.join(str(exc).split())}",
+              file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"quadcosim {args.command}: interrupted", file=sys.stderr)
+    except KeyboardInterrupt:  # a SIGINT outside quadcosim's handler (not the main thread)
+        print(f"quadcosim {args.command}: error: interrupted (SIGINT)", file=sys.stderr)
         return 130
+    except Exception as exc:  # a bug: one line, and the traceback where it can be read
+        log = _crash_log(args.command)
+        print(f"quadcosim {args.command}: internal error: {type(exc).__name__}: "
+              f"{' '.join(str(exc).split())} (traceback in {log})", file=sys.stderr)
+        return 1
 
 
 def console_main() -> None:

@@ -50,16 +50,6 @@ window = [0.5, 2.0]
 """
 
 
-@pytest.fixture(scope="session")
-def project_fmus() -> dict[str, Path]:
-    """The project's FMUs, built (hash-cached) into build/fmus/."""
-    from quadcosim.fmus.build import build_all
-    from quadcosim.orchestrator.scenario import project_fmu_dir
-
-    return {name: Path(path) for name, path in
-            build_all(out_dir=project_fmu_dir(), force=False).items()}
-
-
 def make_short_scenario(folder: Path, project_fmus: dict[str, Path]) -> Path:
     """``folder/short.toml`` with copies of the FMUs in ``folder/fmus/``."""
     (folder / "fmus").mkdir(parents=True, exist_ok=True)

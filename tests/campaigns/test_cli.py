@@ -8,7 +8,7 @@ import shlex
 
 import pytest
 
-from quadcosim.campaigns.execute import read_table
+from quadcosim.campaigns.execute import read_samples
 from quadcosim.cli import main
 
 
@@ -42,7 +42,7 @@ def test_sweep_end_to_end_and_rerun_of_the_worst_sample(tmp_path, short_scenario
     stats = summary["metrics"]["attitude.peak_error_deg"]
     assert stats["p5"] <= stats["p50"] <= stats["p95"] <= stats["max"]
     worst = summary["worst"]["disturbance.psi.peak_deg"][0]
-    _, rows = read_table(out / "samples.csv")
+    _, rows = read_samples(out / "samples.csv")
     assert worst["value"] == max(r["disturbance.psi.peak_deg"] for r in rows)
 
     argv = shlex.split(worst["command"])

@@ -8,7 +8,7 @@ import json
 
 import pytest
 
-from quadcosim.campaigns.execute import TABLE_NAME, prepare, read_table, run_campaign
+from quadcosim.campaigns.execute import TABLE_NAME, prepare, read_samples, run_campaign
 from quadcosim.campaigns.spec import load_campaign, sample_key
 from quadcosim.campaigns.worker import TEST_HOOKS_ENV
 from quadcosim.errors import UserError
@@ -84,7 +84,7 @@ def test_resume_after_interrupt_runs_only_what_is_missing(tmp_path, short_scenar
 
     with pytest.raises(KeyboardInterrupt):
         run_campaign(plan, out, scheduler=cluster, progress=False, on_result=interrupt_after_two)
-    _, rows = read_table(out / TABLE_NAME)
+    _, rows = read_samples(out / TABLE_NAME)
     assert comparable(rows) == comparable(written)  # every finished sample is in the table
     with open(out / TABLE_NAME, "a") as f:  # and a row torn by a crash mid-write is harmless
         f.write("4,deadbeef,5,ok,,0.1")

@@ -17,7 +17,7 @@ from quadcosim.campaigns.spec import (
     sample_overrides,
 )
 from quadcosim.errors import UserError
-from quadcosim.orchestrator.scenario import toml_document
+from quadcosim.orchestrator.parse import toml_literal
 
 INERTIA = {"plant.Ixx": {"distribution": "uniform", "relative": 0.2}}
 
@@ -123,10 +123,10 @@ def test_overrides_are_exact_and_rewrite_events():
     assert events[0]["value"] == 0.5  # the base is not modified
 
 
-def test_toml_document_round_trips():
+def test_toml_literals_round_trip():
     data = {"name": "a\"b", "x": [1, 2.5, True], "t": {"u": {"v": -1e-300}},
             "events": [{"time": 1.0}, {"time": math.inf}]}
-    assert tomllib.loads(toml_document(data)) == data
+    assert tomllib.loads("".join(f"{k} = {toml_literal(v)}\n" for k, v in data.items())) == data
 
 
 def test_sample_key_depends_on_index_values_and_seed():
@@ -137,10 +137,10 @@ def test_sample_key_depends_on_index_values_and_seed():
 
 
 def test_metric_catalogue_matches_a_real_run(short_scenario):
-    from quadcosim.orchestrator.execution import run
-    from quadcosim.orchestrator.scenario import load_scenario
+    from quadcosim.paper.project import load
+    from quadcosim.paper.run import run
 
-    scenario = load_scenario(short_scenario)
+    scenario = load(short_scenario)
     result = run(scenario, write=False)
     flat = flatten_metrics(result.summary["metrics"])
     assert sorted(flat) == sorted(metric_catalogue(scenario))

@@ -1,19 +1,47 @@
-"""The command line: every sub-command is there with --help; inprocess writes its metrics."""
+"""The command line: every sub-command with --help; --help is light; errors are one line."""
 
+import importlib
 import json
+import subprocess
+import sys
 
 import pytest
 
-from quadcosim.cli import SUBCOMMANDS, _load, main
+from quadcosim.cli import SUBCOMMANDS, main
 
 
 @pytest.mark.parametrize("name", sorted(SUBCOMMANDS))
 def test_every_subcommand_exists_and_has_help(name, capsys):
-    assert _load(SUBCOMMANDS[name][0]) is not None, f"{SUBCOMMANDS[name][0]} is missing"
+    module = importlib.import_module(SUBCOMMANDS[name][0])
+    assert callable(module.add_arguments) and callable(module.main)
     with pytest.raises(SystemExit) as info:
         main([name, "--help"])
     assert info.value.code == 0
     assert "usage: quadcosim " + name in capsys.readouterr().out
+
+
+def test_help_imports_neither_numpy_nor_fmpy():
+    """Building the whole parser (every sub-command's options) stays light."""
+    code = ("import sys\nfrom quadcosim.cli import build_parser\nbuild_parser()\n"
+            "print(sorted(m for m in ('numpy', 'fmpy', 'matplotlib', 'distributed', 'control')"
+            " if m in sys.modules))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=True)
+    assert done.stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize("argv, fragment", [
+    (["run", "--algorithm", "fast"], "argument --algorithm: invalid choice: 'fast'"),
+    (["nonsense"], "argument COMMAND: invalid choice: 'nonsense'"),
+    (["sweep", "--workers", "two"], "argument --workers: invalid int value: 'two'"),
+    ([], "the following arguments are required: COMMAND"),
+])
+def test_argument_errors_are_one_line_exit_2(argv, fragment, capsys):
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    err = capsys.readouterr().err
+    assert info.value.code == 2 and len(err.strip().splitlines()) == 1, err
+    assert fragment in err and "usage:" not in err
 
 
 def test_inprocess_prints_the_table_and_writes_json(tmp_path, capsys):

@@ -49,9 +49,10 @@ def _edit_ssd(old: str, new: str):
 def exported(tmp_path_factory) -> dict[str, Path]:
     """The short scenario exported with every connector and with connected inputs only."""
     from quadcosim.interop import export_ssp
+    from quadcosim.paper.project import load
 
     out = tmp_path_factory.mktemp("ssp")
-    return {mode: export_ssp(SHORT, out / f"short-{mode}.ssp", connectors=mode)
+    return {mode: export_ssp(load(SHORT), out / f"short-{mode}.ssp", connectors=mode)
             for mode in ("all", "connected")}
 
 
@@ -125,22 +126,23 @@ def test_cli_export_is_deterministic(tmp_path, exported, capsys):
 
 def test_round_trip_gives_the_same_scenario_and_the_same_run(exported):
     from quadcosim.interop import scenario_from_ssp
-    from quadcosim.orchestrator.execution import run
-    from quadcosim.orchestrator.scenario import load_scenario
+    from quadcosim.paper.project import load
+    from quadcosim.paper.run import run
 
-    from_toml = load_scenario(SHORT)
+    from_toml = load(SHORT)
     from_ssp = scenario_from_ssp(exported["all"])
-    assert from_ssp.path == exported["all"]
+    assert from_ssp.origin == exported["all"]
     for f in dataclasses.fields(from_toml):
-        if f.name not in ("path", "instances"):
+        if f.name not in ("origin", "instances"):
             assert getattr(from_ssp, f.name) == getattr(from_toml, f.name), f.name
     for name, inst in from_toml.instances.items():
         other = from_ssp.instances[name]
         for f in ("name", "variables", "step", "ratio", "sampled_data", "parameters"):
             assert getattr(other, f) == getattr(inst, f), (name, f)
-        assert other.fmu_path.read_bytes() == inst.fmu_path.read_bytes()
+        assert other.fmu.path.read_bytes() == inst.fmu.path.read_bytes()
 
-    a, b = run(from_toml, write=False), run(from_ssp, write=False)
+    a = run(from_toml, write=False, collect=True)
+    b = run(from_ssp, write=False, collect=True)
     assert list(a.columns) == list(b.columns) and np.array_equal(a.time, b.time)
     worst = max(float(np.max(np.abs(a[c] - b[c]))) for c in a.columns)
     assert worst <= 1e-12  # measured: 0.0 (the same FMUs stepped in the same way)
@@ -151,7 +153,7 @@ def test_round_trip_gives_the_same_scenario_and_the_same_run(exported):
 
 def test_quadcosim_run_takes_the_archive_like_the_toml_file(exported, tmp_path):
     from quadcosim.cli import main
-    from quadcosim.orchestrator.observers import read_table
+    from quadcosim.orchestrator.tables import read_table
 
     assert main(["run", str(SHORT), "--out", str(tmp_path / "toml"), "--no-progress",
                  "--no-plots"]) == 0
@@ -201,7 +203,7 @@ def test_archive_without_quadcosim_annotations_still_loads(exported, tmp_path):
         scenario = scenario_from_ssp(archive)
     assert any(issubclass(w.category, SSPWarning) and "multirate" in str(w.message)
                for w in caught)
-    assert scenario.events == [] and scenario.base_step == 0.001
+    assert scenario.events == () and scenario.base_step == 0.001
     assert {n: i.step for n, i in scenario.instances.items()} == \
         {"plant": 0.001, "mpc": 0.2, "hinf": 0.001}
     assert not any(i.sampled_data for i in scenario.instances.values())
@@ -257,7 +259,7 @@ def test_fmpy_ssp_simulation_against_ours(exported, monkeypatch, capsys):
     import fmpy.ssp.simulation as fmpy_ssp
 
     from quadcosim.interop import scenario_from_ssp
-    from quadcosim.orchestrator.execution import run
+    from quadcosim.paper.run import run
 
     archive = exported["connected"]
     parameters = _fmpy_parameter_set(archive)
@@ -267,13 +269,14 @@ def test_fmpy_ssp_simulation_against_ours(exported, monkeypatch, capsys):
 
     def ours(algorithm: str, single_rate: bool, events: bool):
         scenario = scenario_from_ssp(archive, algorithm=algorithm)
+        changes = {"recording": dataclasses.replace(scenario.recording, every=1)}
         if single_rate:  # every FMU at 1 ms; the E-SSPC still samples at its 0.2 s
-            for inst in scenario.instances.values():
-                inst.step, inst.ratio = scenario.base_step, 1
+            changes["instances"] = {
+                name: dataclasses.replace(inst, step=scenario.base_step, ratio=1)
+                for name, inst in scenario.instances.items()}
         if not events:
-            scenario.events = []
-        scenario.record_every = 1
-        return run(scenario, write=False)
+            changes["events"] = ()
+        return run(dataclasses.replace(scenario, **changes), write=False, collect=True)
 
     reference = ours("gauss-seidel", False, True)
     gs_single = ours("gauss-seidel", True, True)

@@ -1,4 +1,4 @@
-"""Fixtures of the orchestrator tests: tiny FMUs built once per session, the project's FMUs.
+"""Fixtures of the orchestrator tests: tiny FMUs built once per session, scenario files.
 
 The tiny FMUs (a sampled-data gain, an Euler integrator, an FMU that fails at a given time)
 are real pythonfmu FMUs built from ``fmu_sources/`` in a subprocess, so that their modules
@@ -64,16 +64,6 @@ def test_fmus(tmp_path_factory) -> dict[str, Path]:
     with zipfile.ZipFile(fmus["no_description"], "w") as z:
         z.writestr("readme.txt", "a zip, but no modelDescription.xml")
     return fmus
-
-
-@pytest.fixture(scope="session")
-def project_fmus() -> dict[str, Path]:
-    """The project's three FMUs, built (content-hash cached) into build/fmus/."""
-    try:
-        from quadcosim.fmus.build import build_all
-    except ImportError:
-        pytest.skip("quadcosim.fmus.build is not there yet (the FMUs are built concurrently)")
-    return build_all(out_dir=REPO / "build" / "fmus", force=False)
 
 
 @pytest.fixture

@@ -12,9 +12,10 @@ import sys
 import pytest
 
 from quadcosim.cli import main as quadcosim
-from quadcosim.orchestrator import SimulationError, run
-from quadcosim.orchestrator.observers import read_table
+from quadcosim.orchestrator import SimulationError, load_scenario, run
+from quadcosim.orchestrator.tables import read_table
 
+from ..conftest import simulate
 from .conftest import GAIN_LOOP, REPO
 
 GOOD = GAIN_LOOP
@@ -133,7 +134,7 @@ def test_fmu_failing_mid_run_keeps_partial_results(mode, capsys, write_scenario,
     else:
         code = quadcosim(command)
         err = capsys.readouterr().err
-    assert code == 2 and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    assert code == 3 and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
     status = {"raise": "fmi2Fatal", "discard": "fmi2Discard"}[mode]
     assert re.search(rf"QcTestFailing.fmu: instance 'src': fmi2DoStep\(h = 0.01 s\) at "
                      rf"t = 0.5 s returned {status}", err), err
@@ -150,7 +151,7 @@ def test_fmu_failing_mid_run_keeps_partial_results(mode, capsys, write_scenario,
 
     if mode == "discard":
         with pytest.raises(SimulationError) as info:
-            run(scenario, write=False)
+            run(load_scenario(scenario), write=False, collect=True)
         assert not info.value.result.complete and info.value.result.time.size == 50
 
 
@@ -172,9 +173,9 @@ def test_repeated_runs_reuse_one_extracted_copy_of_each_fmu(project_fmus):
         return {line.split()[-1] for line in maps if line.endswith("/QuadrotorPlant.so")}
 
     scenario = REPO / "scenarios" / "paper.toml"
-    run(scenario, overrides=["stop_time=0.4"], write=False)
+    simulate(scenario, ["stop_time=0.4"])
     after_first = loaded_plant_binaries()
     for _ in range(3):
-        run(scenario, overrides=["stop_time=0.4"], write=False)
+        simulate(scenario, ["stop_time=0.4"])
     assert loaded_plant_binaries() == after_first and len(after_first) >= 1
     assert all(Path(p).exists() for p in after_first)  # no loaded library lost its file

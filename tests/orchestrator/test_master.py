@@ -1,19 +1,27 @@
-"""The master's algorithms, events and recording on tiny FMUs, against closed-form recurrences.
+"""The master's algorithms, events and recording, against closed-form recurrences.
 
 Loop: an Euler integrator (continuous: x after doStep(t, h) is x(t + h)) and a sampled-data
-gain y = k·u (y computed in doStep(t, h) from u at t), x -> gain.u, gain.y -> int.u.
+gain y = k·u (y computed in doStep(t, h) from u at t), x -> gain.u, gain.y -> int.u. Most
+tests step pure-Python mock slaves (tests/orchestrator/mock_slave.py, as libcosim's tests
+do); the same loop through real FMUs (tiny pythonfmu FMUs) checks the FMI path.
 """
 
 from __future__ import annotations
 
+import textwrap
+
 import numpy as np
 import pytest
 
-from quadcosim.errors import UserError
-from quadcosim.orchestrator import load_scenario, run
+from quadcosim.errors import SimulationError, UserError
+from quadcosim.orchestrator import Manipulator, Observer, load_scenario, run
 from quadcosim.orchestrator.algorithm import stepping_order
-from quadcosim.orchestrator.events import Manipulation, event_step
-from quadcosim.orchestrator.scenario import EventSpec
+from quadcosim.orchestrator.manipulators import Manipulation, event_step
+from quadcosim.orchestrator.parse import parse_toml
+from quadcosim.orchestrator.resolve import resolve_scenario
+from quadcosim.orchestrator.structure import Event
+
+from .mock_slave import MockSlaves, mock_resolver
 
 H = 0.01
 LOOP = """
@@ -31,18 +39,40 @@ LOOP = """
     """
 
 
-def loop(write_scenario, extra: str = "", gain_extra: str = "", events: str = ""):
-    text = LOOP.replace("{extra}", extra).replace("{gain_extra}", gain_extra)
-    text = text.replace("{{", "{").replace("}}", "}")
-    return write_scenario(text + events)
+def mock_scenario(tmp_path, text: str, overrides=()):
+    path = tmp_path / "mock.toml"
+    path.write_text(textwrap.dedent(text).replace("{integrator}", "mock:integrator")
+                    .replace("{gain}", "mock:gain"))
+    return resolve_scenario(parse_toml(path), overrides, mock_resolver)
 
 
-def test_gauss_seidel_is_the_exact_discrete_loop(write_scenario):
-    result = run(loop(write_scenario), write=False)
-    x = np.empty(101)
-    x[0] = 1.0
-    for k in range(100):
-        x[k + 1] = x[k] + H * (-1.0 * x[k])
+def loop_text(extra: str = "", gain_extra: str = "", events: str = "") -> str:
+    return (LOOP.replace("{extra}", extra).replace("{gain_extra}", gain_extra)
+            .replace("{{", "{").replace("}}", "}")) + events
+
+
+def mock_run(tmp_path, text: str, **options):
+    slaves = MockSlaves()
+    result = run(mock_scenario(tmp_path, text), write=False, collect=True,
+                 slave_factory=slaves, **options)
+    return result, slaves.slaves
+
+
+def euler_loop(n: int = 100, delay: bool = False, hold: int = 1) -> np.ndarray:
+    x = np.empty(n + 1)
+    x[0], y_previous = 1.0, 0.0
+    for k in range(n):
+        if delay:  # Jacobi: the integrator steps on the gain's previous output
+            x[k + 1] = x[k] + H * y_previous
+            y_previous = -x[k]
+        else:
+            x[k + 1] = x[k] - H * x[k - k % hold]
+    return x
+
+
+def test_gauss_seidel_is_the_exact_discrete_loop(tmp_path):
+    result, _ = mock_run(tmp_path, loop_text())
+    x = euler_loop()
     assert result.summary["order"] == ["gain", "int"]
     np.testing.assert_allclose(result.time, np.arange(101) * H, rtol=0, atol=1e-15)
     np.testing.assert_array_equal(result["int.x"], x)
@@ -51,54 +81,83 @@ def test_gauss_seidel_is_the_exact_discrete_loop(write_scenario):
     assert result["gain.y"][-1] == result["gain.y"][-2]
 
 
-def test_jacobi_adds_one_step_of_delay(write_scenario):
-    result = run(loop(write_scenario, extra='algorithm = "jacobi"'), write=False)
-    x = np.empty(101)
-    x[0], y_previous = 1.0, 0.0  # the gain's output before its first step
-    for k in range(100):
-        x[k + 1] = x[k] + H * y_previous
-        y_previous = -x[k]
+def test_jacobi_adds_one_step_of_delay(tmp_path):
+    result, _ = mock_run(tmp_path, loop_text(extra='algorithm = "jacobi"'))
+    x = euler_loop(delay=True)
     np.testing.assert_array_equal(result["int.x"], x)
     np.testing.assert_array_equal(result["gain.y"][:-1], -x[:-1])
 
 
-def test_multi_rate_holds_the_slow_instance_between_its_steps(write_scenario):
-    result = run(loop(write_scenario, gain_extra="step = 0.05"), write=False)
-    x = np.empty(101)
-    x[0] = 1.0
-    for k in range(100):
-        x[k + 1] = x[k] - H * x[k - k % 5]
+def test_multi_rate_holds_the_slow_instance_between_its_steps(tmp_path):
+    result, slaves = mock_run(tmp_path, loop_text(gain_extra="step = 0.05"))
+    x = euler_loop(hold=5)
     np.testing.assert_array_equal(result["int.x"], x)
     np.testing.assert_array_equal(result["gain.y"][:-1], -x[(np.arange(100) // 5) * 5])
     assert result.summary["run"]["steps"] == {"gain": 20, "int": 100}
+    steps = [c for c in slaves["gain"].calls if c[0] == "step"]
+    assert [c[1] for c in steps[:3]] == [0.0, 0.05, 0.1] and steps[0][2] == 0.05
 
 
-def test_given_order_is_used_and_its_timing_violation_reported(write_scenario):
-    result = run(loop(write_scenario, extra='order = ["int", "gain"]'), write=False)
+def test_the_same_loop_through_real_fmus(write_scenario):
+    """Gauss–Seidel and Jacobi through the FMI path (tiny pythonfmu FMUs) equal the mocks."""
+    for extra, x in (("", euler_loop()), ('algorithm = "jacobi"', euler_loop(delay=True))):
+        result = run(load_scenario(write_scenario(loop_text(extra=extra))), write=False,
+                     collect=True)
+        np.testing.assert_array_equal(result["int.x"], x)
+
+
+def test_given_order_is_used_and_its_timing_violation_reported(tmp_path):
+    result, _ = mock_run(tmp_path, loop_text(extra='order = ["int", "gain"]'))
     assert result.summary["order"] == ["int", "gain"]
     assert any("gain before int" in w or "int before gain" in w
                for w in result.summary["order_warnings"])
 
 
-def test_algebraic_loop_of_sampled_data_instances_is_reported(write_scenario):
+def test_algebraic_loop_of_sampled_data_instances_is_reported(tmp_path):
     text = """
         stop_time = 0.1
         step = 0.01
         {algorithm}
         connections = ["a.y -> b.u", "b.y -> a.u"]
         [instances.a]
-        fmu = "{gain}"
+        fmu = "mock:gain"
         sampled_data = true
         [instances.b]
-        fmu = "{gain}"
+        fmu = "mock:gain"
         sampled_data = true
         """
-    scenario = load_scenario(write_scenario(text.replace("{algorithm}", "")))
+    scenario = mock_scenario(tmp_path, text.replace("{algorithm}", ""))
     with pytest.raises(UserError, match="algebraic loop between the sampled-data instances "
                                         "a -> b -> a.*jacobi"):
         stepping_order(scenario)
-    jacobi = write_scenario(text.replace("{algorithm}", 'algorithm = "jacobi"'), "j.toml")
-    assert run(jacobi, write=False).complete
+    result, _ = mock_run(tmp_path, text.replace("{algorithm}", 'algorithm = "jacobi"'))
+    assert result.complete
+
+
+def test_sampled_data_and_step_come_from_the_fmus_annotation(tmp_path):
+    """A sampled-data FMU (its SampledData annotation names period parameter T) steps at T
+    and is sampled_data without the scenario saying so; contradicting it is an error."""
+    text = """
+        stop_time = 1.0
+        step = 0.01
+        connections = ["int.x -> g.u", "g.y -> int.u"]
+        [instances.int]
+        fmu = "mock:integrator"
+        [instances.g]
+        fmu = "mock:sampled_gain"
+        parameters = { k = -1.0 }
+        """
+    scenario = mock_scenario(tmp_path, text)
+    assert scenario.instances["g"].sampled_data and scenario.instances["g"].step == 0.05
+    assert mock_scenario(tmp_path, text, ["g.T=0.1"]).instances["g"].step == 0.1
+    with pytest.raises(UserError, match=r"instances.g.sampled_data: false contradicts the FMU, "
+                                        r"which declares itself a sampled-data controller"):
+        mock_scenario(tmp_path, text.replace('fmu = "mock:sampled_gain"',
+                                             'fmu = "mock:sampled_gain"\nsampled_data = false'))
+    with pytest.raises(UserError, match=r"instances.g.step: step 0.03 s does not divide the "
+                                        r"FMU's T = 0.05 s"):
+        mock_scenario(tmp_path, text.replace('fmu = "mock:sampled_gain"',
+                                             'fmu = "mock:sampled_gain"\nstep = 0.03'))
 
 
 EVENTS = """
@@ -119,8 +178,8 @@ EVENTS = """
     """
 
 
-def test_sensor_bias_alters_the_connection_and_reset_removes_it(write_scenario):
-    result = run(loop(write_scenario, events=EVENTS), write=False)
+def test_sensor_bias_alters_the_connection_and_reset_removes_it(tmp_path):
+    result, _ = mock_run(tmp_path, loop_text(events=EVENTS))
     x, k_gain = np.empty(101), -1.0
     x[0] = 1.0
     for k in range(100):
@@ -135,12 +194,12 @@ def test_sensor_bias_alters_the_connection_and_reset_removes_it(write_scenario):
         "events[0] bias int.x", "events[1] reset int.x", "events[2] set gain.k"]
 
 
-def test_set_and_ramp_on_an_unconnected_input(write_scenario):
+def test_set_and_ramp_on_an_unconnected_input(tmp_path):
     text = """
         stop_time = 1.0
         step = 0.01
         [instances.int]
-        fmu = "{integrator}"
+        fmu = "mock:integrator"
         parameters = { x0 = 0.0, u = 1.0 }
         [[events]]
         time = 0.5
@@ -153,28 +212,89 @@ def test_set_and_ramp_on_an_unconnected_input(write_scenario):
         action = "ramp"
         value = 2.0
         duration = 0.2
+        label = "rising input"
         """
-    result = run(write_scenario(text), write=False)
+    result, _ = mock_run(tmp_path, text)
     u = np.where(np.arange(101) < 50, 1.0, 2.0 * np.clip((np.arange(101) - 50) / 20, 0, 1))
     np.testing.assert_allclose(result["int.u"], u, rtol=0, atol=1e-12)
     np.testing.assert_allclose(result["int.x"][1:], np.cumsum(H * u[:-1]), rtol=0, atol=1e-12)
+    assert result.summary["run"]["applied_events"][1]["event"] == "rising input"
 
 
 def test_manipulation_arithmetic_and_event_grid():
     m = Manipulation()
-    m.apply_event(EventSpec(1.0, ("a", "b"), "bias", 0.5), 1.0)
-    m.apply_event(EventSpec(2.0, ("a", "b"), "ramp", 1.0, 2.0), 2.0)
+    m.apply_event(Event(1.0, ("a", "b"), "bias", 0.5), 1.0)
+    m.apply_event(Event(2.0, ("a", "b"), "ramp", 1.0, 2.0), 2.0)
     assert m.value(10.0, 3.0) == pytest.approx(11.0)
-    m.apply_event(EventSpec(4.0, ("a", "b"), "set", 3.0), 4.0)
+    m.apply_event(Event(4.0, ("a", "b"), "set", 3.0), 4.0)
     assert m.value(10.0, 5.0) == pytest.approx(4.5)
-    m.apply_event(EventSpec(6.0, ("a", "b"), "reset"), 6.0)
+    m.apply_event(Event(6.0, ("a", "b"), "reset"), 6.0)
     assert not m.active and m.value(10.0, 7.0) == 10.0
-    assert event_step(EventSpec(5.0, ("a", "b"), "set", 1.0), 0.0, 0.001) == 5000
-    assert event_step(EventSpec(0.0105, ("a", "b"), "set", 1.0), 0.0, 0.001) == 11
+    assert event_step(Event(5.0, ("a", "b"), "set", 1.0), 0.0, 0.001) == 5000
+    assert event_step(Event(0.0105, ("a", "b"), "set", 1.0), 0.0, 0.001) == 11
 
 
-def test_result_as_structured_array(write_scenario):
-    result = run(loop(write_scenario), write=False)
+def test_step_is_manipulators_then_algorithm_then_observers(tmp_path):
+    """A manipulator and an observer added from Python see each step in libcosim's order;
+    the manipulator's change reaches the instances of that very step."""
+    log: list[tuple] = []
+
+    class Kick(Manipulator):
+        def attach(self, execution):
+            self.bus = execution.algorithm.bus
+
+        def step_commencing(self, k, t):
+            log.append(("manipulator", k))
+            if k == 10:
+                self.bus.values[self.bus.index[("int", "x")]] += 1.0  # seen by the gain
+
+    class Watch(Observer):
+        def step_complete(self, k, t, bus):
+            log.append(("observer", k))
+
+        def recorded(self, rows):
+            log.append(("rows", rows.shape[0]))
+
+    slaves = MockSlaves()
+    scenario = mock_scenario(tmp_path, loop_text())
+    result = run(scenario, write=False, collect=True, slave_factory=slaves,
+                 manipulators=[Kick()], observers=[Watch()])
+    steps = [e for e in log if e[0] != "rows"]
+    assert steps[:4] == [("manipulator", 0), ("observer", 0), ("manipulator", 1),
+                         ("observer", 1)]
+    assert steps[-2:] == [("manipulator", 100), ("observer", 100)]  # the stop time, no step
+    assert sum(n for kind, n in log if kind == "rows") == 101
+    gain_inputs = [c[3]["u"] for c in slaves.slaves["gain"].calls if c[0] == "step"]
+    assert gain_inputs[10] == euler_loop()[10] + 1.0 == result["int.x"][10]  # kicked
+    assert all(s.freed for s in slaves.slaves.values())
+
+
+def test_non_finite_guard_stops_at_the_first_bad_value(tmp_path):
+    text = loop_text().replace("parameters = { k = -1.0 }", "parameters = { k = 1e308 }")
+    # y = k x overflows at the second step: x(0.01) = 1 + 0.01·1e308, y(0.01) = k·x = inf
+    with pytest.raises(SimulationError, match=r"diverged: gain.y = inf at t = 0.01 s") as info:
+        mock_run(tmp_path, text)
+    assert info.value.instance == "gain" and info.value.time == pytest.approx(0.01)
+    partial = info.value.result
+    assert not partial.complete and partial.time.size == 2 and partial["gain.y"][1] == np.inf
+
+
+def test_failing_slave_keeps_the_rows_before_the_failure(tmp_path):
+    text = """
+        stop_time = 1.0
+        step = 0.01
+        [instances.src]
+        fmu = "mock:failing"
+        sampled_data = true
+        """
+    with pytest.raises(SimulationError, match="mock failure at t = 0.5 s") as info:
+        mock_run(tmp_path, text)
+    partial = info.value.result
+    assert not partial.complete and partial.time[-1] == pytest.approx(0.49)
+
+
+def test_result_as_structured_array(tmp_path):
+    result, _ = mock_run(tmp_path, loop_text())
     table = result.to_structured()
     assert table.dtype.names == ("time", "int.x", "gain.y")
     np.testing.assert_array_equal(table["int.x"], result["int.x"])

@@ -4,8 +4,9 @@
   from results.csv (which is written with exact float round-trip);
 - Jacobi differs by one communication step of delay, measured;
 - the tracking metrics from results.csv reproduce the in-process ones for nominal and ±20 %
-  inertia;
-- speed: 40 s at 1 ms in ≤ 4 s with the master's own share ≤ 25 %.
+  inertia, and the metrics the run computed while it went equal the batch computation on
+  its table to the last bit.
+(Speed is measured in bench/, not asserted here.)
 """
 
 from __future__ import annotations
@@ -18,9 +19,11 @@ import pytest
 from quadcosim.cli import main as quadcosim
 from quadcosim.models.closed_loop import paper_variants, simulate
 from quadcosim.models.metrics import tracking_metrics
-from quadcosim.orchestrator import load_scenario, run
-from quadcosim.orchestrator.observers import read_table
+from quadcosim.orchestrator.tables import read_table
+from quadcosim.paper.project import load
+from quadcosim.paper.run import run
 
+from ..conftest import simulate as simulate_file
 from .conftest import REPO
 
 SCENARIOS = {"nominal": "paper.toml", "inertia +20%": "paper-inertia-plus20.toml",
@@ -42,7 +45,7 @@ def cosim(project_fmus, tmp_path_factory):
             assert quadcosim(["run", str(REPO / "scenarios" / name), "--out", str(out),
                               "--no-progress"]) == 0
         else:
-            run(REPO / "scenarios" / name, out=out, plots=False)
+            run(load(REPO / "scenarios" / name), out=out, plots=False)
         time, columns = read_table(out / "results.csv")
         runs[label] = (time, columns, json.loads((out / "summary.json").read_text()), out)
     return runs
@@ -77,9 +80,9 @@ def test_tracking_metrics_from_results_csv_reproduce_inprocess(cosim, inprocess)
             assert got["peak_rad"] == pytest.approx(want["peak_rad"], rel=1e-9)
             assert got["time_within_tolerance_s"] == pytest.approx(
                 want["time_within_tolerance_s"], abs=1e-12)
-        # summary.json carries the same numbers
-        assert summary["metrics"]["position"]["rmse_3d_m"] == pytest.approx(
-            expected["position"]["rmse_3d_m"], rel=1e-9)
+        # summary.json's metrics, computed while the run went (the table never in memory),
+        # are the batch computation on its table to the last bit (JSON turns NaN into null)
+        assert summary["metrics"] == json.loads(json.dumps(from_csv).replace("NaN", "null"))
     # README's table: RMSE 0.0197 m, max 0.0512 m in all three cases
     for label in SCENARIOS:
         position = cosim[label][2]["metrics"]["position"]
@@ -97,22 +100,11 @@ def test_results_folder_has_table_summary_and_plots(cosim):
     assert {"plant.x", "mpc.x_ref", "hinf.tau_phi", "plant.dist_tau_psi"} <= set(columns)
 
 
-def test_speed_real_time_factor_and_master_overhead(cosim):
-    """40 s at 1 ms through the three FMUs: ≤ 4 s, the master's share ≤ 25 %."""
-    stats = min((cosim[label][2]["run"] for label in SCENARIOS),
-                key=lambda s: s["loop_time_s"])
-    assert stats["simulated_time_s"] == pytest.approx(40.0)
-    assert stats["steps"] == {"mpc": 200, "hinf": 40000, "plant": 40000}
-    assert stats["loop_time_s"] <= 4.0, stats
-    assert stats["real_time_factor"] >= 10.0
-    assert stats["master_overhead_fraction"] <= 0.25, stats
-
-
 def test_jacobi_differs_by_one_step_of_delay(project_fmus, inprocess):
     """Under Jacobi every instance steps on the previous exchange: the H∞ torque reaches the
     plant one step (1 ms) late and the E-SSPC's references reach the H∞ loop 1 ms late. The
     paths differ by a little; the closed loop stays the same to a few per cent."""
-    jacobi = run(REPO / "scenarios" / "paper.toml", algorithm="jacobi", write=False)
+    jacobi = simulate_file(REPO / "scenarios" / "paper.toml", algorithm="jacobi")
     config, reference = inprocess["nominal"]
     assert jacobi.summary["algorithm"] == "jacobi"
     position = np.stack([jacobi[f"plant.{a}"] - reference[f"plant.{a}"] for a in "xyz"])
@@ -137,9 +129,9 @@ def test_jacobi_differs_by_one_step_of_delay(project_fmus, inprocess):
 
 
 def test_variants_are_the_paper_with_scaled_plant_inertia(project_fmus):
-    plus = load_scenario(REPO / "scenarios" / "paper-inertia-plus20.toml")
-    by_set = load_scenario(REPO / "scenarios" / "paper.toml",
-                           ["plant.Ixx=0.0048", "plant.Iyy=0.0048", "plant.Izz=0.01008"])
+    plus = load(REPO / "scenarios" / "paper-inertia-plus20.toml")
+    by_set = load(REPO / "scenarios" / "paper.toml",
+                  ["plant.Ixx=0.0048", "plant.Iyy=0.0048", "plant.Izz=0.01008"])
     assert plus.instances["plant"].parameters == by_set.instances["plant"].parameters
     assert plus.instances["hinf"].parameters == {"sample_time": 0.001}  # nominal inertia
     assert [e.time for e in plus.events] == [5.0, 15.0, 25.0]
@@ -149,7 +141,7 @@ def test_fault_injection_lost_rotor_and_stuck_sensor(project_fmus, tmp_path):
     """A lost rotor (rotor mode, rotor_efficiency_1 = 0 at 1 s) and a stuck height sensor
     (the E-SSPC's z frozen at 1 s) change the run only from 1 s on."""
     short = ["stop_time=2.0", "plant.rotor_mode=true"]
-    healthy = run(REPO / "scenarios" / "paper.toml", overrides=short, write=False)
+    healthy = simulate_file(REPO / "scenarios" / "paper.toml", short)
     faults = tmp_path / "faults.toml"
     faults.write_text(f'extends = "{(REPO / "scenarios" / "paper.toml").as_posix()}"\n'
                       'name = "faults"\n'
@@ -157,7 +149,7 @@ def test_fault_injection_lost_rotor_and_stuck_sensor(project_fmus, tmp_path):
                       "action = \"set\"\nvalue = 0.0\n"
                       "[[events]]\ntime = 1.0\nvariable = \"plant.z\"\naction = \"set\"\n"
                       "value = 0.9\n")
-    rotor = run(faults, overrides=short, write=False)
+    rotor = simulate_file(faults, short)
     assert rotor["plant.rotor_efficiency_1"][999] == 1.0
     assert rotor["plant.rotor_efficiency_1"][1000] == 0.0
     assert rotor["plant.rotor_thrust_1"][1001] == 0.0  # the lost rotor gives no thrust

@@ -10,8 +10,8 @@ import pytest
 
 from quadcosim.errors import UserError
 from quadcosim.orchestrator import load_scenario, run
-from quadcosim.orchestrator.observers import read_table
-from quadcosim.orchestrator.scenario import SCHEMA_PATH
+from quadcosim.orchestrator.resolve import SCHEMA_PATH
+from quadcosim.orchestrator.tables import read_table
 
 from .conftest import GAIN_LOOP
 
@@ -31,7 +31,7 @@ def test_extends_merges_tables_and_set_overrides(write_scenario):
     assert scenario.instances["gain"].parameters == {"k": -4.0}
     assert scenario.instances["int"].parameters == {"x0": 2.5}
     assert [str(c) for c in scenario.connections] == ["int.x -> gain.u", "gain.y -> int.u"]
-    assert scenario.record_variables == [("int", "x"), ("gain", "y")]
+    assert scenario.recording.variables == (("int", "x"), ("gain", "y"))
 
 
 def test_extends_cycle_and_missing_parent(write_scenario):
@@ -50,14 +50,14 @@ def test_record_selection_and_interval(write_scenario, tmp_path):
     interval = 0.1
     variables = ["int.*"]
     """
-    result = run(write_scenario(text), out=tmp_path / "rec")
+    result = run(load_scenario(write_scenario(text)), out=tmp_path / "rec", collect=True)
     assert list(result.columns) == ["int.x"]
     np.testing.assert_allclose(result.time, np.arange(11) * 0.1, atol=1e-12)
     time, columns = read_table(tmp_path / "rec" / "results.csv")
     np.testing.assert_array_equal(time, result.time)
     np.testing.assert_array_equal(columns["int.x"], result["int.x"])
     summary = json.loads((tmp_path / "rec" / "summary.json").read_text())
-    assert summary["status"] == "complete" and summary["metrics"] is None
+    assert summary["status"] == "complete" and "metrics" not in summary  # the generic master
     assert summary["run"]["rows"] == 11
 
 
@@ -69,9 +69,9 @@ def test_recording_a_connected_input_names_its_source(write_scenario):
 
 
 def test_parquet_table_equals_the_csv_table(write_scenario, tmp_path):
-    csv = run(write_scenario(BASE), out=tmp_path / "csv", plots=False, progress=False)
+    csv = run(load_scenario(write_scenario(BASE)), out=tmp_path / "csv", collect=True)
     text = BASE + '    [record]\n    format = "parquet"\n'
-    pq = run(write_scenario(text, "pq.toml"), out=tmp_path / "pq", plots=False, progress=False)
+    pq = run(load_scenario(write_scenario(text, "pq.toml")), out=tmp_path / "pq")
     time, columns = read_table(tmp_path / "pq" / "results.parquet")
     np.testing.assert_array_equal(time, csv.time)
     for name, values in csv.columns.items():
@@ -79,15 +79,5 @@ def test_parquet_table_equals_the_csv_table(write_scenario, tmp_path):
     assert pq.complete and not (tmp_path / "pq" / "results.parquet.partial").exists()
 
 
-def test_parquet_without_pyarrow_is_a_user_error(write_scenario, tmp_path, monkeypatch):
-    import sys
-
-    monkeypatch.setitem(sys.modules, "pyarrow", None)  # import pyarrow -> ImportError
-    text = BASE + '    [record]\n    format = "parquet"\n'
-    with pytest.raises(UserError, match="'parquet' needs pyarrow"):
-        run(write_scenario(text), out=tmp_path / "pq")
-    assert not (tmp_path / "pq").exists()
-
-
 def test_progress_bar_runs(write_scenario, capsys):
-    assert run(write_scenario(BASE), write=False, progress=True).complete
+    assert run(load_scenario(write_scenario(BASE)), write=False, progress=True).complete

@@ -11,7 +11,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .export import CONNECTOR_MODES
+#: export_ssp's connector modes (quadcosim.interop.export.CONNECTOR_MODES).
+CONNECTOR_MODES = ("all", "connected")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -33,15 +34,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from quadcosim.orchestrator.scenario import load_scenario
+    from quadcosim.interop.export import export_ssp
 
-    from .export import export_ssp
-    from .load import scenario_from_ssp
+    from .project import load
 
-    if args.scenario.suffix.lower() == ".ssp":
-        scenario = scenario_from_ssp(args.scenario, args.overrides, args.algorithm)
-    else:
-        scenario = load_scenario(args.scenario, args.overrides, args.algorithm)
+    scenario = load(args.scenario, args.overrides, args.algorithm)
     out = args.output if args.output is not None else Path(f"{scenario.name}.ssp")
     export_ssp(scenario, out, connectors=args.connectors)
     steps = ", ".join(f"{name} {inst.step:g} s" for name, inst in scenario.instances.items())

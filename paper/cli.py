@@ -2,7 +2,7 @@
 
 Writes ``results.csv`` (or ``.parquet``), ``summary.json`` and the PNG plots into the output
 folder, prints the tracking table and the run statistics. Bad input is a one-line error
-and exit code 2 (handled by ``quadcosim.cli``).
+and exit code 2, a failed run exit code 3 (handled by ``quadcosim.cli``).
 """
 
 from __future__ import annotations
@@ -11,22 +11,11 @@ import argparse
 import sys
 from pathlib import Path
 
-DEFAULT_SCENARIO = Path("scenarios") / "paper.toml"
-
-
-def _default_scenario() -> Path:
-    """scenarios/paper.toml in the working directory, else in the repository."""
-    if DEFAULT_SCENARIO.is_file():
-        return DEFAULT_SCENARIO
-    from .scenario import project_fmu_dir
-
-    candidate = project_fmu_dir().parents[1] / DEFAULT_SCENARIO
-    return candidate if candidate.is_file() else DEFAULT_SCENARIO
-
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scenario", nargs="?", type=Path, default=None,
-                        help=f"scenario file (TOML; default {DEFAULT_SCENARIO})")
+                        help="scenario file (TOML) or SSP archive (.ssp); default "
+                             "scenarios/paper.toml")
     parser.add_argument("--out", type=Path, metavar="DIR",
                         help="output folder (default: the scenario's 'out', else "
                              "results/<scenario name>/)")
@@ -41,7 +30,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
 
 
-def _print_report(result) -> None:
+def print_report(result) -> None:
+    """The tracking table and the run statistics of a RunResult, on stdout."""
     from quadcosim.models.metrics import tracking_table
 
     summary, stats = result.summary, result.summary["run"]
@@ -62,11 +52,12 @@ def _print_report(result) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from .execution import run
+    from .project import default_scenario, load
+    from .run import run
 
-    scenario = args.scenario if args.scenario is not None else _default_scenario()
-    result = run(scenario, out=args.out, overrides=args.overrides, algorithm=args.algorithm,
-                 progress=not args.no_progress and sys.stderr.isatty(),
+    scenario = load(args.scenario if args.scenario is not None else default_scenario(),
+                    args.overrides, args.algorithm)
+    result = run(scenario, out=args.out, progress=not args.no_progress and sys.stderr.isatty(),
                  plots=False if args.no_plots else None)
-    _print_report(result)
+    print_report(result)
     return 0

@@ -11,9 +11,6 @@ import sys
 import time
 from pathlib import Path
 
-from .models.closed_loop import paper_variants, simulate
-from .models.metrics import tracking_metrics, tracking_table
-
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", type=Path, metavar="FILE",
@@ -22,6 +19,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def main(args: argparse.Namespace) -> int:
     from tqdm import tqdm
+
+    from quadcosim.models.closed_loop import paper_variants, simulate
+    from quadcosim.models.metrics import tracking_metrics, tracking_table
 
     metrics, wall = {}, {}
     variants = paper_variants()
@@ -35,6 +35,6 @@ def main(args: argparse.Namespace) -> int:
     print(tracking_table(metrics))
     print("\nwall time per 40 s run: " + ", ".join(f"{k} {v:.2f} s" for k, v in wall.items()))
     if args.json:
-        from .fileio import write_json_atomic
+        from quadcosim.fileio import write_json_atomic
         write_json_atomic(args.json, {"metrics": metrics, "wall_time_s": wall})
     return 0

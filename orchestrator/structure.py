@@ -1,0 +1,260 @@
+"""The system structure: a resolved scenario as frozen, typed data (libcosim's system_structure).
+
+Nothing here reads a file or runs an FMU. :mod:`.parse` turns a file into plain data,
+:mod:`.resolve` checks that data against the FMUs' model descriptions and builds these
+objects, and the execution (:mod:`.execution`) steps what they describe. Every object is
+immutable: a scenario that passed :func:`~quadcosim.orchestrator.resolve.resolve_scenario`
+stays valid.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+
+#: The master algorithms (docs/scenarios.md): Gauss–Seidel in an order, or Jacobi.
+ALGORITHMS = ("gauss-seidel", "jacobi")
+#: Event actions (see :mod:`.manipulators`).
+EVENT_ACTIONS = ("set", "bias", "ramp", "reset")
+
+Value = float | int | bool | str
+
+
+@dataclass(frozen=True)
+class ModelVariable:
+    """One scalar variable of an FMU, as its model description declares it.
+
+    Attributes
+    ----------
+    name : str
+        Variable name in the FMU.
+    value_reference : int
+        FMI value reference.
+    type : str
+        ``Real``, ``Integer``, ``Boolean``, ``String`` or ``Enumeration``.
+    causality, variability : str
+        FMI 2.0 causality and variability.
+    start : float, int, bool, str or None
+        Start value, converted to the Python type.
+    unit : str or None
+        Declared unit (of the variable or of its declared type).
+    """
+
+    name: str
+    value_reference: int
+    type: str
+    causality: str
+    variability: str
+    start: Value | None
+    unit: str | None
+
+
+@dataclass(frozen=True)
+class FmuDescription:
+    """What the master needs to know of one FMU file (read by :func:`.fmu.read_fmu`).
+
+    Attributes
+    ----------
+    path : Path
+        The ``.fmu`` file.
+    guid : str
+        ``guid`` of its model description (checked again at instantiation).
+    model_name : str
+        ``modelName``.
+    model_identifier : str
+        Co-simulation ``modelIdentifier`` (the binary's name).
+    variables : mapping of str to ModelVariable
+        Every scalar variable by name, in model-description order.
+    default_step : float or None
+        ``DefaultExperiment/@stepSize`` (s), the step its author recommends.
+    sample_period_parameter : str or None
+        For a sampled-data controller, the parameter holding its sample period, from the
+        annotation ``<Tool name="quadcosim"><SampledData periodParameter="…"/></Tool>``
+        (docs/scenarios.md); None for any other FMU.
+    units : mapping of str to mapping
+        ``UnitDefinitions``: unit name → its SI base-unit exponents (``kg``, ``m``, ``s``,
+        ``A``, ``K``, ``mol``, ``cd``, ``rad``) and ``factor``, ``offset`` where declared.
+    """
+
+    path: Path
+    guid: str
+    model_name: str
+    model_identifier: str
+    variables: Mapping[str, ModelVariable]
+    default_step: float | None = None
+    sample_period_parameter: str | None = None
+    units: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
+
+    def names(self, causality: str) -> tuple[str, ...]:
+        """Names of the variables with ``causality`` (``input``, ``output``, ``parameter``)."""
+        return tuple(v.name for v in self.variables.values() if v.causality == causality)
+
+
+@dataclass(frozen=True)
+class Instance:
+    """One FMU instance of a scenario.
+
+    Attributes
+    ----------
+    name : str
+        Instance name (the prefix of its columns, e.g. ``plant``).
+    fmu : FmuDescription
+        Its FMU.
+    step : float
+        Communication step (s).
+    ratio : int
+        ``step`` / base step.
+    sampled_data : bool
+        True for a digital controller whose doStep(t, h) uses the inputs at t and whose
+        outputs then hold over [t, t + h); False for a model whose outputs after doStep(t, h)
+        belong to t + h.
+    parameters : mapping of str to value
+        Start values set before initialisation (parameters and unconnected inputs).
+    """
+
+    name: str
+    fmu: FmuDescription
+    step: float
+    ratio: int
+    sampled_data: bool
+    parameters: Mapping[str, Value]
+
+    @property
+    def variables(self) -> Mapping[str, ModelVariable]:
+        return self.fmu.variables
+
+    def value(self, name: str) -> Value | None:
+        """The value a variable starts with in this instance: the scenario's, else the FMU's."""
+        return self.parameters.get(name, self.fmu.variables[name].start)
+
+
+@dataclass(frozen=True)
+class Connection:
+    """``source`` output feeds ``target`` input; both are (instance, variable) pairs."""
+
+    source: tuple[str, str]
+    target: tuple[str, str]
+
+    def __str__(self) -> str:
+        return f"{'.'.join(self.source)} -> {'.'.join(self.target)}"
+
+
+@dataclass(frozen=True)
+class Event:
+    """One manipulation at ``time`` (s) of ``variable`` (instance, name); see manipulators.py.
+
+    Attributes
+    ----------
+    time : float
+        Instant (s); the event acts from the first communication point at or after it.
+    variable : (str, str)
+        Instance and variable.
+    action : str
+        One of :data:`EVENT_ACTIONS`.
+    value : float
+        Value set or added (the variable's unit).
+    duration : float
+        Length of a ramp (s).
+    label : str
+        Where it was defined, for logs and the summary.
+    """
+
+    time: float
+    variable: tuple[str, str]
+    action: str
+    value: float = 0.0
+    duration: float = 0.0
+    label: str = ""
+
+
+@dataclass(frozen=True)
+class Recording:
+    """What is recorded: which variables, how often, in which format.
+
+    Attributes
+    ----------
+    variables : tuple of (str, str)
+        Recorded (instance, variable) pairs, in column order (after ``time``).
+    every : int
+        A row every ``every`` base steps.
+    format : str
+        ``csv`` or ``parquet``.
+    plots : bool
+        Whether the application's figures are drawn.
+    """
+
+    variables: tuple[tuple[str, str], ...]
+    every: int = 1
+    format: str = "csv"
+    plots: bool = True
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """``time`` and one ``instance.variable`` name per recorded variable."""
+        return ("time", *(".".join(v) for v in self.variables))
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A resolved, validated scenario (times in s).
+
+    Attributes
+    ----------
+    origin : Path
+        Where it came from (a TOML file, an SSP archive, or a name for data built in memory);
+        the default output folder and messages use it.
+    name, description : str
+        Run name (default output folder ``results/<name>/``) and a sentence.
+    start_time, stop_time, base_step : float
+        The time grid t_k = start_time + k·base_step, k = 0 … n_steps.
+    n_steps : int
+        Number of base steps.
+    algorithm : str
+        One of :data:`ALGORITHMS`.
+    order : tuple of str or None
+        A Gauss–Seidel order given by the scenario (None: derived from the connections).
+    instances : mapping of str to Instance
+    connections : tuple of Connection
+    events : tuple of Event
+        Sorted by time.
+    recording : Recording
+    out : Path or None
+        Output folder given by the scenario.
+    options : mapping of str to mapping
+        Tables the generic master does not interpret (``metrics``: read by the application's
+        observers, quadcosim.paper).
+    overrides : tuple of str
+        The ``--set`` overrides it was resolved with.
+    """
+
+    origin: Path
+    name: str
+    description: str
+    start_time: float
+    stop_time: float
+    base_step: float
+    n_steps: int
+    algorithm: str
+    order: tuple[str, ...] | None
+    instances: Mapping[str, Instance]
+    connections: tuple[Connection, ...]
+    events: tuple[Event, ...]
+    recording: Recording
+    out: Path | None = None
+    options: Mapping[str, Mapping] = field(default_factory=dict)
+    overrides: tuple[str, ...] = ()
+
+    @cached_property
+    def connected_inputs(self) -> Mapping[tuple[str, str], tuple[str, str]]:
+        """Target (instance, input) → source (instance, output)."""
+        return {c.target: c.source for c in self.connections}
+
+    def time_at(self, k: int) -> float:
+        """t_k (s), computed exactly as the execution does."""
+        return self.start_time + k * self.base_step
+
+
+__all__ = ["ALGORITHMS", "EVENT_ACTIONS", "Connection", "Event", "FmuDescription", "Instance",
+           "ModelVariable", "Recording", "Scenario", "Value"]

@@ -1,0 +1,129 @@
+"""The project's FMUs and scenarios: what ``quadcosim run`` resolves that the master does not.
+
+- :class:`ProjectResolver` — the FMU resolver of ``quadcosim run``: an instance whose ``fmu``
+  is one of :data:`PROJECT_FMUS` gets the project's FMU, built (content-hash cached) into
+  ``build/fmus/`` of the checkout (or the user's cache: ``quadcosim.fmus.build.DEFAULT_OUT``);
+  anything else is a file path, relative to the scenario.
+- :func:`load` — a TOML scenario or an SSP archive (by suffix), resolved with it, with the
+  paths rule of the project's parameters applied (below).
+- :func:`default_scenario` — ``scenarios/paper.toml``.
+
+Relative paths in parameters (``mpc.waypoints_file``): one written in a scenario file is
+relative to that file's folder; one given with ``--set`` is relative to the working folder.
+:func:`load` makes both absolute, so that the FMU (which knows neither folder) and the
+metrics read the same file.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+from quadcosim.errors import UserError
+from quadcosim.orchestrator.fmu import PathResolver
+from quadcosim.orchestrator.parse import ScenarioDocument, parse_toml, toml_literal
+from quadcosim.orchestrator.resolve import resolve_scenario
+from quadcosim.orchestrator.structure import Scenario
+
+#: The project's FMUs by name (``fmu = "QuadrotorPlant"`` in a scenario).
+PROJECT_FMUS = ("QuadrotorPlant", "ESSPCController", "HinfAttitudeController")
+#: Parameters of the project's FMUs that name files (the paths rule of the module docstring).
+PATH_PARAMETERS = ("waypoints_file",)
+REPOSITORY = Path(__file__).resolve().parent.parent
+DEFAULT_SCENARIO = Path("scenarios") / "paper.toml"
+
+
+class ProjectResolver:
+    """FMU resolver: the project's FMUs by name (built when missing or stale), else paths.
+
+    Parameters
+    ----------
+    out_dir : Path, optional
+        Where the project's FMUs are built (default ``quadcosim.fmus.build.DEFAULT_OUT``).
+    """
+
+    def __init__(self, out_dir: Path | None = None):
+        self.out_dir = out_dir
+        self._built: dict[str, Path] | None = None
+
+    def __call__(self, spec: str, base_dir: Path, where: str) -> Path:
+        if spec in PROJECT_FMUS:
+            if self._built is None:
+                from quadcosim.fmus.build import DEFAULT_OUT, build_all
+
+                self._built = build_all(self.out_dir or DEFAULT_OUT)
+            return self._built[spec]
+        try:
+            return PathResolver()(spec, base_dir, where)
+        except UserError as exc:
+            hint = "" if spec.endswith(".fmu") else \
+                f"; a project FMU is one of {', '.join(PROJECT_FMUS)}"
+            raise UserError(f"{exc}{hint}") from None
+
+
+def default_scenario() -> Path:
+    """``scenarios/paper.toml`` in the working folder if there is one, else the repository's."""
+    if DEFAULT_SCENARIO.is_file():
+        return DEFAULT_SCENARIO
+    candidate = REPOSITORY / DEFAULT_SCENARIO
+    return candidate if candidate.is_file() else DEFAULT_SCENARIO
+
+
+def parse(path: str | Path) -> ScenarioDocument:
+    """A scenario file as data: TOML, or an SSP archive (``.ssp``, quadcosim.interop)."""
+    path = Path(path)
+    if path.suffix.lower() == ".ssp":
+        from quadcosim.interop import parse_ssp
+
+        return parse_ssp(path)
+    return parse_toml(path)
+
+
+def absolute_paths(document: ScenarioDocument, overrides: Sequence[str] = ()
+                   ) -> list[str]:
+    """``overrides`` with file parameters made absolute, and the document's likewise (in place).
+
+    A relative path in the document is taken against its folder; one in an override against
+    the working folder (the module docstring's rule).
+    """
+    for spec in document.data.get("instances", {}).values():
+        parameters = spec.get("parameters") if isinstance(spec, dict) else None
+        if not isinstance(parameters, dict):
+            continue
+        for name in PATH_PARAMETERS:
+            value = parameters.get(name)
+            if isinstance(value, str) and value and not Path(value).is_absolute():
+                parameters[name] = str((document.base_dir / value).resolve())
+    fixed = []
+    for item in overrides:
+        name, sep, value = str(item).partition("=")
+        if sep and name.strip().rpartition(".")[2] in PATH_PARAMETERS:
+            text = value.strip().strip("\"'")
+            if text and not Path(text).is_absolute():
+                item = f"{name.strip()}={toml_literal(str(Path(text).resolve()))}"
+        fixed.append(item)
+    return fixed
+
+
+def load(path: str | Path, overrides: Sequence[str] = (), algorithm: str | None = None,
+         resolver=None) -> Scenario:
+    """Parse and resolve a scenario file (TOML or SSP) the way ``quadcosim run`` does.
+
+    Parameters
+    ----------
+    path : str or Path
+        The scenario file or SSP archive.
+    overrides : sequence of str
+        ``--set`` overrides.
+    algorithm : str, optional
+        ``gauss-seidel`` or ``jacobi``.
+    resolver : FmuResolver, optional
+        Default :class:`ProjectResolver` (builds the project's FMUs when needed).
+    """
+    document = parse(path)
+    overrides = absolute_paths(document, overrides)
+    return resolve_scenario(document, overrides, resolver or ProjectResolver(), algorithm)
+
+
+__all__ = ["DEFAULT_SCENARIO", "PATH_PARAMETERS", "PROJECT_FMUS", "ProjectResolver",
+           "absolute_paths", "default_scenario", "load", "parse"]

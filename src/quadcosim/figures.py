@@ -1,0 +1,30 @@
+"""Figures as files: every PNG quadcosim writes goes through :func:`save_figure`."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+from .fileio import write_bytes_atomic
+
+#: Resolution of every figure (dots per inch).
+DPI = 110
+
+
+def figure_png(fig) -> bytes:
+    """``fig`` encoded as PNG at :data:`DPI`; the figure is closed."""
+    import matplotlib.pyplot as plt
+
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=DPI)
+    plt.close(fig)
+    return buffer.getvalue()
+
+
+def save_figure(fig, path: Path) -> str:
+    """Write ``fig`` atomically to ``path`` as PNG, close it, and return the file name."""
+    write_bytes_atomic(path, figure_png(fig))
+    return Path(path).name
+
+
+__all__ = ["DPI", "figure_png", "save_figure"]

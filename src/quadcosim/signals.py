@@ -1,0 +1,70 @@
+"""SIGINT and SIGTERM as :class:`~quadcosim.errors.Interrupted`, raised where it is safe.
+
+The command line routes both signals to :class:`Interrupted` (:func:`install`; SIGTERM then
+behaves like Ctrl-C). Inside :func:`deferred` a signal only records the request: the FMUs run
+Python in this interpreter, and an exception raised by a signal handler in the middle of an
+FMU's code would surface as that FMU's fmi2Fatal. The loop calls :func:`check` at each step
+boundary and stops there, so an interruption is reported with the simulated time it reached
+and every recorded row is kept.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import threading
+
+from .errors import Interrupted
+
+SIGNALS = (signal.SIGINT, signal.SIGTERM)
+_NAMES = {signal.SIGINT: "SIGINT", signal.SIGTERM: "SIGTERM"}
+_pending: list[int] = []
+
+
+def _raise(signum, frame) -> None:
+    raise Interrupted(f"interrupted ({_NAMES[signum]})", signum)
+
+
+def _record(signum, frame) -> None:
+    _pending.append(signum)
+
+
+def _main_thread() -> bool:
+    return threading.current_thread() is threading.main_thread()
+
+
+def install() -> None:
+    """Route SIGINT and SIGTERM to :class:`Interrupted` (the command line does this once)."""
+    if _main_thread():
+        for signum in SIGNALS:
+            signal.signal(signum, _raise)
+
+
+def check(time: float | None = None) -> None:
+    """Raise :class:`Interrupted` if a signal arrived inside :func:`deferred`."""
+    if _pending:
+        signum = _pending[0]
+        _pending.clear()
+        where = f" at t = {time:.6g} s" if time is not None else ""
+        raise Interrupted(f"interrupted ({_NAMES[signum]}){where}", signum, time)
+
+
+@contextlib.contextmanager
+def deferred():
+    """Within the block, SIGINT/SIGTERM wait for :func:`check` instead of raising at once.
+
+    Only in the main thread (where Python runs signal handlers); the previous handlers are
+    restored on exit, and a request still pending then is left for the next :func:`check`.
+    """
+    if not _main_thread():
+        yield
+        return
+    previous = {signum: signal.signal(signum, _record) for signum in SIGNALS}
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+
+
+__all__ = ["SIGNALS", "check", "deferred", "install"]
