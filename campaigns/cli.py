@@ -38,7 +38,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="output folder (default: the campaign's 'out', else "
                              "results/campaigns/<name>/)")
     parser.add_argument("--scheduler", metavar="tcp://HOST:PORT",
-                        help="use an existing Dask scheduler (default: an embedded LocalCluster)")
+                        help="use an existing Dask scheduler, tcp:// or tls:// (default: an "
+                             "embedded LocalCluster on this machine); tcp:// is not "
+                             "authenticated: see docs/reliability.md")
+    parser.add_argument("--connect-timeout", type=float, default=None, metavar="S",
+                        help="time allowed to reach --scheduler (default 5 s)")
+    parser.add_argument("--tls-ca-file", metavar="PEM",
+                        help="CA certificate of a tls:// scheduler (default: dask's "
+                             "distributed.comm.tls settings)")
+    parser.add_argument("--tls-cert", metavar="PEM", help="client certificate (tls://)")
+    parser.add_argument("--tls-key", metavar="PEM", help="client private key (tls://)")
     parser.add_argument("--workers", type=int,
                         help="workers of the embedded cluster (default: the CPU count)")
     parser.add_argument("--allowed-failures", type=int, metavar="N",
@@ -56,9 +65,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    import math
+
     from quadcosim.errors import UserError
 
-    from .execute import prepare, run_campaign
+    from .execute import CONNECT_TIMEOUT_S, prepare, run_campaign
     from .spec import parse_distribution_option
 
     for name, value in (("--samples", args.samples), ("--workers", args.workers)):
@@ -73,6 +84,13 @@ def main(args: argparse.Namespace) -> int:
         raise UserError("--resume and --force exclude each other")
     if args.campaign is None and args.scenario is None:
         raise UserError("give a campaign file or --scenario with --param and --samples")
+    timeout = CONNECT_TIMEOUT_S if args.connect_timeout is None else args.connect_timeout
+    if not (math.isfinite(timeout) and 0 < timeout <= 3600):
+        raise UserError(f"--connect-timeout: expected a number of seconds in (0, 3600], got "
+                        f"{args.connect_timeout}")
+    tls = {"ca_file": args.tls_ca_file, "cert": args.tls_cert, "key": args.tls_key}
+    if any(tls.values()) and not (args.scheduler or "").startswith("tls://"):
+        raise UserError("--tls-ca-file/--tls-cert/--tls-key: only with a tls:// --scheduler")
     if args.scheduler is not None and args.workers is not None:
         raise UserError("--workers sizes the embedded cluster; an existing --scheduler has "
                         "its own workers")
@@ -83,8 +101,12 @@ def main(args: argparse.Namespace) -> int:
                              samples=args.samples, sampling=args.sampling, seed=args.seed,
                              metrics=args.metrics or None, overrides=args.overrides)
     out = args.out or campaign.out or Path("results") / "campaigns" / campaign.name
+    from quadcosim.orchestrator.execution import check_output_folder
+
+    check_output_folder(out)  # before anything is computed
     plan = prepare(campaign)
-    result = run_campaign(plan, out, scheduler=args.scheduler, n_workers=args.workers,
+    result = run_campaign(plan, out, scheduler=args.scheduler, connect_timeout=timeout,
+                          tls=tls, n_workers=args.workers,
                           allowed_failures=args.allowed_failures, resume=args.resume,
                           force=args.force, retry_failed=args.retry_failed,
                           progress=not args.no_progress and sys.stderr.isatty(),

@@ -1,4 +1,4 @@
-"""Running a campaign on Dask distributed and streaming its table.
+"""Running a campaign on Dask distributed and streaming its table (campaigns.files).
 
 :func:`prepare` reads everything a worker needs into memory (the merged base scenario, the
 FMU bytes by SHA-256, referenced data files, the sampling plan). :func:`run_campaign` runs
@@ -14,9 +14,6 @@ rewritten in sample order through an atomic rename.
 
 from __future__ import annotations
 
-import csv
-import io
-import json
 import math
 import os
 import time
@@ -24,16 +21,23 @@ import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from quadcosim.errors import UserError
+from quadcosim.errors import SimulationError, UserError
 from quadcosim.fileio import write_text_atomic
 
+from .files import (
+    FIXED_COLUMNS,
+    TABLE_NAME,
+    TRAJECTORIES_NAME,
+    TableAppender,
+    append_jsonl,
+    csv_line,
+    read_samples,
+)
 from .spec import Campaign, Sample
 from .worker import PLUGIN_NAME, FMUCachePlugin, run_sample, sha256
 
-TABLE_NAME = "samples.csv"
-TRAJECTORIES_NAME = "trajectories.jsonl"
-FIXED_COLUMNS = ("sample", "key", "seed", "status", "reason", "wall_time_s", "worker")
-CONNECT_TIMEOUT_S = 30
+#: Default time allowed to reach an existing scheduler (s); ``--connect-timeout`` changes it.
+CONNECT_TIMEOUT_S = 5.0
 
 
 @dataclass
@@ -94,12 +98,6 @@ def prepare(campaign: Campaign) -> Plan:
 
 # --------------------------------------------------------------------------- the table
 
-def _format(value) -> str:
-    if isinstance(value, float):
-        return repr(value)  # exact round trip
-    return "" if value is None else str(value)
-
-
 def table_row(plan: Plan, sample: Sample, result: dict) -> dict:
     """One table row (column → value) from a worker's result."""
     row = {"sample": sample.index, "key": sample.key, "seed": plan.campaign.seed,
@@ -111,89 +109,6 @@ def table_row(plan: Plan, sample: Sample, result: dict) -> dict:
         row[metric] = float(result.get("metrics", {}).get(metric, math.nan))
     return row
 
-
-def _csv_line(columns: list[str], row: dict) -> str:
-    buffer = io.StringIO()
-    csv.writer(buffer, lineterminator="\n").writerow([_format(row.get(c)) for c in columns])
-    return buffer.getvalue()
-
-
-def _parse(value: str, column: str):
-    if column in ("sample", "seed"):
-        return int(value)
-    if column in ("key", "status", "reason", "worker"):
-        return value
-    return float(value) if value != "" else math.nan
-
-
-def read_samples(path: Path) -> tuple[list[str], list[dict]]:
-    """Columns and rows of a campaign table; a torn last row (no newline) is dropped."""
-    text = Path(path).read_text(encoding="utf-8")
-    if text and not text.endswith("\n"):
-        text = text[: text.rfind("\n") + 1]
-    reader = csv.reader(io.StringIO(text))
-    try:
-        columns = next(reader)
-    except StopIteration:
-        return [], []
-    rows = []
-    for fields in reader:
-        if len(fields) != len(columns):
-            continue  # a torn row
-        rows.append({c: _parse(v, c) for c, v in zip(columns, fields)})
-    return columns, rows
-
-
-class TableAppender:
-    """Appends rows to the CSV table; each row is one write, flushed and fsynced."""
-
-    def __init__(self, path: Path, columns: list[str]):
-        self.path, self.columns = Path(path), columns
-        if not self.path.is_file():
-            write_text_atomic(self.path, _csv_line(columns, dict(zip(columns, columns))))
-        else:
-            self._repair()
-        self.file = open(self.path, "a", encoding="utf-8")  # kept open: one row per write
-
-    def _repair(self) -> None:
-        """Cut a torn last line so that the next row starts on a line of its own."""
-        with open(self.path, "rb+") as f:
-            data = f.read()
-            if data and not data.endswith(b"\n"):
-                f.truncate(data.rfind(b"\n") + 1)
-
-    def append(self, row: dict) -> None:
-        self.file.write(_csv_line(self.columns, row))
-        self.file.flush()
-        os.fsync(self.file.fileno())
-
-    def close(self) -> None:
-        self.file.close()
-
-
-def append_jsonl(path: Path, obj: dict) -> None:
-    line = json.dumps(obj, allow_nan=True) + "\n"
-    with open(path, "a", encoding="utf-8") as f:
-        f.write(line)
-        f.flush()
-        os.fsync(f.fileno())
-
-
-def read_trajectories(path: Path) -> dict[str, dict]:
-    """Sample key → decimated trajectory (last entry wins; a torn last line is skipped)."""
-    out: dict[str, dict] = {}
-    if not Path(path).is_file():
-        return out
-    for line in Path(path).read_text(encoding="utf-8").splitlines():
-        try:
-            entry = json.loads(line)
-        except json.JSONDecodeError:
-            continue
-        out[entry["key"]] = entry
-    return out
-
-
-# --------------------------------------------------------------------------- the cluster
 
 @dataclass
 class CampaignResult:
@@ -228,7 +143,7 @@ class CampaignResult:
 
 
 def local_cluster(n_workers: int | None = None, allowed_failures: int = 0):
-    """An embedded ``LocalCluster`` of worker processes, one thread each.
+    """An embedded ``LocalCluster`` of worker processes, one thread each, on this machine only.
 
     Parameters
     ----------
@@ -238,12 +153,91 @@ def local_cluster(n_workers: int | None = None, allowed_failures: int = 0):
         How many times a task may be on a worker that dies before it is reported failed
         (``KilledWorker``); 0: a sample that kills its worker fails at once instead of
         killing the next one too.
+
+    Notes
+    -----
+    distributed always opens an HTTP server beside the scheduler and each worker (it cannot
+    be turned off); here they listen on loopback, on ports the system chooses, and serve no
+    route (no dashboard, no metrics), so nothing about the campaign is visible through them.
     """
+    import dask
     from distributed import LocalCluster
 
-    return LocalCluster(n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1,
-                        processes=True, dashboard_address=None,
-                        scheduler_kwargs={"allowed_failures": allowed_failures})
+    with dask.config.set({"distributed.scheduler.http.routes": [],
+                          "distributed.worker.http.routes": []}):
+        return LocalCluster(n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1,
+                            processes=True, host="127.0.0.1",
+                            dashboard_address="127.0.0.1:0",
+                            worker_dashboard_address="127.0.0.1:0",
+                            scheduler_kwargs={"allowed_failures": allowed_failures})
+
+
+def scheduler_security(address: str, tls: dict | None = None):
+    """The ``distributed.Security`` to connect to ``address``, checked; warns when open.
+
+    Parameters
+    ----------
+    address : str
+        ``tcp://HOST:PORT`` or ``tls://HOST:PORT``.
+    tls : dict, optional
+        ``ca_file``, ``cert``, ``key`` (PEM files) for a ``tls://`` scheduler; default the
+        ``distributed.comm.tls.*`` settings of the dask configuration.
+
+    Returns
+    -------
+    distributed.Security or None
+        None for ``tcp://``.
+
+    Raises
+    ------
+    UserError
+        Another scheme, a missing host or port, or TLS files that are missing.
+
+    Warns
+    -----
+    CampaignSecurityWarning
+        A ``tcp://`` address that is not on this machine: dask's protocol is neither
+        authenticated nor encrypted, and whoever reaches the scheduler runs code as the
+        campaign's user (docs/reliability.md).
+    """
+    import ipaddress
+    import warnings
+    from urllib.parse import urlsplit
+
+    try:
+        parts = urlsplit(address)
+        port = parts.port
+    except ValueError as exc:
+        raise UserError(f"--scheduler {address!r}: {exc}") from None
+    if parts.scheme not in ("tcp", "tls") or not parts.hostname or port is None:
+        raise UserError(f"--scheduler {address!r}: expected tcp://HOST:PORT or "
+                        f"tls://HOST:PORT (a dask scheduler's address)")
+    if parts.scheme == "tcp":
+        host = parts.hostname
+        try:
+            loopback = ipaddress.ip_address(host).is_loopback
+        except ValueError:
+            loopback = host == "localhost"
+        if not loopback:
+            warnings.warn(f"--scheduler {address}: dask's tcp:// protocol is neither "
+                          f"authenticated nor encrypted; anyone who reaches {host}:{port} "
+                          f"can run code as this campaign's user (use tls://, "
+                          f"docs/reliability.md)", CampaignSecurityWarning, stacklevel=2)
+        return None
+    from distributed.security import Security
+
+    files = {k: v for k, v in (tls or {}).items() if v is not None}
+    for name, path in files.items():
+        if not Path(path).is_file():
+            raise UserError(f"--tls-{name.replace('_', '-')} {path}: no such file")
+    if not files:
+        return Security(require_encryption=True)  # from distributed.comm.tls.* config
+    return Security(tls_ca_file=files.get("ca_file"), tls_client_cert=files.get("cert"),
+                    tls_client_key=files.get("key"), require_encryption=True)
+
+
+class CampaignSecurityWarning(UserWarning):
+    """A campaign connects to a scheduler over an unauthenticated network protocol."""
 
 
 def _failure_reason(exc: BaseException) -> str:
@@ -267,6 +261,7 @@ def _attribute_crashes(dask_scheduler, allowed_failures: int) -> None:
 
 
 def run_campaign(plan: Plan, out_dir: str | Path, *, scheduler: str | None = None,
+                 connect_timeout: float = CONNECT_TIMEOUT_S, tls: dict | None = None,
                  n_workers: int | None = None, allowed_failures: int | None = None,
                  resume: bool = False, force: bool = False, retry_failed: bool = False,
                  progress: bool = True, plots: bool = True, report: bool = True,
@@ -279,8 +274,13 @@ def run_campaign(plan: Plan, out_dir: str | Path, *, scheduler: str | None = Non
     out_dir : str or Path
         Output folder: ``samples.csv``, ``trajectories.jsonl``, ``campaign.json``, plots.
     scheduler : str, optional
-        Address of an existing Dask scheduler (``tcp://HOST:PORT``); default an embedded
-        ``LocalCluster`` of ``n_workers`` processes.
+        Address of an existing Dask scheduler (``tcp://HOST:PORT`` or ``tls://HOST:PORT``);
+        default an embedded ``LocalCluster`` of ``n_workers`` processes.
+    connect_timeout : float
+        Time allowed to reach ``scheduler`` and to see its first worker (s).
+    tls : dict, optional
+        ``ca_file``, ``cert``, ``key`` for a ``tls://`` scheduler (see
+        :func:`scheduler_security`).
     n_workers : int, optional
         Workers of the embedded cluster (default: the CPU count).
     allowed_failures : int, optional
@@ -303,11 +303,22 @@ def run_campaign(plan: Plan, out_dir: str | Path, *, scheduler: str | None = Non
     -------
     CampaignResult
     """
+    from quadcosim.orchestrator.execution import check_output_folder, locked_output_folder
+
     out_dir = Path(out_dir)
+    check_output_folder(out_dir)
+    security = scheduler_security(scheduler, tls) if scheduler is not None else None
+    with locked_output_folder(out_dir):
+        return _run_campaign_in(plan, out_dir, scheduler, security, connect_timeout,
+                                n_workers, allowed_failures, resume, force, retry_failed,
+                                progress, plots, report, on_result)
+
+
+def _run_campaign_in(plan, out_dir, scheduler, security, connect_timeout, n_workers,
+                     allowed_failures, resume, force, retry_failed, progress, plots, report,
+                     on_result) -> CampaignResult:
     table_path = out_dir / TABLE_NAME
     traj_path = out_dir / TRAJECTORIES_NAME
-    if out_dir.exists() and not out_dir.is_dir():
-        raise UserError(f"--out {out_dir}: exists and is not a folder")
     if table_path.is_file() and not (resume or force):
         raise UserError(f"{table_path}: a campaign table exists; use --resume to finish it or "
                         f"--force to start over")
@@ -316,7 +327,6 @@ def run_campaign(plan: Plan, out_dir: str | Path, *, scheduler: str | None = Non
         traj_path.unlink(missing_ok=True)
         for stale in ("campaign.json",):
             (out_dir / stale).unlink(missing_ok=True)
-    out_dir.mkdir(parents=True, exist_ok=True)
 
     columns = plan.columns
     done: dict[int, dict] = {}
@@ -338,14 +348,15 @@ def run_campaign(plan: Plan, out_dir: str | Path, *, scheduler: str | None = Non
         if retry_failed and len(done) < len(rows):
             # drop the failed rows now so that the re-run rows replace them
             write_text_atomic(table_path, "".join(
-                [_csv_line(columns, dict(zip(columns, columns)))]
-                + [_csv_line(columns, r) for r in sorted(done.values(),
+                [csv_line(columns, dict(zip(columns, columns)))]
+                + [csv_line(columns, r) for r in sorted(done.values(),
                                                          key=lambda r: r["sample"])]))
     todo = [s for s in plan.samples if s.index not in done]
 
     result = CampaignResult(out_dir, [])
     if todo:
         _run_samples(plan, todo, table_path, traj_path, columns, result, scheduler=scheduler,
+                     security=security, connect_timeout=connect_timeout,
                      n_workers=n_workers, allowed_failures=allowed_failures,
                      progress=progress, already=len(done),
                      already_failed=sum(r["status"] != "ok" for r in done.values()),
@@ -358,8 +369,8 @@ def run_campaign(plan: Plan, out_dir: str | Path, *, scheduler: str | None = Non
     result.rows = [latest[i] for i in sorted(latest)]
     result.failed = sum(r["status"] != "ok" for r in result.rows)
     # the finished table, in sample order, replaces the append-only one atomically
-    write_text_atomic(table_path, "".join([_csv_line(columns, dict(zip(columns, columns)))]
-                                          + [_csv_line(columns, r) for r in result.rows]))
+    write_text_atomic(table_path, "".join([csv_line(columns, dict(zip(columns, columns)))]
+                                          + [csv_line(columns, r) for r in result.rows]))
     result.files.append(TABLE_NAME)
     if traj_path.is_file():
         result.files.append(TRAJECTORIES_NAME)
@@ -372,8 +383,9 @@ def run_campaign(plan: Plan, out_dir: str | Path, *, scheduler: str | None = Non
 
 
 def _run_samples(plan: Plan, todo: list[Sample], table_path: Path, traj_path: Path,
-                 columns: list[str], result: CampaignResult, *, scheduler, n_workers,
-                 allowed_failures, progress, already, already_failed, on_result) -> None:
+                 columns: list[str], result: CampaignResult, *, scheduler, security,
+                 connect_timeout, n_workers, allowed_failures, progress, already,
+                 already_failed, on_result) -> None:
     from distributed import Client, as_completed
     from tqdm import tqdm
 
@@ -384,9 +396,11 @@ def _run_samples(plan: Plan, todo: list[Sample], table_path: Path, traj_path: Pa
         client = Client(cluster)
     else:
         try:
-            client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
-        except OSError as exc:
-            raise UserError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+            client = Client(scheduler, timeout=connect_timeout, security=security)
+        except (OSError, TimeoutError) as exc:
+            raise SimulationError(f"--scheduler {scheduler}: cannot connect within "
+                                  f"{connect_timeout:g} s ({' '.join(str(exc).split())})"
+                                  ) from None
     if scheduler is None or allowed_failures is not None:
         client.run_on_scheduler(_attribute_crashes,
                                 allowed_failures=0 if allowed_failures is None
@@ -398,7 +412,8 @@ def _run_samples(plan: Plan, todo: list[Sample], table_path: Path, traj_path: Pa
     bar.set_postfix(failed=failed)
     futures = []
     try:
-        client.wait_for_workers(1, timeout=CONNECT_TIMEOUT_S)
+        client.wait_for_workers(1, timeout=max(connect_timeout, 30.0) if cluster is not None
+                                else connect_timeout)
         result.workers = len(client.scheduler_info(n_workers=-1)["workers"])
         client.register_plugin(FMUCachePlugin(plan.bundle), name=PLUGIN_NAME)
         by_key = {}

@@ -14,7 +14,7 @@ import numpy as np
 from quadcosim.figures import save_figure
 from quadcosim.fileio import write_json_atomic
 
-from .execute import TRAJECTORIES_NAME, read_trajectories
+from .files import TRAJECTORIES_NAME, read_trajectories
 
 PERCENTILES = (5, 50, 95)
 WORST_PER_METRIC = 3

@@ -31,6 +31,9 @@ DISTRIBUTIONS = {
 }
 EVENT_FIELDS = ("time", "value", "duration")
 DEFAULT_SEED = 0
+#: Largest campaign (the sampling plan is drawn in memory: 10⁶ samples of 10 parameters is
+#: 80 MB).
+MAX_SAMPLES = 10**6
 DEFAULT_TRAJECTORY_RATE_HZ = 10.0
 _EVENT_NAME = re.compile(r"^events\[(\d+)\]\.(\w+)$")
 _CLI_DISTRIBUTION = re.compile(r"^\s*(\w+)\s*\((.*)\)\s*$")
@@ -472,8 +475,9 @@ def load_campaign(path: str | Path | None = None, *, scenario: str | Path | None
     n = samples if samples is not None else data.get("samples")
     if n is None:
         raise UserError(f"{source}: samples: the number of samples is missing")
-    if isinstance(n, bool) or not isinstance(n, int) or n <= 0:
-        raise UserError(f"{source}: samples: expected an integer > 0, got {n!r}")
+    if isinstance(n, bool) or not isinstance(n, int) or not 0 < n <= MAX_SAMPLES:
+        raise UserError(f"{source}: samples: expected an integer from 1 to {MAX_SAMPLES}, "
+                        f"got {n!r}")
     method = sampling if sampling is not None else data.get("sampling", "lhs")
     if method not in SAMPLING_METHODS:
         raise UserError(f"{source}: sampling: expected one of {', '.join(SAMPLING_METHODS)}, "
@@ -489,9 +493,11 @@ def load_campaign(path: str | Path | None = None, *, scenario: str | Path | None
     base = load(scenario_path, all_overrides)
     events = _merged_events(scenario_path, all_overrides)
 
-    specs = dict(data.get("parameters", {}))
+    specs = data.get("parameters", {})
     if not isinstance(specs, dict):
-        raise UserError(f"{source}: parameters: expected a table of name = {{distribution…}}")
+        raise UserError(f"{source}: parameters: expected a table of name = {{distribution…}}, "
+                        f"got {specs!r}")
+    specs = dict(specs)
     specs.update(parameters or {})
     uncertain = []
     for pname, spec in specs.items():

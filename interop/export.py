@@ -191,7 +191,18 @@ def parameter_set_xml(name: str, parameters: dict, variables: dict) -> bytes:
 
 def system_structure_xml(scenario, fmu_members: dict[Path, str], ssv_members: dict[str, str],
                          connectors: str = "all") -> bytes:
-    """The ``SystemStructure.ssd`` document of a resolved scenario (see the module notes)."""
+    """The ``SystemStructure.ssd`` document of a resolved scenario (see the module notes).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    fmu_members : dict of Path to str
+        FMU file → its archive member.
+    ssv_members : dict of str to str
+        Instance → the archive member of its parameter set.
+    connectors : str
+        ``all`` or ``connected`` (see :func:`export_ssp`).
+    """
     from lxml import etree
 
     nsmap = {"ssd": NS["ssd"], "ssc": NS["ssc"], "qc": NS["qc"]}

@@ -46,6 +46,11 @@ from .structure import Scenario
 def stepping_order(scenario: Scenario) -> tuple[list[str], list[str]]:
     """Gauss–Seidel order of the instances and warnings about a given order.
 
+    Parameters
+    ----------
+    scenario : Scenario
+        Its instances (which are sampled-data), connections, ``order`` and ``algorithm``.
+
     Returns
     -------
     order : list of str
@@ -125,6 +130,11 @@ class Bus:
     order), then the master's own signals: unconnected Real inputs and the tunable Real
     parameters that events change, each starting at its start value.
 
+    Parameters
+    ----------
+    scenario : Scenario
+        The instances, connections and events that decide the slots.
+
     Attributes
     ----------
     index : dict of (str, str) to int
@@ -178,6 +188,18 @@ class Bus:
 
 class Port:
     """One instance as the algorithm steps it: its exchange function, buffers and counters.
+
+    Parameters
+    ----------
+    slave : SlaveProtocol
+        The running instance.
+    scenario : Scenario
+        For the instance's step, ratio, inputs and connections.
+    bus : Bus
+        Where its inputs come from and its outputs go.
+    gauss_seidel : bool
+        Publish a sampled-data instance's outputs at once (Gauss–Seidel) or at the end of the
+        macro step (Jacobi).
 
     Attributes
     ----------
@@ -262,7 +284,15 @@ class FixedStepAlgorithm:
             self.bus.values[port.out_slice] = port.out_buf
 
     def do_step(self, k: int, t: float) -> None:
-        """Step every instance due at t_k (inputs from the bus, sampled-data outputs published)."""
+        """Step every instance due at t_k (inputs from the bus, sampled-data outputs published).
+
+        Parameters
+        ----------
+        k : int
+            Index of the communication point.
+        t : float
+            t_k (s).
+        """
         bus = self.bus.values
         perf = _time.perf_counter
         for p in self._ports:
@@ -283,7 +313,13 @@ class FixedStepAlgorithm:
                 bus[p.out_slice] = p.out_buf
 
     def publish(self, k: int) -> None:
-        """Publish the outputs of the continuous instances that belong to t_k."""
+        """Publish the outputs of the continuous instances that belong to t_k.
+
+        Parameters
+        ----------
+        k : int
+            Index of the communication point the outputs now belong to.
+        """
         bus = self.bus.values
         for p in self._continuous:
             if k % p.ratio == 0:

@@ -204,7 +204,10 @@ class RunResult:
 def check_output_folder(out_dir: Path) -> None:
     """Raise a UserError now if ``out_dir`` cannot become the run's folder (nothing is written).
 
-    It must be a folder or not exist yet, below a folder this process can write into.
+    Parameters
+    ----------
+    out_dir : Path
+        It must be a folder or not exist yet, below a folder this process can write into.
     """
     out_dir = Path(out_dir)
     if out_dir.exists():
@@ -226,6 +229,13 @@ def check_output_folder(out_dir: Path) -> None:
 def locked_output_folder(out_dir: Path):
     """Create ``out_dir`` if needed and hold an exclusive lock on it for the block.
 
+    Parameters
+    ----------
+    out_dir : Path
+        The run's output folder.
+
+    Notes
+    -----
     The lock is ``flock`` on the folder itself (no lock file is left behind; the kernel
     releases it when the process ends, however it ends).
 

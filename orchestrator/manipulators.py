@@ -74,7 +74,15 @@ class Manipulation:
     ramps: list[tuple[float, float, float]] = field(default_factory=list)
 
     def apply_event(self, event: Event, t: float) -> None:
-        """Add ``event`` taking effect at communication point ``t`` (s)."""
+        """Add an event.
+
+        Parameters
+        ----------
+        event : Event
+            The event.
+        t : float
+            Communication point it takes effect at (s).
+        """
         if event.action == "set":
             self.override = event.value
         elif event.action == "bias":
@@ -93,7 +101,15 @@ class Manipulation:
         return any(t < start + duration for start, duration, _ in self.ramps)
 
     def value(self, base: float, t: float) -> float:
-        """The manipulated value at ``t`` (s) of a variable whose own value is ``base``."""
+        """The manipulated value of a variable.
+
+        Parameters
+        ----------
+        base : float
+            The variable's own value (its source's, or its start value).
+        t : float
+            Time (s).
+        """
         value = base if self.override is None else self.override
         value += self.bias
         for start, duration, amount in self.ramps:
@@ -102,7 +118,15 @@ class Manipulation:
 
 
 def event_step(event: Event, start_time: float, base_step: float) -> int:
-    """Index k of the first communication point t_k = start + k·h at or after the event."""
+    """Index k of the first communication point t_k = start + k·h at or after the event.
+
+    Parameters
+    ----------
+    event : Event
+        The event (its ``time``, s).
+    start_time, base_step : float
+        The time grid (s).
+    """
     k = (event.time - start_time) / base_step
     nearest = round(k)
     # A time within rounding of a grid point is that point (as the in-process loop does).

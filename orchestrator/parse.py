@@ -25,7 +25,18 @@ FieldPath = tuple[str | int, ...]
 
 
 def field_name(path: FieldPath) -> str:
-    """``instances.plant.parameters.Ixx`` / ``events[2].time`` for a field path."""
+    """The name of a field in messages.
+
+    Parameters
+    ----------
+    path : tuple of str and int
+        Keys and array indices, e.g. ``("events", 2, "time")``.
+
+    Returns
+    -------
+    str
+        ``events[2].time``, ``instances.plant.parameters.Ixx`` …
+    """
     text = ""
     for part in path:
         text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else str(part))
@@ -46,7 +57,7 @@ class ScenarioDocument:
         Folder that relative FMU paths and data files are resolved against.
     locate : callable
         Field path → the place it was written (``file:line``, ``archive!/member:line``), or
-        None when unknown; see :meth:`where`.
+        None when unknown; see :meth:`where`. Default: unknown everywhere.
     overridden : dict
         Field path → the ``--set`` argument that set it.
     """
@@ -73,7 +84,15 @@ class ScenarioDocument:
 # --------------------------------------------------------------------------- TOML files
 
 class TomlSource:
-    """A TOML file's text, for messages that name the line of a field."""
+    """A TOML file's text, for messages that name the line of a field.
+
+    Parameters
+    ----------
+    path : Path
+        The file (named in messages).
+    text : str
+        Its content.
+    """
 
     def __init__(self, path: Path, text: str):
         self.path, self.text = path, text
@@ -116,8 +135,16 @@ class TomlSource:
 
 
 def read_toml_file(path: Path, what: str = "scenario") -> tuple[dict, TomlSource]:
-    """Table and source of a TOML file (a ``what`` file: scenario, campaign ...), or a
-    one-line UserError naming the file, and the line of a syntax error."""
+    """Table and source of a TOML file, or a one-line UserError naming the file (and the
+    line of a syntax error).
+
+    Parameters
+    ----------
+    path : Path
+        The file.
+    what : str
+        What it is, for messages (``scenario``, ``campaign`` …).
+    """
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -138,7 +165,15 @@ def read_toml_file(path: Path, what: str = "scenario") -> tuple[dict, TomlSource
 
 
 def deep_merge(base: dict, override: dict) -> dict:
-    """Tables are merged key by key; arrays and scalars in ``override`` replace ``base``'s."""
+    """The ``extends`` rule: tables are merged key by key, arrays and scalars replaced.
+
+    Parameters
+    ----------
+    base : dict
+        The parent's table.
+    override : dict
+        The child's table, which wins.
+    """
     merged = dict(base)
     for key, value in override.items():
         if isinstance(value, dict) and isinstance(merged.get(key), dict):
@@ -169,6 +204,11 @@ def _read_with_extends(path: Path, chain: tuple[Path, ...] = ()) -> tuple[dict, 
 def parse_toml(path: str | Path) -> ScenarioDocument:
     """A TOML scenario file, ``extends`` merged, as a :class:`ScenarioDocument`.
 
+    Parameters
+    ----------
+    path : str or Path
+        The scenario file (``docs/scenarios.md``).
+
     Raises
     ------
     UserError
@@ -191,8 +231,14 @@ def parse_toml(path: str | Path) -> ScenarioDocument:
 # --------------------------------------------------------------------------- overrides
 
 def parse_value(text: str):
-    """A ``--set`` value as TOML would read it (number, boolean, quoted string, array, inline
-    table); anything else is taken as a plain string."""
+    """A ``--set`` value as TOML reads it.
+
+    Parameters
+    ----------
+    text : str
+        A number, boolean, quoted string, array or inline table; anything else is taken as a
+        plain string.
+    """
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
@@ -200,8 +246,14 @@ def parse_value(text: str):
 
 
 def toml_literal(value) -> str:
-    """``value`` as a one-line TOML literal, the text ``--set name=<literal>`` takes (inline
-    tables and arrays; floats in their shortest exact form, so they read back unchanged)."""
+    """A value as a one-line TOML literal, the text ``--set name=<literal>`` takes.
+
+    Parameters
+    ----------
+    value : bool, int, float, str, list, tuple or dict
+        Written with inline tables and arrays; floats in their shortest exact form, so they
+        read back unchanged.
+    """
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, int):
@@ -223,8 +275,17 @@ def toml_literal(value) -> str:
 
 
 def with_overrides(document: ScenarioDocument, overrides: Sequence[str]) -> ScenarioDocument:
-    """A copy of ``document`` with ``--set`` overrides applied, each remembered for messages.
+    """A copy of a document with ``--set`` overrides applied, each remembered for messages.
 
+    Parameters
+    ----------
+    document : ScenarioDocument
+        Not modified.
+    overrides : sequence of str
+        See below.
+
+    Notes
+    -----
     ``inst.var=value`` sets a parameter (or an unconnected input's start value) of an
     instance; ``field=value`` sets a top-level field (``stop_time=10``).
 

@@ -49,24 +49,52 @@ class SlaveProtocol(Protocol):
     warnings: int
 
     def setup(self, start_time: float, stop_time: float) -> None:
-        """Set up the experiment, set the scenario's parameters, enter initialisation mode."""
+        """Set up the experiment, set the scenario's parameters, enter initialisation mode.
+
+        Parameters
+        ----------
+        start_time, stop_time : float
+            The experiment's interval (s).
+        """
 
     def exit_initialization(self) -> None:
         """Leave initialisation mode."""
 
     def read_reals(self, value_references: np.ndarray, out: np.ndarray) -> None:
-        """fmi2GetReal of ``value_references`` into ``out``."""
+        """fmi2GetReal.
+
+        Parameters
+        ----------
+        value_references : array of uint32
+            What to read.
+        out : array of float64
+            Where the values go.
+        """
 
     def exchange_function(self, in_vr: np.ndarray, in_buf: np.ndarray, out_vr: np.ndarray,
                           out_buf: np.ndarray) -> Exchange:
-        """A function that sets ``in_buf``, steps, and reads into ``out_buf``."""
+        """A function ``exchange(t, h)``: set the inputs, step, read the outputs.
+
+        Parameters
+        ----------
+        in_vr, out_vr : array of uint32
+            Value references of the inputs set and the outputs read.
+        in_buf, out_buf : array of float64
+            The buffers they are taken from and put into (kept by the caller).
+        """
 
     def free(self) -> None:
         """Terminate and free the instance."""
 
 
 def one_line(text: str) -> str:
-    """Collapse a (possibly multi-line) FMU message to one line."""
+    """Collapse a (possibly multi-line) FMU message to one line.
+
+    Parameters
+    ----------
+    text : str
+        The message (or an exception, converted with ``str``).
+    """
     return " | ".join(part.strip() for part in str(text).splitlines() if part.strip())
 
 
@@ -75,8 +103,15 @@ _EXTRACT_ROOT: list[Path] = []
 
 
 def extracted_fmu(fmu_path: Path) -> Path:
-    """The folder this process extracted ``fmu_path`` into, extracting it on first use.
+    """The folder this process extracted an FMU into, extracting it on first use.
 
+    Parameters
+    ----------
+    fmu_path : Path
+        The ``.fmu`` file.
+
+    Notes
+    -----
     One folder per FMU content (SHA-256) and process, shared by every instance and run: the
     FMU's shared library is then loaded once and reused (a new folder per run would load one
     more copy each time, since the libraries are never unloaded — see :meth:`Slave.free`), and
@@ -173,7 +208,18 @@ class Slave:
         return "FMU log: " + " | ".join(m for _, m in self.messages[-count:])
 
     def check(self, status: int, function: str, time: float | None = None) -> None:
-        """Raise a SimulationError for fmi2Discard, fmi2Error, fmi2Fatal (warnings are counted)."""
+        """Raise a SimulationError for fmi2Discard, fmi2Error, fmi2Fatal.
+
+        Parameters
+        ----------
+        status : int
+            The FMI status returned (fmi2OK 0 … fmi2Fatal 4); warnings were counted by the
+            logger.
+        function : str
+            The FMI function, for the message.
+        time : float, optional
+            Simulated time (s), for the message.
+        """
         if status <= 1:
             return
         self.failed = True
@@ -190,7 +236,15 @@ class Slave:
                               log=tuple(m for _, m in self.messages[-3:]))
 
     def set_value(self, name: str, value) -> None:
-        """Set one variable by name (parameters and start values; not for the hot path)."""
+        """Set one variable (parameters and start values; not for the hot path).
+
+        Parameters
+        ----------
+        name : str
+            Variable name.
+        value : float, int, bool or str
+            Its value, of the variable's type.
+        """
         var = self.instance.variables[name]
         vr = _uint_array([var.value_reference])
         if var.type == "Real":
@@ -205,7 +259,13 @@ class Slave:
         self.check(status, f"setting {name} = {value!r}")
 
     def setup(self, start_time: float, stop_time: float) -> None:
-        """setupExperiment, the scenario's parameters, enterInitializationMode."""
+        """setupExperiment, the scenario's parameters, enterInitializationMode.
+
+        Parameters
+        ----------
+        start_time, stop_time : float
+            The experiment's interval (s).
+        """
         self.check(self.dll.fmi2SetupExperiment(self.component, 0, 0.0, start_time, 1,
                                                 stop_time), "fmi2SetupExperiment")
         for name, value in self.instance.parameters.items():
@@ -214,10 +274,20 @@ class Slave:
                    "fmi2EnterInitializationMode")
 
     def exit_initialization(self) -> None:
+        """fmi2ExitInitializationMode."""
         self.check(self.dll.fmi2ExitInitializationMode(self.component),
                    "fmi2ExitInitializationMode")
 
     def read_reals(self, value_references: np.ndarray, out: np.ndarray) -> None:
+        """fmi2GetReal.
+
+        Parameters
+        ----------
+        value_references : array of uint32
+            What to read.
+        out : array of float64
+            Where the values go.
+        """
         if out.size:
             self.check(self.dll.fmi2GetReal(self.component, _uint_array(value_references),
                                             out.size, _double_pointer(out)), "fmi2GetReal")
@@ -226,8 +296,13 @@ class Slave:
                           out_buf: np.ndarray) -> Exchange:
         """fmi2SetReal(in_buf) → fmi2DoStep(t, h) → fmi2GetReal(out_buf), statuses checked.
 
-        The arguments are converted once; the buffers must stay allocated (the algorithm
-        owns them).
+        Parameters
+        ----------
+        in_vr, out_vr : array of uint32
+            Value references of the inputs and outputs.
+        in_buf, out_buf : array of float64
+            Their buffers: converted to ctypes pointers once, so they must stay allocated
+            (the algorithm owns them).
         """
         component, check = self.component, self.check
         set_real, do_step, get_real = (self.dll.fmi2SetReal, self.dll.fmi2DoStep,

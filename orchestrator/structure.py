@@ -132,7 +132,15 @@ class Instance:
 
 @dataclass(frozen=True)
 class Connection:
-    """``source`` output feeds ``target`` input; both are (instance, variable) pairs."""
+    """An output feeding an input.
+
+    Attributes
+    ----------
+    source : (str, str)
+        Instance and output.
+    target : (str, str)
+        Instance and input.
+    """
 
     source: tuple[str, str]
     target: tuple[str, str]

@@ -34,7 +34,13 @@ def _exponent_minus_5(match: re.Match) -> bytes:
 
 
 def format_csv_rows(block: np.ndarray) -> bytes:
-    """CSV lines (UTF-8) of a 2-D float64 block, each float as ``repr`` writes it."""
+    """CSV lines (UTF-8) of a block of rows, each float as ``repr`` writes it.
+
+    Parameters
+    ----------
+    block : 2-D array of float64
+        The rows.
+    """
     import orjson
 
     block = np.ascontiguousarray(block, dtype=np.float64)
@@ -138,6 +144,13 @@ class TableWriter:
 def read_table(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """Read a results table (CSV or Parquet, complete or partial): time and columns.
 
+    Parameters
+    ----------
+    path : Path
+        ``results.csv``, ``results.parquet`` or their ``.partial`` forms.
+
+    Notes
+    -----
     A partial CSV whose last line was cut by a crash mid-write loses that line only.
     """
     path = Path(path)

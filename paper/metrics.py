@@ -65,7 +65,13 @@ class Roles:
 
 
 def roles(scenario: Scenario) -> Roles:
-    """The scenario's ``[metrics]`` table, checked; UserError names the field."""
+    """The scenario's ``[metrics]`` table, checked; a UserError names the field.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Its ``options["metrics"]``.
+    """
     table = dict(scenario.options.get("metrics", {}))
     where = f"{scenario.origin}: metrics"
     allowed = {"enabled", "plant", "mpc", "hinf", "window", "tolerance"}
@@ -96,6 +102,14 @@ def roles(scenario: Scenario) -> Roles:
 def reference_trajectory(scenario: Scenario, mpc: str = "mpc"):
     """The E-SSPC instance's reference trajectory, from its parameters (None if it has none).
 
+    Parameters
+    ----------
+    scenario : Scenario
+    mpc : str
+        The E-SSPC's instance name.
+
+    Notes
+    -----
     A relative ``waypoints_file`` is relative to the scenario's folder (docs/scenarios.md);
     quadcosim.paper's loader has already made it absolute for the FMU.
     """
@@ -118,13 +132,26 @@ def reference_trajectory(scenario: Scenario, mpc: str = "mpc"):
 
 
 def disturbance_steps(scenario: Scenario, plant: str = "plant") -> list[DisturbanceStep]:
-    """The scenario's ``set`` events on the plant's disturbance inputs, as DisturbanceSteps."""
+    """The scenario's ``set`` events on the plant's disturbance inputs, as DisturbanceSteps.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    plant : str
+        The plant's instance name.
+    """
     return [DisturbanceStep(e.time, e.variable[1], e.value) for e in scenario.events
             if e.action == "set" and e.variable[0] == plant and e.variable[1].startswith("dist_")]
 
 
 def needed_columns(r: Roles) -> list[str]:
-    """The recorded columns the metrics read."""
+    """The recorded columns the metrics read.
+
+    Parameters
+    ----------
+    r : Roles
+        The instance names.
+    """
     return ([f"{r.plant}.{a}" for a in ("x", "y", "z", *ANGLES)]
             + [f"{r.hinf}.{a}_d" for a in ANGLES] + [f"{r.hinf}.tau_{a}" for a in ANGLES]
             + [f"{r.mpc}.U1"])
@@ -356,7 +383,13 @@ class TrackingMetrics(Observer):
 
 
 def tracking_observer(scenario: Scenario) -> tuple[Observer | None, str]:
-    """The TrackingMetrics observer for a scenario, or None and the reason it has none."""
+    """The TrackingMetrics observer for a scenario, or None and the reason it has none.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Its roles, recorded columns, E-SSPC parameters and events.
+    """
     r = roles(scenario)
     if not r.enabled:
         return None, "disabled in the scenario"
@@ -371,7 +404,13 @@ def tracking_observer(scenario: Scenario) -> tuple[Observer | None, str]:
 
 
 class SkippedMetrics(Observer):
-    """Records in the summary why a run has no tracking metrics."""
+    """Records in the summary why a run has no tracking metrics.
+
+    Parameters
+    ----------
+    reason : str
+        Why (``summary.json`` → ``metrics_skipped``).
+    """
 
     def __init__(self, reason: str):
         self.reason = reason

@@ -70,7 +70,13 @@ def default_scenario() -> Path:
 
 
 def parse(path: str | Path) -> ScenarioDocument:
-    """A scenario file as data: TOML, or an SSP archive (``.ssp``, quadcosim.interop)."""
+    """A scenario file as data.
+
+    Parameters
+    ----------
+    path : str or Path
+        A TOML scenario, or an SSP archive (``.ssp``, quadcosim.interop).
+    """
     path = Path(path)
     if path.suffix.lower() == ".ssp":
         from quadcosim.interop import parse_ssp
@@ -81,8 +87,18 @@ def parse(path: str | Path) -> ScenarioDocument:
 
 def absolute_paths(document: ScenarioDocument, overrides: Sequence[str] = ()
                    ) -> list[str]:
-    """``overrides`` with file parameters made absolute, and the document's likewise (in place).
+    """Overrides with file parameters made absolute, and the document's likewise (in place).
 
+    Parameters
+    ----------
+    document : ScenarioDocument
+        Its instances' :data:`PATH_PARAMETERS` are made absolute against its folder.
+    overrides : sequence of str
+        ``--set`` overrides; the returned copy has those parameters absolute against the
+        working folder.
+
+    Notes
+    -----
     A relative path in the document is taken against its folder; one in an override against
     the working folder (the module docstring's rule).
     """

@@ -21,8 +21,22 @@ from .metrics import SkippedMetrics, reference_trajectory, roles, tracking_obser
 
 
 def paper_observers(scenario: Scenario, out_dir: Path | None, plots: bool) -> list[Observer]:
-    """The tracking-metrics observer (or the reason there is none) and, with ``plots`` and a
-    folder, the figures."""
+    """The paper's observers of a run.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    out_dir : Path or None
+        The run's folder (None: no figures).
+    plots : bool
+        Draw the figures.
+
+    Returns
+    -------
+    list of Observer
+        The tracking metrics (or the reason there are none) and, with ``plots`` and a folder,
+        the figures.
+    """
     metrics, reason = tracking_observer(scenario)
     observers: list[Observer] = [metrics if metrics is not None else SkippedMetrics(reason)]
     if plots and out_dir is not None:

@@ -41,6 +41,13 @@ class UserError(QuadcosimError):
 class SimulationError(QuadcosimError):
     """A run that failed: an FMU error, a divergence, a lost campaign.
 
+    Parameters
+    ----------
+    message : str
+        One line: what failed, where and when.
+    instance, function, status, time, log
+        As the attributes.
+
     Attributes
     ----------
     instance : str or None
@@ -70,6 +77,13 @@ class SimulationError(QuadcosimError):
 
 class Interrupted(QuadcosimError):
     """The command was stopped by a signal (SIGINT or SIGTERM) at a step boundary.
+
+    Parameters
+    ----------
+    message : str
+        One line.
+    signal_number, time
+        As the attributes.
 
     Attributes
     ----------

@@ -12,7 +12,12 @@ DPI = 110
 
 
 def figure_png(fig) -> bytes:
-    """``fig`` encoded as PNG at :data:`DPI`; the figure is closed."""
+    """A matplotlib figure encoded as PNG at :data:`DPI`; the figure is closed.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    """
     import matplotlib.pyplot as plt
 
     buffer = io.BytesIO()
@@ -22,7 +27,14 @@ def figure_png(fig) -> bytes:
 
 
 def save_figure(fig, path: Path) -> str:
-    """Write ``fig`` atomically to ``path`` as PNG, close it, and return the file name."""
+    """Write a figure atomically as PNG, close it, and return the file name.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    path : Path
+        The ``.png`` file.
+    """
     write_bytes_atomic(path, figure_png(fig))
     return Path(path).name
 

@@ -41,7 +41,13 @@ def install() -> None:
 
 
 def check(time: float | None = None) -> None:
-    """Raise :class:`Interrupted` if a signal arrived inside :func:`deferred`."""
+    """Raise :class:`Interrupted` if a signal arrived inside :func:`deferred`.
+
+    Parameters
+    ----------
+    time : float, optional
+        Simulated time reached (s), for the message.
+    """
     if _pending:
         signum = _pending[0]
         _pending.clear()

@@ -8,7 +8,7 @@ import shlex
 
 import pytest
 
-from quadcosim.campaigns.execute import read_samples
+from quadcosim.campaigns.files import read_samples
 from quadcosim.cli import main
 
 

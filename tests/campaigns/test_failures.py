@@ -8,7 +8,8 @@ import json
 
 import pytest
 
-from quadcosim.campaigns.execute import TABLE_NAME, prepare, read_samples, run_campaign
+from quadcosim.campaigns.execute import prepare, run_campaign
+from quadcosim.campaigns.files import TABLE_NAME, read_samples
 from quadcosim.campaigns.spec import load_campaign, sample_key
 from quadcosim.campaigns.worker import TEST_HOOKS_ENV
 from quadcosim.errors import UserError

@@ -77,8 +77,9 @@ def test_latin_hypercube_has_one_sample_per_stratum(short_scenario):
     ({"plant.Ixx": {"distribution": "normal", "sigma": 1.0}}, 4, "unknown key 'sigma'"),
     ({"events[7].value": {"distribution": "uniform", "delta": 0.1}}, 4, "has 2 events"),
     ({"events[0].colour": {"distribution": "uniform", "delta": 0.1}}, 4, "unknown event field"),
-    (INERTIA, 0, "samples: expected an integer > 0"),
-    (INERTIA, -3, "samples: expected an integer > 0"),
+    (INERTIA, 0, "samples: expected an integer from 1 to 1000000"),
+    (INERTIA, 10**12, "samples: expected an integer from 1 to 1000000, got 1000000000000"),
+    (INERTIA, -3, "samples: expected an integer from 1 to 1000000"),
 ])
 def test_bad_input_is_one_line_user_error(short_scenario, parameters, samples, message):
     with pytest.raises(UserError, match=message.replace("(", r"\(").replace("[", r"\[")) as err:
