@@ -64,11 +64,13 @@ def _operating_point(args, esspc):
 
 
 def main(args: argparse.Namespace) -> int:
+    from quadcosim.fileio import check_output_folder
     from quadcosim.models.closed_loop import ClosedLoopConfig
 
     from .attitude import DEFAULT_GAMMA
     from .report import ReportOptions, build_report, write_report
 
+    check_output_folder(args.out)  # before the analysis, which takes a while
     scenario = resolve_scenario(args.scenario)
     config = ClosedLoopConfig()
     point = _operating_point(args, config.esspc)

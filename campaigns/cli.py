@@ -101,7 +101,7 @@ def main(args: argparse.Namespace) -> int:
                              samples=args.samples, sampling=args.sampling, seed=args.seed,
                              metrics=args.metrics or None, overrides=args.overrides)
     out = args.out or campaign.out or Path("results") / "campaigns" / campaign.name
-    from quadcosim.orchestrator.execution import check_output_folder
+    from quadcosim.fileio import check_output_folder
 
     check_output_folder(out)  # before anything is computed
     plan = prepare(campaign)

@@ -303,7 +303,8 @@ def run_campaign(plan: Plan, out_dir: str | Path, *, scheduler: str | None = Non
     -------
     CampaignResult
     """
-    from quadcosim.orchestrator.execution import check_output_folder, locked_output_folder
+    from quadcosim.fileio import check_output_folder
+    from quadcosim.orchestrator.execution import locked_output_folder
 
     out_dir = Path(out_dir)
     check_output_folder(out_dir)

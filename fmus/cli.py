@@ -16,5 +16,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    from quadcosim.fileio import check_output_folder
+
+    check_output_folder(args.out)
     build_all(args.out, force=args.force, log=print)
     return 0

@@ -27,6 +27,7 @@ import zipfile
 from pathlib import Path
 
 from quadcosim.errors import UserError
+from quadcosim.fileio import check_output_file
 
 from .common import (
     FMU_MIME_TYPE,
@@ -287,8 +288,7 @@ def export_ssp(scenario, out: str | Path, connectors: str = "all") -> Path:
     if connectors not in CONNECTOR_MODES:
         raise UserError(f"export-ssp: connectors: expected one of {', '.join(CONNECTOR_MODES)}, "
                         f"got {connectors!r}")
-    if Path(out).is_dir():
-        raise UserError(f"-o {out}: is a folder; expected the name of the .ssp file to write")
+    check_output_file(Path(out), "-o")
     out = Path(out)
     fmu_members = _fmu_members(scenario)
     ssv_members = {name: f"resources/{name}.ssv" for name, inst in scenario.instances.items()

@@ -36,7 +36,7 @@ import numpy as np
 
 from quadcosim import signals
 from quadcosim.errors import Interrupted, SimulationError, UserError
-from quadcosim.fileio import write_json_atomic
+from quadcosim.fileio import check_output_folder, write_json_atomic
 
 from .algorithm import FixedStepAlgorithm, stepping_order
 from .manipulators import Manipulator, ScenarioEvents
@@ -199,30 +199,6 @@ class RunResult:
         for name in names:
             table[name] = self[name]
         return table
-
-
-def check_output_folder(out_dir: Path) -> None:
-    """Raise a UserError now if ``out_dir`` cannot become the run's folder (nothing is written).
-
-    Parameters
-    ----------
-    out_dir : Path
-        It must be a folder or not exist yet, below a folder this process can write into.
-    """
-    out_dir = Path(out_dir)
-    if out_dir.exists():
-        if not out_dir.is_dir():
-            raise UserError(f"--out {out_dir}: exists and is not a folder")
-        if not os.access(out_dir, os.W_OK | os.X_OK):
-            raise UserError(f"--out {out_dir}: the folder is not writable")
-        return
-    parent = out_dir.parent
-    while not parent.exists():
-        parent = parent.parent
-    if not parent.is_dir():
-        raise UserError(f"--out {out_dir}: {parent} is a file, not a folder")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise UserError(f"--out {out_dir}: cannot create it, {parent} is not writable")
 
 
 @contextlib.contextmanager
@@ -458,5 +434,4 @@ def _json_ready(value):
     return value
 
 
-__all__ = ["BLOCK_ROWS", "Execution", "RunResult", "check_output_folder", "locked_output_folder",
-           "run"]
+__all__ = ["BLOCK_ROWS", "Execution", "RunResult", "locked_output_folder", "run"]

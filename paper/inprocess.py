@@ -18,6 +18,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    from quadcosim.fileio import check_output_file
+
+    if args.json:
+        check_output_file(args.json, "--json")
     from tqdm import tqdm
 
     from quadcosim.models.closed_loop import paper_variants, simulate

@@ -5,7 +5,7 @@ Each sub-command lives beside the code it drives (a module with ``add_arguments(
 ``quadcosim --help`` imports neither numpy nor FMPy. Every failure ends in one line on stderr
 and an exit code (quadcosim.errors): bad input 2, a failed run 3, SIGINT 130, SIGTERM 143;
 an unexpected exception (a bug) 1, with the full traceback in a log file whose path the line
-gives.
+gives. Warnings are one line each too.
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ import sys
 import tempfile
 import time
 import traceback
+import warnings
 from pathlib import Path
 
 from . import signals
@@ -76,6 +77,11 @@ def main(argv: list[str] | None = None) -> int:
         return exc.exit_code
     from .models.parameters import ParameterError
 
+    def one_line_warning(message, category, filename, lineno, file=None, line=None):
+        print(f"quadcosim {args.command}: warning: {' '.join(str(message).split())}",
+              file=sys.stderr)
+
+    warnings.showwarning = one_line_warning
     try:
         return int(args._main(args) or 0)
     except QuadcosimError as exc:

@@ -1,4 +1,4 @@
-"""Atomic file writing shared by every command that leaves files behind."""
+"""Files that commands leave behind: written atomically, and their places checked first."""
 
 from __future__ import annotations
 
@@ -6,6 +6,8 @@ import json
 import os
 import tempfile
 from pathlib import Path
+
+from .errors import UserError
 
 
 def write_bytes_atomic(path: Path, data: bytes) -> None:
@@ -34,3 +36,55 @@ def write_text_atomic(path: Path, text: str) -> None:
 
 def write_json_atomic(path: Path, obj) -> None:
     write_text_atomic(path, json.dumps(obj, indent=2, allow_nan=True) + "\n")
+
+
+def _writable_parent(path: Path, option: str) -> None:
+    parent = path.parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise UserError(f"{option} {path}: {parent} is a file, not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise UserError(f"{option} {path}: cannot create it, {parent} is not writable")
+
+
+def check_output_folder(out_dir: Path, option: str = "--out") -> None:
+    """Raise a UserError now if ``out_dir`` cannot become the run's folder (nothing is written).
+
+    Parameters
+    ----------
+    out_dir : Path
+        It must be a folder or not exist yet, below a folder this process can write into.
+    option : str
+        The command-line option that named it, for the message.
+    """
+    out_dir = Path(out_dir)
+    if out_dir.exists():
+        if not out_dir.is_dir():
+            raise UserError(f"{option} {out_dir}: exists and is not a folder")
+        if not os.access(out_dir, os.W_OK | os.X_OK):
+            raise UserError(f"{option} {out_dir}: the folder is not writable")
+        return
+    _writable_parent(out_dir, option)
+
+
+
+
+def check_output_file(path: Path, option: str) -> None:
+    """Raise a UserError now if ``path`` cannot be written later (nothing is written).
+
+    Parameters
+    ----------
+    path : Path
+        It must be a file or not exist yet, below a folder this process can write into.
+    option : str
+        The command-line option that named it, for the message.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise UserError(f"{option} {path}: is a folder; expected a file name")
+    if path.exists():
+        if not os.access(path, os.W_OK) or not os.access(path.parent, os.W_OK | os.X_OK):
+            raise UserError(f"{option} {path}: cannot replace it (not writable)")
+        return
+    _writable_parent(path, option)
