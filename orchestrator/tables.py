@@ -2,11 +2,11 @@
 
 CSV floats are written in their shortest exact form — the text Python's ``repr`` gives, so
 ``float(text)`` returns the same float. :func:`format_csv_rows` produces exactly that text
-about 15 times faster than ``repr``: orjson formats the block (shortest round-trip digits,
-like ``repr``), and two rewrites bring the only two forms in which orjson and ``repr``
-differ to ``repr``'s (``1e-7`` → ``1e-07``; ``0.0000123`` → ``1.23e-05``). A row with a
-non-finite value (which orjson cannot write) is formatted with ``repr``. A test checks the
-equality on millions of floats of every magnitude.
+much faster than ``repr``: orjson formats the block (shortest round-trip digits, like
+``repr``), and one pass in C (``_speedups.c``) turns its JSON into CSV lines and rewrites the
+only two forms in which orjson and ``repr`` differ to ``repr``'s (``1e-7`` → ``1e-07``;
+``0.0000123`` → ``1.23e-05``). A row with a non-finite value (which orjson cannot write) is
+formatted with ``repr``. A test checks the equality on 1.6 million floats of every magnitude.
 
 Parquet files are written in row groups of :data:`PARQUET_ROW_GROUP` rows, each column
 byte-stream-split and compressed with zstd (no dictionary): for the paper's table 6 times
@@ -18,7 +18,6 @@ Parquet reader of format 2.8 or newer reads it (pyarrow, pandas, polars, DuckDB,
 from __future__ import annotations
 
 import os
-import re
 import time
 from pathlib import Path
 
@@ -26,14 +25,6 @@ import numpy as np
 
 #: Rows per Parquet row group (≈ 5 MB of float64 for 40 columns held until it is written).
 PARQUET_ROW_GROUP = 16384
-_ONE_DIGIT_EXPONENT = re.compile(rb"e-(\d)(?=[,\]])")
-_EXPONENT_MINUS_5 = re.compile(rb"([\[,])(-?)0\.0000([1-9])(\d*)")
-
-
-def _exponent_minus_5(match: re.Match) -> bytes:
-    rest = match.group(4)
-    return match.group(1) + match.group(2) + match.group(3) + (b"." + rest if rest else b"") \
-        + b"e-05"
 
 
 def format_csv_rows(block: np.ndarray) -> bytes:
@@ -46,6 +37,8 @@ def format_csv_rows(block: np.ndarray) -> bytes:
     """
     import orjson
 
+    from ._speedups import csv_from_json
+
     block = np.ascontiguousarray(block, dtype=np.float64)
     if block.size == 0:
         return b""
@@ -54,10 +47,7 @@ def format_csv_rows(block: np.ndarray) -> bytes:
         return b"".join(format_csv_rows(block[i:i + 1]) if finite[i] else
                         (",".join(map(repr, block[i].tolist())) + "\n").encode()
                         for i in range(block.shape[0]))
-    text = orjson.dumps(block, option=orjson.OPT_SERIALIZE_NUMPY)
-    text = _ONE_DIGIT_EXPONENT.sub(rb"e-0\1", text)
-    text = _EXPONENT_MINUS_5.sub(_exponent_minus_5, text)
-    return text[2:-2].replace(b"],[", b"\n") + b"\n"
+    return csv_from_json(orjson.dumps(block, option=orjson.OPT_SERIALIZE_NUMPY))
 
 
 class TableWriter:
