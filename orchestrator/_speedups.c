@@ -10,6 +10,15 @@
  *   - exponent -5: orjson writes 0.000015 (positional), repr 1.5e-05.
  *
  * (Checked on 1.6 million floats of every magnitude by tests/orchestrator/test_tables.py.)
+ *
+ * Stepper: FixedStepAlgorithm.do_step for instances that are FMUs, without the Python
+ * interpreter between the FMI calls. prepare(ports, bus) takes, per instance, the addresses
+ * of its fmi2SetReal, fmi2DoStep and fmi2GetReal (FMPy has loaded them), its component, step
+ * ratio and step size, whether it publishes at once, and its buffers; do_step(stepper, k, t)
+ * then does for every instance due at t_k exactly what the Python loop does: gather its
+ * inputs from the bus, set, step, get, publish (orchestrator/algorithm.py documents it).
+ * A failing FMI call stops the step and is reported back (port, status, function) for the
+ * Python side to raise the same error it would have raised.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -75,7 +84,194 @@ static PyObject *csv_from_json(PyObject *self, PyObject *arg) {
     return result;
 }
 
+/* --------------------------------------------------------------------------- stepper */
+
+#include <time.h>
+
+typedef int (*SetRealFn)(void *, const unsigned int *, size_t, const double *);
+typedef int (*DoStepFn)(void *, double, double, int);
+typedef int (*GetRealFn)(void *, const unsigned int *, size_t, double *);
+
+typedef struct {
+    SetRealFn set_real;
+    DoStepFn do_step;
+    GetRealFn get_real;
+    void *component;
+    long ratio;
+    double step;
+    int publish_now;
+    Py_ssize_t n_in, n_out, out_offset;
+    Py_buffer in_vr, in_src, in_buf, out_vr, out_buf;
+    double fmu_time;
+    long calls;
+} Port;
+
+typedef struct {
+    Py_ssize_t n;
+    Port *ports;
+    Py_buffer bus;
+    Py_ssize_t n_deferred;  /* Jacobi: sampled-data ports that publish at the end */
+    Py_ssize_t *deferred;
+} Stepper;
+
+static void stepper_free(PyObject *capsule) {
+    Stepper *s = (Stepper *)PyCapsule_GetPointer(capsule, "quadcosim.stepper");
+    if (s == NULL) return;
+    for (Py_ssize_t i = 0; i < s->n; i++) {
+        Port *p = &s->ports[i];
+        Py_buffer *buffers[] = {&p->in_vr, &p->in_src, &p->in_buf, &p->out_vr, &p->out_buf};
+        for (int b = 0; b < 5; b++)
+            if (buffers[b]->obj) PyBuffer_Release(buffers[b]);
+    }
+    if (s->bus.obj) PyBuffer_Release(&s->bus);
+    PyMem_Free(s->ports);
+    PyMem_Free(s->deferred);
+    PyMem_Free(s);
+}
+
+static int get_buffer(PyObject *obj, Py_buffer *view, Py_ssize_t itemsize) {
+    if (PyObject_GetBuffer(obj, view, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE | PyBUF_FORMAT) < 0)
+        return -1;
+    if (view->itemsize != itemsize) {
+        PyErr_Format(PyExc_TypeError, "buffer of %zd-byte items expected", itemsize);
+        return -1;
+    }
+    return 0;
+}
+
+/* prepare(ports, bus): ports is a list of tuples
+ * (set_real, do_step, get_real, component, ratio, step, publish_now, deferred,
+ *  in_vr: uint32[], in_src: intp[], in_buf: float64[], out_vr: uint32[], out_buf: float64[],
+ *  out_offset) */
+static PyObject *prepare(PyObject *self, PyObject *args) {
+    (void)self;
+    PyObject *list, *bus;
+    if (!PyArg_ParseTuple(args, "O!O", &PyList_Type, &list, &bus)) return NULL;
+    Stepper *s = PyMem_Calloc(1, sizeof(Stepper));
+    if (s == NULL) return PyErr_NoMemory();
+    PyObject *capsule = PyCapsule_New(s, "quadcosim.stepper", stepper_free);
+    if (capsule == NULL) {
+        PyMem_Free(s);
+        return NULL;
+    }
+    s->n = PyList_GET_SIZE(list);
+    s->ports = PyMem_Calloc((size_t)s->n + 1, sizeof(Port));
+    s->deferred = PyMem_Calloc((size_t)s->n + 1, sizeof(Py_ssize_t));
+    if (s->ports == NULL || s->deferred == NULL) {
+        Py_DECREF(capsule);
+        return PyErr_NoMemory();
+    }
+    if (get_buffer(bus, &s->bus, sizeof(double)) < 0) goto fail;
+    for (Py_ssize_t i = 0; i < s->n; i++) {
+        Port *p = &s->ports[i];
+        unsigned long long set_real, do_step, get_real, component;
+        int deferred;
+        PyObject *in_vr, *in_src, *in_buf, *out_vr, *out_buf;
+        if (!PyArg_ParseTuple(PyList_GET_ITEM(list, i), "KKKKldppOOOOOn", &set_real, &do_step,
+                              &get_real, &component, &p->ratio, &p->step, &p->publish_now,
+                              &deferred, &in_vr, &in_src, &in_buf, &out_vr, &out_buf,
+                              &p->out_offset))
+            goto fail;
+        p->set_real = (SetRealFn)(uintptr_t)set_real;
+        p->do_step = (DoStepFn)(uintptr_t)do_step;
+        p->get_real = (GetRealFn)(uintptr_t)get_real;
+        p->component = (void *)(uintptr_t)component;
+        if (get_buffer(in_vr, &p->in_vr, sizeof(unsigned int)) < 0 ||
+            get_buffer(in_src, &p->in_src, sizeof(Py_ssize_t)) < 0 ||
+            get_buffer(in_buf, &p->in_buf, sizeof(double)) < 0 ||
+            get_buffer(out_vr, &p->out_vr, sizeof(unsigned int)) < 0 ||
+            get_buffer(out_buf, &p->out_buf, sizeof(double)) < 0)
+            goto fail;
+        p->n_in = p->in_buf.len / (Py_ssize_t)sizeof(double);
+        p->n_out = p->out_buf.len / (Py_ssize_t)sizeof(double);
+        if (p->ratio < 1 || p->out_offset < 0 ||
+            p->out_offset + p->n_out > s->bus.len / (Py_ssize_t)sizeof(double)) {
+            PyErr_SetString(PyExc_ValueError, "port outside the bus");
+            goto fail;
+        }
+        const Py_ssize_t *src = p->in_src.buf;
+        for (Py_ssize_t j = 0; j < p->n_in; j++)
+            if (src[j] < 0 || src[j] >= s->bus.len / (Py_ssize_t)sizeof(double)) {
+                PyErr_SetString(PyExc_ValueError, "input slot outside the bus");
+                goto fail;
+            }
+        if (deferred) s->deferred[s->n_deferred++] = i;
+    }
+    return capsule;
+fail:
+    Py_DECREF(capsule);
+    return NULL;
+}
+
+static double now(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* do_step(stepper, k, t) -> -1, or function (1 set, 2 step, 3 get) + 4 * status + 32 * port */
+static PyObject *do_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 3) {
+        PyErr_SetString(PyExc_TypeError, "do_step(stepper, k, t)");
+        return NULL;
+    }
+    Stepper *s = (Stepper *)PyCapsule_GetPointer(args[0], "quadcosim.stepper");
+    if (s == NULL) return NULL;
+    long k = PyLong_AsLong(args[1]);
+    double t = PyFloat_AsDouble(args[2]);
+    if (PyErr_Occurred()) return NULL;
+    double *bus = s->bus.buf;
+    for (Py_ssize_t i = 0; i < s->n; i++) {
+        Port *p = &s->ports[i];
+        if (k % p->ratio) continue;
+        const Py_ssize_t *src = p->in_src.buf;
+        double *in = p->in_buf.buf, *out = p->out_buf.buf;
+        for (Py_ssize_t j = 0; j < p->n_in; j++) in[j] = bus[src[j]];
+        double start = now();
+        int status = 0, function = 0;
+        if (p->n_in) {
+            status = p->set_real(p->component, p->in_vr.buf, (size_t)p->n_in, in);
+            function = 1;
+        }
+        if (status <= 1) {
+            status = p->do_step(p->component, t, p->step, 1);
+            function = 2;
+        }
+        if (status <= 1 && p->n_out) {
+            status = p->get_real(p->component, p->out_vr.buf, (size_t)p->n_out, out);
+            function = 3;
+        }
+        p->fmu_time += now() - start;
+        p->calls += 1;
+        if (status > 1) return PyLong_FromLong((long)(function + 4 * status + 32 * i));
+        if (p->publish_now) memcpy(bus + p->out_offset, out, (size_t)p->n_out * sizeof(double));
+    }
+    for (Py_ssize_t d = 0; d < s->n_deferred; d++) {
+        Port *p = &s->ports[s->deferred[d]];
+        if (k % p->ratio == 0)
+            memcpy(bus + p->out_offset, p->out_buf.buf, (size_t)p->n_out * sizeof(double));
+    }
+    return PyLong_FromLong(-1);
+}
+
+/* stats(stepper) -> [(fmu_time_s, calls), ...] in port order */
+static PyObject *stats(PyObject *self, PyObject *capsule) {
+    (void)self;
+    Stepper *s = (Stepper *)PyCapsule_GetPointer(capsule, "quadcosim.stepper");
+    if (s == NULL) return NULL;
+    PyObject *list = PyList_New(s->n);
+    if (list == NULL) return NULL;
+    for (Py_ssize_t i = 0; i < s->n; i++)
+        PyList_SET_ITEM(list, i, Py_BuildValue("(dl)", s->ports[i].fmu_time, s->ports[i].calls));
+    return list;
+}
+
 static PyMethodDef methods[] = {
+    {"prepare", prepare, METH_VARARGS, "prepare(ports, bus) -> stepper (see the C source)."},
+    {"do_step", (PyCFunction)(void (*)(void))do_step, METH_FASTCALL,
+     "do_step(stepper, k, t) -> -1, or the failure (see the C source)."},
+    {"stats", stats, METH_O, "stats(stepper) -> [(fmu_time_s, calls)] per port."},
     {"csv_from_json", csv_from_json, METH_O,
      "CSV lines (bytes) from orjson's text of a 2-D float64 array, floats spelled as repr."},
     {NULL, NULL, 0, NULL},
@@ -84,6 +280,7 @@ static PyMethodDef methods[] = {
 static struct PyModuleDef module = {
     PyModuleDef_HEAD_INIT, "_speedups",
     "Byte-level helpers of quadcosim.orchestrator (see the C source's header).", -1, methods,
+    NULL, NULL, NULL, NULL,
 };
 
 PyMODINIT_FUNC PyInit__speedups(void) { return PyModule_Create(&module); }

@@ -24,6 +24,12 @@ observers at t_k therefore see the continuous instances' outputs at t_k and what
 sampled-data instances computed at t_k (held when they did not step): exactly what an
 in-process loop of a digital controller records.
 
+When every instance is an FMU (:class:`~.slave.Slave`) and no connection is manipulated, a
+step runs in compiled code (``_speedups.c``: the same gather, set, step, get and publish,
+without the interpreter between the FMI calls); otherwise, and for slaves written in Python
+(the tests' mocks), in the Python loop of :meth:`FixedStepAlgorithm.do_step`. Both give the
+same bits (tested).
+
 Gauss–Seidel order: an instance that reads a sampled-data output must step after its source;
 a sampled-data instance that reads a continuous instance's output must step before it (to
 see its value at t_k, not at t_k + h). A cycle of these constraints is an algebraic loop
@@ -39,6 +45,7 @@ import numpy as np
 
 from quadcosim.errors import UserError
 
+from ._speedups import do_step as _step_compiled
 from .slave import SlaveProtocol
 from .structure import Scenario
 
@@ -267,6 +274,44 @@ class FixedStepAlgorithm:
         self._ports = ports
         self._continuous = [p for p in ports if not p.sampled_data]
         self._jacobi_sampled = [p for p in ports if p.sampled_data and not p.publish_now]
+        self._faults = False
+        self._stepper = None
+        if all(hasattr(slaves[name], "fmi_functions") for name in order):
+            self._compiled = [(self.ports[name], slaves[name].fmi_functions) for name in order]
+
+    def _prepare_stepper(self) -> None:
+        """The compiled stepper over the instances' FMI functions (after instantiation)."""
+        from . import _speedups
+
+        specs = []
+        for port, functions in self._compiled:
+            specs.append((*functions(), port.ratio, float(port.step), port.publish_now,
+                          port.sampled_data and not port.publish_now, port.in_vr,
+                          port.in_src, port.in_buf, port.out_vr, port.out_buf,
+                          port.out_slice.start))
+        self._stepper = _speedups.prepare(specs, self.bus.values)
+
+    def set_faults(self, port: Port, faults: list) -> None:
+        """Replace the manipulated inputs of ``port`` (fault injection, quadcosim events).
+
+        Parameters
+        ----------
+        port : Port
+            One of :attr:`ports`.
+        faults : list of (int, Manipulation)
+            Input position → the manipulation applied to the value it is delivered.
+        """
+        port.faults = faults
+        self._faults = any(p.faults for p in self._ports)
+
+    def statistics(self) -> dict[str, tuple[float, int]]:
+        """Instance → (wall time in its FMI calls while stepping (s), fmi2DoStep calls)."""
+        from . import _speedups
+
+        compiled = _speedups.stats(self._stepper) if self._stepper is not None else \
+            [(0.0, 0)] * len(self._ports)
+        return {p.name: (p.fmu_time + c[0], p.calls + c[1])
+                for p, c in zip(self._ports, compiled)}
 
     def initialize(self) -> None:
         """Set up every instance, initialise it, and publish its initial outputs.
@@ -282,6 +327,8 @@ class FixedStepAlgorithm:
         for port in self._ports:
             port.slave.read_reals(port.out_vr, port.out_buf)
             self.bus.values[port.out_slice] = port.out_buf
+        if hasattr(self, "_compiled"):
+            self._prepare_stepper()
 
     def do_step(self, k: int, t: float) -> None:
         """Step every instance due at t_k (inputs from the bus, sampled-data outputs published).
@@ -293,6 +340,11 @@ class FixedStepAlgorithm:
         t : float
             t_k (s).
         """
+        if self._stepper is not None and not self._faults:
+            failure = _step_compiled(self._stepper, k, t)
+            if failure >= 0:
+                self._raise(failure, t)
+            return
         bus = self.bus.values
         perf = _time.perf_counter
         for p in self._ports:
@@ -311,6 +363,13 @@ class FixedStepAlgorithm:
         for p in self._jacobi_sampled:
             if k % p.ratio == 0:
                 bus[p.out_slice] = p.out_buf
+
+    def _raise(self, failure: int, t: float) -> None:
+        """The SimulationError of a failure the compiled stepper reported."""
+        port = self._ports[failure // 32]
+        status, function = (failure % 32) // 4, failure % 4
+        name = {1: "fmi2SetReal", 2: f"fmi2DoStep(h = {port.step:g} s)", 3: "fmi2GetReal"}
+        port.slave.check(status, name[function], t)
 
     def publish(self, k: int) -> None:
         """Publish the outputs of the continuous instances that belong to t_k.

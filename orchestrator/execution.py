@@ -264,8 +264,8 @@ def _base_summary(scenario: Scenario, execution: Execution | None, order: list[s
 
 
 def _run_statistics(execution: Execution, slaves, setup_time: float, loop_time: float) -> dict:
-    ports = execution.algorithm.ports
-    fmu_time = {name: port.fmu_time for name, port in ports.items()}
+    stats = execution.algorithm.statistics()
+    fmu_time = {name: time for name, (time, _) in stats.items()}
     fmu_total = sum(fmu_time.values())
     simulated = execution.scenario.time_at(max(execution.k, 0)) - execution.scenario.start_time
     master = loop_time - fmu_total
@@ -275,7 +275,7 @@ def _run_statistics(execution: Execution, slaves, setup_time: float, loop_time: 
         "real_time_factor": simulated / loop_time if loop_time > 0 else None,
         "fmu_time_s": fmu_time, "fmu_time_total_s": fmu_total, "master_time_s": master,
         "master_overhead_fraction": master / loop_time if loop_time else None,
-        "writer_time_s": 0.0, "steps": {name: port.calls for name, port in ports.items()},
+        "writer_time_s": 0.0, "steps": {name: calls for name, (_, calls) in stats.items()},
         "rows": execution.rows,
         "fmu_warnings": {name: slave.warnings for name, slave in slaves.items()},
         "applied_events": execution.events.applied,

@@ -152,6 +152,7 @@ class ScenarioEvents(Manipulator):
                        for e in self._events]
         self._next = 0
         self._bus = bus
+        self._algorithm = execution.algorithm
         self._ports = execution.algorithm.ports
         self._manipulations: dict[tuple[str, str], Manipulation] = {}
         # variable -> ("slot", bus slot) or ("connection", [(instance, input position)])
@@ -195,9 +196,10 @@ class ScenarioEvents(Manipulator):
             else:
                 for instance, position in target:
                     port = self._ports[instance]
-                    port.faults = [(p, m) for p, m in port.faults if p != position]
+                    faults = [(p, m) for p, m in port.faults if p != position]
                     if manipulation.active:
-                        port.faults.append((position, manipulation))
+                        faults.append((position, manipulation))
+                    self._algorithm.set_faults(port, faults)
             self.applied.append({"time_s": t, "event": event.label, "value": event.value})
         for slot in list(self._ramping):
             manipulation = self._slot_manipulation[slot]

@@ -326,6 +326,13 @@ class Slave:
 
         return exchange
 
+    def fmi_functions(self) -> tuple[int, int, int, int]:
+        """Addresses of fmi2SetReal, fmi2DoStep, fmi2GetReal and of the component, for the
+        compiled stepper (quadcosim.orchestrator._speedups)."""
+        address = lambda f: ctypes.cast(f, ctypes.c_void_p).value  # noqa: E731
+        return (address(self.dll.fmi2SetReal), address(self.dll.fmi2DoStep),
+                address(self.dll.fmi2GetReal), int(self.component))
+
     def free(self) -> None:
         """Terminate (unless the FMU failed) and free the instance (the extracted files and the
         library stay for the next instance of this FMU in the process)."""

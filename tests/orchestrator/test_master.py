@@ -298,3 +298,27 @@ def test_result_as_structured_array(tmp_path):
     table = result.to_structured()
     assert table.dtype.names == ("time", "int.x", "gain.y")
     np.testing.assert_array_equal(table["int.x"], result["int.x"])
+
+
+def test_compiled_stepper_gives_the_python_loops_bits(project_fmus, monkeypatch):
+    """The compiled stepper (instances that are FMUs) and the Python loop (any slave) step
+    the paper's loop to the same bits, including a sensor fault that switches a run from the
+    first to the second mid-way."""
+    from quadcosim.orchestrator.slave import Slave
+
+    from ..conftest import SCENARIOS, simulate
+
+    overrides = ["stop_time=1.0"]
+    faulty = ["stop_time=1.0", 'events=[{time = 0.5, variable = "plant.z", action = "bias", '
+                               'value = 0.01}]']
+    compiled = simulate(SCENARIOS / "paper.toml", overrides)
+    compiled_fault = simulate(SCENARIOS / "paper.toml", faulty)
+    monkeypatch.delattr(Slave, "fmi_functions")
+    python = simulate(SCENARIOS / "paper.toml", overrides)
+    python_fault = simulate(SCENARIOS / "paper.toml", faulty)
+    for a, b in ((compiled, python), (compiled_fault, python_fault)):
+        assert list(a.columns) == list(b.columns)
+        for name in a.columns:
+            np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+        assert a.summary["run"]["steps"] == b.summary["run"]["steps"]
+    assert not np.array_equal(compiled["mpc.U1"], compiled_fault["mpc.U1"])
