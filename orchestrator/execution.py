@@ -86,6 +86,7 @@ class Execution:
         self._filled = 0
         self.rows = 0
         self.k = 0
+        self.recording_time = dict.fromkeys((type(o).__name__ for o in self.recording), 0.0)
 
     @property
     def time(self) -> float:
@@ -133,12 +134,16 @@ class Execution:
             observer.step_complete(k, t, bus)
 
     def flush(self) -> None:
-        """Hand the recorded rows not yet seen to the observers."""
+        """Hand the recorded rows not yet seen to the observers (each one's time is kept in
+        :attr:`recording_time`, s)."""
         if self._filled:
             rows = self._block[:self._filled]
             self._filled = 0
+            perf = _time.perf_counter
             for observer in self.recording:
+                start = perf()
                 observer.recorded(rows)
+                self.recording_time[type(observer).__name__] += perf() - start
 
     def finish(self) -> None:
         """The stop time t_n: manipulators and observers once more, without stepping."""
@@ -279,6 +284,7 @@ def _run_statistics(execution: Execution, slaves, setup_time: float, loop_time: 
         "rows": execution.rows,
         "fmu_warnings": {name: slave.warnings for name, slave in slaves.items()},
         "applied_events": execution.events.applied,
+        "observer_time_s": dict(execution.recording_time),
     }
 
 
