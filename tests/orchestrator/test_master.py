@@ -322,3 +322,27 @@ def test_compiled_stepper_gives_the_python_loops_bits(project_fmus, monkeypatch)
             np.testing.assert_array_equal(a[name], b[name], err_msg=name)
         assert a.summary["run"]["steps"] == b.summary["run"]["steps"]
     assert not np.array_equal(compiled["mpc.U1"], compiled_fault["mpc.U1"])
+
+
+def test_a_scenario_of_unrelated_fmus_runs_without_any_quadrotor_code(write_scenario,
+                                                                       tmp_path):
+    """The generic master, in a fresh interpreter, runs the two tiny test FMUs to files and
+    never imports the quadrotor's packages (models, fmus, paper) nor the applications'."""
+    import subprocess
+    import sys
+
+    scenario = write_scenario(loop_text())
+    code = f"""
+import sys
+from quadcosim.orchestrator import load_scenario, run
+result = run(load_scenario({str(scenario)!r}), out={str(tmp_path / "out")!r})
+assert result.complete and result.files == ["results.csv", "summary.json"], result.files
+loaded = sorted(m for m in sys.modules if m.startswith("quadcosim."))
+print(loaded)
+assert not [m for m in loaded if m.split(".")[1] in
+            ("models", "fmus", "paper", "analysis", "campaigns", "interop")], loaded
+"""
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "quadcosim.orchestrator.execution" in done.stdout
