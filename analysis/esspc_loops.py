@@ -137,22 +137,12 @@ def _loop_transfer_at_input(plant: control.StateSpace, K: np.ndarray,
     return control.ss(A_other, B[:, [channel]], K[[channel]], 0.0, dt=plant.dt)
 
 
-def gain_margin_interval(plant: control.StateSpace, K: np.ndarray, channel: int,
-                         k_max: float = 1e4) -> tuple[float, float]:
-    """Range (k_low, k_high) of a gain k in loop ``channel`` (others closed) that keeps
-    A − B diag(…, k, …) K stable, found by a scan and bisection on the spectral radius.
-
-    ``control.stability_margins`` is not used for the gain margin because the error models
-    are double integrators: the phase is −180° at z = 1 (a spurious crossover with an
-    infinite loop gain) and the real crossover of the discrete loop can sit exactly at the
-    Nyquist frequency (z = −1), which it may miss. k_low = 0 means any reduction is
-    tolerated; k_high = inf means no upper limit up to ``k_max``.
+def stable_gain_interval(radius, k_max: float = 1e4) -> tuple[float, float]:
+    """Range (k_low, k_high) around k = 1 of a loop gain k with ``radius(k)`` < 1, found by a
+    geometric scan and bisection; ``radius(k)`` is the closed loop's spectral radius with the
+    gain k inserted in the loop. k_low = 0 means any reduction is tolerated; k_high = inf means
+    no upper limit up to ``k_max``.
     """
-    def radius(k: float) -> float:
-        scale = np.ones(K.shape[0])
-        scale[channel] = k
-        return spectral_radius(plant.A - plant.B @ (scale[:, None] * K))
-
     def edge(stable_k: float, unstable_k: float) -> float:
         for _ in range(60):
             mid = math.sqrt(stable_k * unstable_k) if stable_k > 0 else 0.5 * unstable_k
@@ -175,6 +165,24 @@ def gain_margin_interval(plant: control.StateSpace, K: np.ndarray, channel: int,
             lower = edge(a, b)
             break
     return lower, upper
+
+
+def gain_margin_interval(plant: control.StateSpace, K: np.ndarray, channel: int,
+                         k_max: float = 1e4) -> tuple[float, float]:
+    """Range (k_low, k_high) of a gain k in loop ``channel`` (others closed) that keeps
+    A − B diag(…, k, …) K stable (:func:`stable_gain_interval`).
+
+    ``control.stability_margins`` is not used for the gain margin because the error models
+    are double integrators: the phase is −180° at z = 1 (a spurious crossover with an
+    infinite loop gain) and the real crossover of the discrete loop can sit exactly at the
+    Nyquist frequency (z = −1), which it may miss.
+    """
+    def radius(k: float) -> float:
+        scale = np.ones(K.shape[0])
+        scale[channel] = k
+        return spectral_radius(plant.A - plant.B @ (scale[:, None] * K))
+
+    return stable_gain_interval(radius, k_max)
 
 
 def _finite_or_none(value: float) -> float | None:

@@ -43,6 +43,7 @@ UNITS = {
     "N": {"kg": 1, "m": 1, "s": -2}, "N.m": {"kg": 1, "m": 2, "s": -2},
     "kg": {"kg": 1}, "kg.m2": {"kg": 1, "m": 2}, "s": {"s": 1},
     "1/s": {"s": -1}, "1/s2": {"s": -2}, "1": {},
+    "kg/m3": {"kg": 1, "m": -3}, "m2": {"m": 2}, "N.s/m": {"kg": 1, "s": -1},
 }
 # unit name -> (declared type name, quantity)
 DECLARED_TYPES = {
@@ -55,6 +56,8 @@ DECLARED_TYPES = {
     "kg.m2": ("MomentOfInertia", "MomentOfInertia"), "s": ("Time", "Time"),
     "1/s": ("Rate", "Frequency"), "1/s2": ("RateSquared", "FrequencySquared"),
     "1": ("Dimensionless", "Dimensionless"),
+    "kg/m3": ("Density", "Density"), "m2": ("Area", "Area"),
+    "N.s/m": ("DampingCoefficient", "DampingCoefficient"),
 }
 
 _CAUSALITY = {"input": Fmi2Causality.input, "output": Fmi2Causality.output,

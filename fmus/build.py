@@ -32,7 +32,7 @@ from ..fileio import write_bytes_atomic
 
 FMUS_DIR = Path(__file__).resolve().parent
 SHIM_SOURCE = FMUS_DIR / "shim" / "fmi2_status_shim.c"
-ADAPTER_FILES = ("base.py", "plant_fmu.py", "esspc_fmu.py", "hinf_fmu.py")
+ADAPTER_FILES = ("base.py", "plant_fmu.py", "esspc_fmu.py", "hinf_fmu.py", "wind_fmu.py")
 DEFAULT_OUT = Path("build/fmus")
 
 # FMU name -> adapter module (in fmus/)
@@ -40,6 +40,7 @@ FMUS = {
     "QuadrotorPlant": "plant_fmu",
     "ESSPCController": "esspc_fmu",
     "HinfAttitudeController": "hinf_fmu",
+    "WindDisturbance": "wind_fmu",
 }
 BUILD_INFO = "resources/quadcosim_build.json"
 

@@ -57,6 +57,17 @@ PARAMETERS = (
              "N"),
     Variable("U1_max", "parameter", "fixed", "Upper thrust bound (constrained mode)", _E.U1_max,
              "N"),
+    Variable("feedforward_lead", "parameter", "fixed",
+             "Enhanced mode: take the horizontal feed-forward this far ahead, to cancel the "
+             "delay 2 zeta_f/omega_f of the attitude loop's reference filter (0 = the paper's "
+             "law)", _E.feedforward_lead, "s"),
+    Variable("disturbance_observer", "parameter", "fixed",
+             "Enhanced mode: estimate the unmeasured acceleration (wind, mass error) from the "
+             "velocity change and the held thrust, and cancel it (off = the paper's law)",
+             _E.disturbance_observer, type="Boolean"),
+    Variable("observer_time_constant", "parameter", "fixed",
+             "Time constant of the disturbance observer's low-pass", _E.observer_time_constant,
+             "s"),
     Variable("trajectory", "parameter", "fixed",
              "Reference kind: " + ", ".join(TRAJECTORY_KINDS), _S.kind, type="String"),
     Variable("traj_center_x", "parameter", "fixed",
@@ -86,6 +97,49 @@ CALCULATED = (
 )
 
 
+def build_model(values) -> ESSPCModel:
+    """The E-SSPC model of this FMU from the values of its parameters.
+
+    Parameters
+    ----------
+    values : mapping
+        FMU parameter name → value, for every parameter of :data:`PARAMETERS`. With
+        ``trajectory = "waypoints"`` the CSV named by ``waypoints_file`` is read (absolute, or
+        relative to the working directory): the only input that is not in ``values``.
+
+    Raises
+    ------
+    ParameterError
+        A value out of range or an unreadable way-point file, naming the parameter.
+    """
+    v = values.__getitem__
+    params = ESSPCParameters(
+        sample_time=v("sample_time"), N2_z=v("N2_z"), Nu_z=v("Nu_z"), Qz=(v("Qz_1"), v("Qz_2")),
+        Rz=v("Rz"), N2_xy=v("N2_xy"), Nu_xy=v("Nu_xy"),
+        Qxy=tuple(v(f"Qxy_{i}") for i in range(1, 5)), Rxy=(v("Rxy_1"), v("Rxy_2")), m=v("m"),
+        g=v("g"), max_tilt=v("max_tilt"), constrained=bool(v("constrained")),
+        U1_min=v("U1_min"), U1_max=v("U1_max"), feedforward_lead=v("feedforward_lead"),
+        disturbance_observer=bool(v("disturbance_observer")),
+        observer_time_constant=v("observer_time_constant"))
+    csv, source = "", "waypoints_file"
+    if v("trajectory") == "waypoints":
+        source = v("waypoints_file")
+        if not source:
+            raise ParameterError("parameter 'waypoints_file' must name a CSV file when "
+                                 "trajectory = waypoints")
+        try:
+            with open(source, encoding="utf-8") as f:
+                csv = f.read()
+        except OSError as exc:
+            raise ParameterError(f"parameter 'waypoints_file': cannot read {source}: "
+                                 f"{exc.strerror}") from None
+    spec = TrajectorySpec(kind=v("trajectory"), center_x=v("traj_center_x"),
+                          center_y=v("traj_center_y"), z0=v("traj_z0"), radius=v("traj_radius"),
+                          omega=v("traj_omega"), climb_rate=v("traj_climb_rate"),
+                          yaw=v("traj_yaw"), waypoints_csv=csv, source=source)
+    return ESSPCModel(params, spec.build())
+
+
 class ESSPCController(SampledDataSlave):
     """E-SSPC path-tracking MPC (eqs. 18-27) as a sampled-data controller.
 
@@ -102,28 +156,7 @@ class ESSPCController(SampledDataSlave):
 
     def _setup(self) -> None:
         self._setup_sampling()
-        v = self.value
-        params = ESSPCParameters(self.sample_time, v("N2_z"), v("Nu_z"), (v("Qz_1"), v("Qz_2")),
-                                 v("Rz"), v("N2_xy"), v("Nu_xy"),
-                                 tuple(v(f"Qxy_{i}") for i in range(1, 5)),
-                                 (v("Rxy_1"), v("Rxy_2")), v("m"), v("g"), v("max_tilt"),
-                                 bool(v("constrained")), v("U1_min"), v("U1_max"))
-        csv, source = "", "waypoints_file"
-        if v("trajectory") == "waypoints":
-            source = v("waypoints_file")
-            if not source:
-                raise ParameterError("parameter 'waypoints_file' must name a CSV file when "
-                                     "trajectory = waypoints")
-            try:
-                with open(source, encoding="utf-8") as f:
-                    csv = f.read()
-            except OSError as exc:
-                raise ParameterError(f"parameter 'waypoints_file': cannot read {source}: "
-                                     f"{exc.strerror}") from None
-        spec = TrajectorySpec(v("trajectory"), v("traj_center_x"), v("traj_center_y"),
-                              v("traj_z0"), v("traj_radius"), v("traj_omega"),
-                              v("traj_climb_rate"), v("traj_yaw"), csv, source)
-        self.model = ESSPCModel(params, spec.build())
+        self.model = build_model({var.name: self.value(var.name) for var in PARAMETERS})
         self._in = self.vr("x")
         self._out = self.vr("U1")
 
@@ -132,9 +165,11 @@ class ESSPCController(SampledDataSlave):
         self.set_value("prediction_time_xy", self.value("N2_xy") * self.sample_time)
 
     def _initial_outputs(self) -> None:
-        # What the controller would output at t0 from the inputs set during initialisation;
-        # the E-SSPC has no memory, so this changes nothing.
+        # What the controller would output at t0 from the inputs set during initialisation,
+        # without advancing its state (the paper's law has none; the observer has).
+        saved = self.model.get_state()
         self._write(self.model.compute(self.start_time, self._values[self._in:self._in + 12]))
+        self.model.set_state(saved)
 
     def _sample(self, t: float) -> None:
         self._write(self.model.compute(t, self._values[self._in:self._in + 12]))
@@ -148,7 +183,8 @@ class ESSPCController(SampledDataSlave):
         self._values[self._out:self._out + 10] = values
 
     def _model_state(self):
-        return {"next_sample": self.next_sample}
+        return {"next_sample": self.next_sample, "controller": self.model.get_state()}
 
     def _restore_model_state(self, state) -> None:
         self.next_sample = state["next_sample"]
+        self.model.set_state(state["controller"])

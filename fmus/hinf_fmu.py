@@ -50,6 +50,15 @@ PARAMETERS = (
              _H.ref_filter_omega, "rad/s"),
     Variable("ref_filter_zeta", "parameter", "fixed", "Damping ratio of the reference filter",
              _H.ref_filter_zeta, "1"),
+    Variable("torque_limits", "parameter", "fixed",
+             "Saturate the commanded moments to +-tau_max (off = the paper's law)",
+             _H.torque_limits, type="Boolean"),
+    *(Variable(f"tau_max_{axis}", "parameter", "fixed",
+               f"Bound of the {label} moment when torque_limits is on", _H.tau_max[i], "N.m")
+      for i, (axis, label) in enumerate((("phi", "roll"), ("theta", "pitch"), ("psi", "yaw")))),
+    Variable("anti_windup", "parameter", "fixed",
+             "Hold the error integral of a saturated axis while its error would drive it "
+             "further into saturation (needs torque_limits)", _H.anti_windup, type="Boolean"),
 )
 CALCULATED = (
     Variable("kd", "calculatedParameter", "fixed", "Scalar gain sqrt(w2^2 + 2 w1 w3)/w1 of eq. 41",
@@ -57,6 +66,29 @@ CALCULATED = (
     Variable("ki", "calculatedParameter", "fixed", "Scalar gain w3/w1 of eq. 41", unit="1/s2",
              depends_on=("w1", "w3")),
 )
+
+
+def build_model(values) -> HinfModel:
+    """The H∞ controller model of this FMU from the values of its parameters.
+
+    Parameters
+    ----------
+    values : mapping
+        FMU parameter name → value, for every parameter of :data:`PARAMETERS`.
+
+    Raises
+    ------
+    ParameterError
+        A value out of range, naming the parameter.
+    """
+    v = values.__getitem__
+    params = HinfParameters(
+        w1=v("w1"), w2=v("w2"), w3=v("w3"), wu=v("wu"), Ixx=v("Ixx"), Iyy=v("Iyy"),
+        Izz=v("Izz"), ref_filter_omega=v("ref_filter_omega"),
+        ref_filter_zeta=v("ref_filter_zeta"), torque_limits=bool(v("torque_limits")),
+        tau_max=(v("tau_max_phi"), v("tau_max_theta"), v("tau_max_psi")),
+        anti_windup=bool(v("anti_windup")))
+    return HinfModel(params, v("sample_time"))
 
 
 class HinfAttitudeController(SampledDataSlave):
@@ -70,10 +102,7 @@ class HinfAttitudeController(SampledDataSlave):
 
     def _setup(self) -> None:
         self._setup_sampling()
-        v = self.value
-        params = HinfParameters(v("w1"), v("w2"), v("w3"), v("wu"), v("Ixx"), v("Iyy"),
-                                v("Izz"), v("ref_filter_omega"), v("ref_filter_zeta"))
-        self.model = HinfModel(params, self.sample_time)
+        self.model = build_model({var.name: self.value(var.name) for var in PARAMETERS})
         self._in = self.vr("phi_ref")
         self._out = self.vr("tau_phi")
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from ..models.parameters import InitialState, QuadrotorParameters, RotorLimits
 from ..models.plant import QuadrotorPlant as PlantModel
+from ..models.plant import RotorMixer
 from .base import QuadcosimSlave, Variable, real_inputs
 
 INPUTS = real_inputs((
@@ -72,6 +73,34 @@ CALCULATED = (
 )
 
 
+def _efficiency(value) -> tuple[float, float, float, float]:
+    return tuple(value(f"rotor_efficiency_{i}") for i in range(1, 5))
+
+
+def build_model(values) -> PlantModel:
+    """The plant model of this FMU from the values of its parameters.
+
+    Parameters
+    ----------
+    values : mapping
+        FMU parameter name → value, for every parameter of :data:`PARAMETERS` (the FMU's
+        start values where a scenario sets none). No FMI involved: an in-process runner can
+        build the same model from a scenario's parameters.
+
+    Raises
+    ------
+    ParameterError
+        A value out of range, naming the parameter.
+    """
+    v = values.__getitem__
+    params = QuadrotorParameters(m=v("m"), g=v("g"), l=v("l"), Ixx=v("Ixx"), Iyy=v("Iyy"),
+                                 Izz=v("Izz"))
+    init = InitialState(**{n: v(n + "0") for n, _, _ in STATE})
+    limits = (RotorLimits(thrust_min=v("thrust_min"), thrust_max=v("thrust_max"),
+                          yaw_coefficient=v("yaw_coefficient")) if v("rotor_mode") else None)
+    return PlantModel(params, init, v("internal_step"), limits, _efficiency(v))
+
+
 class QuadrotorPlant(QuadcosimSlave):
     """Quadrotor plant (Raffo, Ortega, Rubio, IFAC 2008, eqs. 1-17) integrated with RK4.
 
@@ -85,24 +114,15 @@ class QuadrotorPlant(QuadcosimSlave):
     DEFAULT_STEP = 1e-3
 
     def _setup(self) -> None:
-        v = self.value
-        params = QuadrotorParameters(v("m"), v("g"), v("l"), v("Ixx"), v("Iyy"), v("Izz"))
-        init = InitialState(*(v(n + "0") for n, _, _ in STATE))
-        limits = (RotorLimits(v("thrust_min"), v("thrust_max"), v("yaw_coefficient"))
-                  if v("rotor_mode") else None)
-        self.model = PlantModel(params, init, v("internal_step"), limits, self._efficiency())
+        self.model = build_model({var.name: self.value(var.name) for var in PARAMETERS})
         self._in = self.vr("U1")
         self._out = self.vr("x")
         self._rotor_out = self.vr("rotor_thrust_1")
 
-    def _efficiency(self):
-        return tuple(self.value(f"rotor_efficiency_{i}") for i in range(1, 5))
-
     def _tunable_changed(self, name: str) -> None:
         if self.model.mixer is not None:
-            from ..models.plant import RotorMixer
             self.model.mixer = RotorMixer(self.model.params.l, self.model.mixer.limits,
-                                          self._efficiency())
+                                          _efficiency(self.value))
 
     def _compute_calculated_parameters(self) -> None:
         self.set_value("hover_thrust", self.model.params.m * self.model.params.g)

@@ -6,9 +6,14 @@ then the H∞ controller compute from the plant state at t_k, their outputs are 
 Gauss–Seidel in the order mpc → hinf → plant: a digital controller without computation
 delay.
 
+With a wind model (``ClosedLoopConfig.wind``) the wind is sampled like a controller, at every
+base step from the plant's velocity at t_k, and its drag force is the plant's disturbance force
+over [t_k, t_k + h) (the wind FMU connected to the plant's ``dist_fx`` … inputs).
+
 Recording: row k holds t_k, the plant state at t_k and the controller outputs applied over
 [t_k, t_k + h); the last row (t = stop time) repeats the held outputs. Columns are named
-``instance.variable`` with the instances ``plant``, ``mpc``, ``hinf`` (DESIGN.md §2).
+``instance.variable`` with the instances ``plant``, ``mpc``, ``hinf`` and ``wind``
+(DESIGN.md §2).
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ from .esspc import ESSPCController
 from .hinf import HinfAttitudeController
 from .parameters import (
     DISTURBANCE_CHANNELS,
+    ROTOR_EFFICIENCY_CHANNELS,
     STATE_NAMES,
     DisturbanceStep,
     ESSPCParameters,
@@ -31,11 +37,13 @@ from .parameters import (
     RotorLimits,
     paper_disturbances,
 )
-from .plant import QuadrotorPlant
+from .plant import QuadrotorPlant, RotorMixer
 from .trajectories import Helix, Trajectory
+from .wind import WindModel, WindParameters
 
 MPC_OUTPUTS = ("U1", "phi_ref", "theta_ref", "psi_ref", "x_ref", "y_ref", "z_ref")
 HINF_OUTPUTS = ("tau_phi", "tau_theta", "tau_psi", "phi_d", "theta_d", "psi_d")
+WIND_OUTPUTS = ("dist_fx", "dist_fy", "dist_fz", "wind_x", "wind_y", "wind_z")
 
 
 @dataclass(frozen=True)
@@ -55,7 +63,7 @@ class ClosedLoopConfig:
     trajectory : Trajectory
         Reference.
     disturbances : tuple of DisturbanceStep
-        Persistent steps of the plant's disturbance inputs.
+        Persistent steps of the plant's disturbance inputs and rotor efficiencies.
     step : float
         Base step: the H∞ sample time and the plant's exchange step (s).
     plant_internal_step : float
@@ -64,6 +72,8 @@ class ClosedLoopConfig:
         End of the run (s).
     rotor_limits : RotorLimits or None
         Rotor-level mode of the plant (off by default).
+    wind : WindParameters or None
+        Wind on the vehicle (none by default); its force replaces the disturbance forces.
     """
 
     plant: QuadrotorParameters = QuadrotorParameters()
@@ -76,6 +86,7 @@ class ClosedLoopConfig:
     plant_internal_step: float = 1e-3
     stop_time: float = 40.0
     rotor_limits: RotorLimits | None = None
+    wind: WindParameters | None = None
 
 
 @dataclass
@@ -104,40 +115,58 @@ def simulate(config: ClosedLoopConfig = ClosedLoopConfig()) -> ClosedLoopResult:
     mpc_every = steps_per_sample(config.esspc.sample_time, h)
     n_steps = steps_per_sample(config.stop_time, h, "stop_time")
     for d in config.disturbances:
-        if d.channel not in DISTURBANCE_CHANNELS:
-            raise ParameterError(f"disturbance channel must be one of {DISTURBANCE_CHANNELS}, "
-                                 f"got {d.channel!r}")
+        if d.channel not in DISTURBANCE_CHANNELS + ROTOR_EFFICIENCY_CHANNELS:
+            raise ParameterError(f"disturbance channel must be one of {DISTURBANCE_CHANNELS} "
+                                 f"or {ROTOR_EFFICIENCY_CHANNELS}, got {d.channel!r}")
+        if d.channel in ROTOR_EFFICIENCY_CHANNELS and config.rotor_limits is None:
+            raise ParameterError(f"a {d.channel} step needs the plant's rotor mode "
+                                 "(rotor_limits)")
+        if config.wind is not None and d.channel in DISTURBANCE_CHANNELS[:3]:
+            raise ParameterError(f"a {d.channel} step cannot be combined with the wind, whose "
+                                 "drag force drives the plant's disturbance forces")
     plant = QuadrotorPlant(config.plant, config.initial_state, config.plant_internal_step,
                            config.rotor_limits)
     mpc = ESSPCController(config.esspc, config.trajectory)
     hinf = HinfAttitudeController(config.hinf, h)
+    wind = WindModel(config.wind, h) if config.wind is not None else None
     events = sorted(config.disturbances, key=lambda d: d.time)
-    disturbance = dict.fromkeys(DISTURBANCE_CHANNELS, 0.0)
+    disturbance = {**dict.fromkeys(DISTURBANCE_CHANNELS, 0.0),
+                   **dict.fromkeys(ROTOR_EFFICIENCY_CHANNELS, 1.0)}
     next_event = 0
     rows = []
     out = None
+    airflow = None
     for k in range(n_steps + 1):
         t = k * h
+        faults = False
         while next_event < len(events) and events[next_event].time <= t + 1e-9 * h:
             disturbance[events[next_event].channel] = events[next_event].value
+            faults |= events[next_event].channel in ROTOR_EFFICIENCY_CHANNELS
             next_event += 1
+        if faults:  # as the plant FMU does when its tunable efficiencies change
+            plant.mixer = RotorMixer(config.plant.l, config.rotor_limits,
+                                     tuple(disturbance[c] for c in ROTOR_EFFICIENCY_CHANNELS))
         s = plant.state
         if k < n_steps:
             if k % mpc_every == 0:  # at the sample instant jT (as the E-SSPC FMU does)
                 out = mpc.compute((k // mpc_every) * config.esspc.sample_time, s)
             tau = hinf.compute((out.phi_ref, out.theta_ref, out.psi_ref), s[6:9], s[9:12])
+            if wind is not None:
+                airflow = wind.sample(t, s[3:6])
         eta_d = hinf.last_reference[0]
-        rows.append((t, *s, out.U1, out.phi_ref, out.theta_ref, out.psi_ref, out.x_ref,
-                     out.y_ref, out.z_ref, *tau, *eta_d,
-                     *(disturbance[c] for c in DISTURBANCE_CHANNELS)))
+        row = (t, *s, out.U1, out.phi_ref, out.theta_ref, out.psi_ref, out.x_ref, out.y_ref,
+               out.z_ref, *tau, *eta_d, *(disturbance[c] for c in DISTURBANCE_CHANNELS))
+        rows.append(row if wind is None else row + (*airflow["force"], *airflow["wind"]))
         if k < n_steps:
-            plant.step(h, out.U1, tau,
-                       (disturbance["dist_fx"], disturbance["dist_fy"], disturbance["dist_fz"]),
+            force = (airflow["force"] if wind is not None else
+                     (disturbance["dist_fx"], disturbance["dist_fy"], disturbance["dist_fz"]))
+            plant.step(h, out.U1, tau, force,
                        (disturbance["dist_tau_phi"], disturbance["dist_tau_theta"],
                         disturbance["dist_tau_psi"]))
     names = (["plant." + n for n in STATE_NAMES] + ["mpc." + n for n in MPC_OUTPUTS]
              + ["hinf." + n for n in HINF_OUTPUTS]
-             + ["plant." + n for n in DISTURBANCE_CHANNELS])
+             + ["plant." + n for n in DISTURBANCE_CHANNELS]
+             + (["wind." + n for n in WIND_OUTPUTS] if wind is not None else []))
     data = np.array(rows)
     if not np.all(np.isfinite(data)):
         bad = int(np.argmax(~np.all(np.isfinite(data), axis=1)))
@@ -153,5 +182,5 @@ def paper_variants() -> dict[str, ClosedLoopConfig]:
                                  ("inertia -20%", 0.8))}
 
 
-__all__ = ["ClosedLoopConfig", "ClosedLoopResult", "HINF_OUTPUTS", "MPC_OUTPUTS",
+__all__ = ["ClosedLoopConfig", "ClosedLoopResult", "HINF_OUTPUTS", "MPC_OUTPUTS", "WIND_OUTPUTS",
            "paper_variants", "simulate", "steps_per_sample"]

@@ -180,6 +180,76 @@ class ESSPCOutput:
     uy: float
 
 
+def thrust_acceleration(U1: float, m: float, phi: float, theta: float,
+                        psi: float) -> tuple[float, float, float]:
+    """(U1/m) R_I e3 (m/s²): the thrust's part of eq. 15, from the attitude (rad)."""
+    sp, cp, st, ct, ss, cs = (math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta),
+                              math.sin(psi), math.cos(psi))
+    a = U1 / m
+    return (a * (cs * st * cp + ss * sp), a * (ss * st * cp - cs * sp), a * ct * cp)
+
+
+class DisturbanceObserver:
+    """Estimate of the unmeasured acceleration d = A/m of eq. 15 (wind, mass error) (m/s²).
+
+    Between two samples the E-SSPC knows the velocity change it measured and the thrust it
+    held; with the attitude measured at both ends, the thrust acceleration is integrated by the
+    trapezoidal rule, so
+
+        δ_k = (v_k − v_{k−1})/Δt − ½ (a_T(U1_{k−1}, η_{k−1}) + a_T(U1_{k−1}, η_k)) + g e3,
+        d̂_k = d̂_{k−1} + (1 − e^{−Δt/τ}) (δ_k − d̂_{k−1}),
+
+    a first-order low-pass of time constant τ of the raw estimate, exact for a held input.
+    The estimate does not depend on the tracking error, so the controller's own transients
+    do not wind it up; it absorbs a mass error as well (a_T uses the nominal mass).
+
+    Parameters
+    ----------
+    m, g : float
+        Nominal mass (kg) and gravity (m/s²).
+    time_constant : float
+        τ (s).
+    """
+
+    def __init__(self, m: float, g: float, time_constant: float):
+        self.m, self.g, self.time_constant = m, g, time_constant
+        self.reset()
+
+    def reset(self) -> None:
+        self.estimate = (0.0, 0.0, 0.0)
+        self.last = None  # (t, velocity, U1, thrust acceleration just after t)
+
+    def update(self, t: float, velocity, eta) -> tuple[float, float, float]:
+        """d̂ at sample time t (s) from the measured velocity (m/s) and attitude (rad)."""
+        if self.last is not None and t > self.last[0]:
+            t0, v0, U1, a0 = self.last
+            dt = t - t0
+            a1 = thrust_acceleration(U1, self.m, *eta)
+            gravity = (0.0, 0.0, self.g)
+            alpha = 1.0 - math.exp(-dt / self.time_constant)
+            self.estimate = tuple(
+                self.estimate[i] + alpha * ((velocity[i] - v0[i]) / dt - 0.5 * (a0[i] + a1[i])
+                                            + gravity[i] - self.estimate[i]) for i in range(3))
+        self.last = (t, tuple(velocity), None, None)
+        return self.estimate
+
+    def hold(self, U1: float, eta) -> None:
+        """Record the thrust U1 (N) held from the current sample on, at attitude η (rad)."""
+        t, velocity = self.last[0], self.last[1]
+        self.last = (t, velocity, U1, thrust_acceleration(U1, self.m, *eta))
+
+    def get_state(self):
+        return {"estimate": list(self.estimate),
+                "last": None if self.last is None else [self.last[0], list(self.last[1]),
+                                                         self.last[2], list(self.last[3])]}
+
+    def set_state(self, state) -> None:
+        self.estimate = tuple(state["estimate"])
+        last = state["last"]
+        self.last = None if last is None else (last[0], tuple(last[1]), last[2],
+                                               tuple(last[3]))
+
+
 class ESSPCController:
     """The E-SSPC of §3 as a sampled-data controller.
 
@@ -189,6 +259,11 @@ class ESSPCController:
         Tuning and nominal model (T, horizons, weights, m, g).
     trajectory : Trajectory
         The reference the virtual vehicle flies.
+
+    Notes
+    -----
+    The paper's law has no memory. With ``disturbance_observer`` the controller keeps the
+    :class:`DisturbanceObserver`'s state, exposed by :meth:`get_state` / :meth:`set_state`.
     """
 
     def __init__(self, params: ESSPCParameters, trajectory: Trajectory):
@@ -197,6 +272,16 @@ class ESSPCController:
         p = params
         self._Qz, self._Rz = stacked_weights(p.Qz, [p.Rz], p.N2_z, p.Nu_z)
         self._Qxy, self._Rxy = stacked_weights(p.Qxy, p.Rxy, p.N2_xy, p.Nu_xy)
+        self.observer = (DisturbanceObserver(p.m, p.g, p.observer_time_constant)
+                         if p.disturbance_observer else None)
+
+    def get_state(self):
+        """The internal state as JSON-ready data (None for the memoryless paper law)."""
+        return None if self.observer is None else self.observer.get_state()
+
+    def set_state(self, state) -> None:
+        if self.observer is not None:
+            self.observer.set_state(state)
 
     def compute(self, t: float, state) -> ESSPCOutput:
         """Control at sample time t (s) from the measured 12-state (see models.plant)."""
@@ -210,6 +295,17 @@ class ESSPCController:
         # over the hold interval, not the acceleration at t (which lags by T/2).
         v_next = self.trajectory.evaluate(t + p.sample_time).velocity
         axd, ayd, azd = ((v_next[i] - ref.velocity[i]) / p.sample_time for i in range(3))
+        lead = p.feedforward_lead
+        if lead:
+            # The tilt reaches the vehicle through the attitude loop's reference filter,
+            # delayed by ~2ζ_f/ω_f: take the horizontal feed-forward that much ahead.
+            v_from = self.trajectory.evaluate(t + lead).velocity
+            v_to = self.trajectory.evaluate(t + p.sample_time + lead).velocity
+            axd, ayd = ((v_to[i] - v_from[i]) / p.sample_time for i in range(2))
+        if self.observer is not None:
+            # the virtual vehicle must also cancel the estimated disturbance acceleration
+            d = self.observer.update(t, (vx, vy, vz), (phi, theta, psi))
+            axd, ayd, azd = axd - d[0], ayd - d[1], azd - d[2]
         # Height loop (eq. 22, 26).
         tilt = math.cos(theta) * math.cos(phi)
         U1_ref = p.m * (p.g + azd) / tilt
@@ -223,6 +319,8 @@ class ESSPCController:
         else:
             moves = receding_horizon_moves(P, H, self._Qz, self._Rz, error)
         U1 = float(moves[0]) + U1_ref
+        if self.observer is not None:
+            self.observer.hold(U1, (phi, theta, psi))
         # x-y loop (eq. 23, 27) with U1 as the time-varying parameter; a floor of a tenth
         # of the hover thrust keeps u_ref = m a / U1 defined when the height loop asks for
         # (near) free fall.

@@ -31,6 +31,7 @@ import math
 
 import numpy as np
 
+from .discretise import expm
 from .parameters import HinfParameters, ParameterError
 from .rigid_body import coriolis_matrix, inertia_matrix, mat_vec
 
@@ -41,24 +42,6 @@ def gain_matrices(M: np.ndarray, C: np.ndarray,
     X = np.linalg.solve(M, C + np.eye(3) / params.wu**2)
     kd, ki = params.kd, params.ki
     return kd * np.eye(3) + X, ki * np.eye(3) + kd * X, ki * X
-
-
-def _expm(A: np.ndarray) -> np.ndarray:
-    """Matrix exponential by scaling and squaring of a Taylor series (small matrices only).
-
-    numpy has no expm and the FMUs must not need scipy; for the 3×3 matrices used here this
-    is accurate to rounding (tested against scipy.linalg.expm).
-    """
-    norm = np.linalg.norm(A, 1)
-    squarings = max(0, int(math.ceil(math.log2(norm / 0.25)))) if norm > 0.25 else 0
-    S = A / 2.0**squarings
-    result, term = np.eye(A.shape[0]), np.eye(A.shape[0])
-    for k in range(1, 20):
-        term = term @ S / k
-        result = result + term
-    for _ in range(squarings):
-        result = result @ result
-    return result
 
 
 def control_torque(params: HinfParameters, eta, deta, e, de, integral, ddeta_d):
@@ -86,6 +69,37 @@ def control_torque(params: HinfParameters, eta, deta, e, de, integral, ddeta_d):
     return tuple(a[i] + b[i] + r_inv * v[i] + c[i] for i in range(3))
 
 
+def saturate_with_anti_windup(tau, e, tau_max, anti_windup: bool):
+    """Moments clipped to ±tau_max, and which axes may integrate their error this step.
+
+    Conditional integration (clamping): the moment grows with the error integral (its
+    coefficient in the law is k_i (C + I/ω_u²), diagonal k_i/ω_u² > 0 at rest), so an axis
+    whose moment is clipped and whose error e_i has the sign of the unclipped τ_i would only
+    wind the integral further into saturation: its integral is held. Without anti-windup every
+    axis integrates.
+
+    Parameters
+    ----------
+    tau : 3 floats
+        Unclipped moments (N·m).
+    e : 3 floats
+        Attitude errors η_d − η (rad).
+    tau_max : 3 floats
+        Bounds (N·m), > 0.
+    anti_windup : bool
+        Hold the integral of saturated axes as described.
+
+    Returns
+    -------
+    (tuple of 3 floats, tuple of 3 bools)
+        The clipped moments and, per axis, whether the integral advances.
+    """
+    clipped = tuple(min(max(tau[i], -tau_max[i]), tau_max[i]) for i in range(3))
+    if not anti_windup:
+        return clipped, (True, True, True)
+    return clipped, tuple(clipped[i] == tau[i] or e[i] * tau[i] <= 0.0 for i in range(3))
+
+
 class ReferenceFilter:
     """Per-axis filter η̈_d = ω²(r − η_d) − 2ζω η̇_d, discretised exactly for a held r.
 
@@ -102,7 +116,7 @@ class ReferenceFilter:
     def __init__(self, omega: float, zeta: float, step: float):
         self.omega, self.zeta, self.step = omega, zeta, step
         A = np.array([[0.0, 1.0, 0.0], [-omega**2, -2.0 * zeta * omega, omega**2], [0, 0, 0]])
-        E = _expm(A * step)  # augmented with the held input as a third state
+        E = expm(A * step)  # augmented with the held input as a third state
         self._phi = tuple(tuple(float(v) for v in row[:2]) for row in E[:2])
         self._gamma = (float(E[0, 2]), float(E[1, 2]))
 
@@ -179,7 +193,11 @@ class HinfAttitudeController:
         self.last_reference = (tuple(self.eta_d), tuple(self.deta_d), dd)
         # advance: error integral (forward Euler over the held step) and reference filter
         h = self.step
-        self.integral = [ie[i] + h * e[i] for i in range(3)]
+        if p.torque_limits:
+            tau, integrate = saturate_with_anti_windup(tau, e, p.tau_max, p.anti_windup)
+            self.integral = [ie[i] + h * e[i] if integrate[i] else ie[i] for i in range(3)]
+        else:
+            self.integral = [ie[i] + h * e[i] for i in range(3)]
         for i in range(3):
             self.eta_d[i], self.deta_d[i] = f.advance(self.eta_d[i], self.deta_d[i], ref[i])
         return tau

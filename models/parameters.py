@@ -119,6 +119,19 @@ class ESSPCParameters:
         eqs. 26–27. Off by default: the paper runs unconstrained.
     U1_min, U1_max : float
         Thrust bounds of the constrained mode (N).
+    feedforward_lead : float
+        Time d (s) by which the horizontal feed-forward is taken ahead of the sample: the
+        virtual vehicle's inputs u_ref use the mean reference acceleration over
+        [t + d, t + T + d] instead of [t, t + T]. The attitude references reach the vehicle
+        through the H∞ controller's reference filter, whose delay is 2ζ_f/ω_f (0.1 s for the
+        paper's filter); d = 2ζ_f/ω_f cancels it (docs/tracking.md). 0 is the paper's law.
+        The thrust's feed-forward is not advanced: U1 acts on the plant directly.
+    disturbance_observer : bool
+        Estimate the unmeasured acceleration A/m of eq. 15 (wind, a mass error) from the
+        measured velocity change and the held thrust, and let the virtual vehicle cancel it
+        (:class:`quadcosim.models.esspc.DisturbanceObserver`). Off in the paper.
+    observer_time_constant : float
+        Time constant τ of the observer's low-pass (s).
 
     In the constrained mode the virtual inputs are bounded by |u_x|, |u_y| ≤ sin(max_tilt).
     """
@@ -138,6 +151,9 @@ class ESSPCParameters:
     constrained: bool = False
     U1_min: float = 0.0
     U1_max: float = 16.0
+    feedforward_lead: float = 0.0
+    disturbance_observer: bool = False
+    observer_time_constant: float = 0.5
 
     def validate(self) -> ESSPCParameters:
         _positive("sample_time", self.sample_time)
@@ -160,6 +176,9 @@ class ESSPCParameters:
                  "a finite number >= 0", self.U1_min)
         _require(math.isfinite(self.U1_max) and self.U1_max > self.U1_min, "U1_max",
                  f"a finite number > U1_min = {self.U1_min}", self.U1_max)
+        _require(math.isfinite(self.feedforward_lead) and self.feedforward_lead >= 0.0,
+                 "feedforward_lead", "a finite number >= 0", self.feedforward_lead)
+        _positive("observer_time_constant", self.observer_time_constant)
         return self
 
 
@@ -179,6 +198,15 @@ class HinfParameters:
         η_d, η̇_d, η̈_d from the slow attitude references (rad/s).
     ref_filter_zeta : float
         Damping ratio of that filter (1 = critically damped, no overshoot).
+    torque_limits : bool
+        Saturate the commanded moments to ±tau_max (off by default, as in the paper).
+    tau_max : tuple of 3 floats
+        Bounds of the roll, pitch and yaw moments in the torque-limited mode (N·m); the
+        defaults are about what the '+' rotor set of the default RotorLimits can add to or take
+        from hover on each axis (docs/tracking.md).
+    anti_windup : bool
+        Conditional integration: while an axis is saturated and its error would drive it
+        further into saturation, its error integral is held. Needs ``torque_limits``.
     """
 
     w1: float = 0.05
@@ -190,12 +218,27 @@ class HinfParameters:
     Izz: float = 0.0084
     ref_filter_omega: float = 20.0
     ref_filter_zeta: float = 1.0
+    torque_limits: bool = False
+    tau_max: tuple[float, float, float] = (0.7, 0.7, 0.1)
+    anti_windup: bool = False
 
     def validate(self) -> HinfParameters:
         for name in ("w1", "w2", "w3", "wu", "Ixx", "Iyy", "Izz", "ref_filter_omega",
                      "ref_filter_zeta"):
             _positive(name, getattr(self, name))
+        _require(len(self.tau_max) == 3, "tau_max", "3 bounds (roll, pitch, yaw)", self.tau_max)
+        for name, value in zip(("tau_max_phi", "tau_max_theta", "tau_max_psi"), self.tau_max):
+            _positive(name, value)
+        _require(self.torque_limits or not self.anti_windup, "anti_windup",
+                 "used with torque_limits = true (it acts while the command is saturated)",
+                 self.anti_windup)
         return self
+
+    @property
+    def reference_delay(self) -> float:
+        """Low-frequency delay 2ζ_f/ω_f of the reference filter (s): its phase is
+        −2ζ_f ω/ω_f + O(ω³), i.e. a delay of 2ζ_f/ω_f for slow references."""
+        return 2.0 * self.ref_filter_zeta / self.ref_filter_omega
 
     @property
     def kd(self) -> float:
@@ -217,10 +260,11 @@ class DisturbanceStep:
     time : float
         Instant the step is applied (s).
     channel : str
-        One of ``dist_fx``, ``dist_fy``, ``dist_fz`` (N, inertial frame) or
-        ``dist_tau_phi``, ``dist_tau_theta``, ``dist_tau_psi`` (N·m, generalised moments).
+        One of ``dist_fx``, ``dist_fy``, ``dist_fz`` (N, inertial frame),
+        ``dist_tau_phi``, ``dist_tau_theta``, ``dist_tau_psi`` (N·m, generalised moments), or
+        ``rotor_efficiency_1`` … ``_4`` (a rotor fault in the plant's rotor mode).
     value : float
-        New value of the channel (N or N·m).
+        New value of the channel (N, N·m, or the efficiency in [0, 1]).
     """
 
     time: float
@@ -230,6 +274,8 @@ class DisturbanceStep:
 
 DISTURBANCE_CHANNELS = ("dist_fx", "dist_fy", "dist_fz",
                         "dist_tau_phi", "dist_tau_theta", "dist_tau_psi")
+#: Rotor faults: the fraction of its commanded thrust each rotor delivers (rotor mode only).
+ROTOR_EFFICIENCY_CHANNELS = tuple(f"rotor_efficiency_{i}" for i in range(1, 5))
 
 
 def paper_disturbances() -> tuple[DisturbanceStep, ...]:
@@ -273,6 +319,7 @@ class InitialState:
 STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "dphi", "dtheta", "dpsi")
 
 __all__ = [
-    "DISTURBANCE_CHANNELS", "STATE_NAMES", "DisturbanceStep", "ESSPCParameters", "HinfParameters",
-    "InitialState", "ParameterError", "QuadrotorParameters", "RotorLimits", "paper_disturbances",
+    "DISTURBANCE_CHANNELS", "ROTOR_EFFICIENCY_CHANNELS", "STATE_NAMES", "DisturbanceStep",
+    "ESSPCParameters", "HinfParameters", "InitialState", "ParameterError", "QuadrotorParameters",
+    "RotorLimits", "paper_disturbances",
 ]

@@ -23,7 +23,7 @@ from pathlib import Path
 from quadcosim.errors import UserError
 
 SCHEMA_PATH = Path(__file__).with_name("scenario.schema.json")
-PROJECT_FMUS = ("QuadrotorPlant", "ESSPCController", "HinfAttitudeController")
+PROJECT_FMUS = ("QuadrotorPlant", "ESSPCController", "HinfAttitudeController", "WindDisturbance")
 ALGORITHMS = ("gauss-seidel", "jacobi")
 EVENT_ACTIONS = ("set", "bias", "ramp", "reset")
 # Relative tolerance when checking that a step or time is an integer multiple of the base step.

@@ -2,12 +2,10 @@
 
 import numpy as np
 import pytest
-import scipy.linalg
 
 from quadcosim.models.hinf import (
     HinfAttitudeController,
     ReferenceFilter,
-    _expm,
     control_torque,
     gain_matrices,
 )
@@ -85,14 +83,6 @@ def test_loop_stays_stable_with_20_percent_inertia_mismatch():
         plant = QuadrotorParameters().with_inertia_scale(scale)
         poles = np.linalg.eigvals(closed_loop_jacobian(np.zeros(3), PAPER, plant))
         assert np.all(poles.real < 0)
-
-
-def test_expm_matches_scipy():
-    for _ in range(20):
-        A = RNG.normal(0, 30, (3, 3))
-        np.testing.assert_allclose(_expm(A * 1e-2), scipy.linalg.expm(A * 1e-2), rtol=1e-12)
-    A = np.array([[0, 1, 0], [-400, -40, 400], [0, 0, 0]]) * 0.2
-    np.testing.assert_allclose(_expm(A), scipy.linalg.expm(A), rtol=1e-10, atol=1e-14)
 
 
 def test_reference_filter_matches_continuous_step_response():

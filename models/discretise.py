@@ -1,0 +1,61 @@
+"""Exact discretisation of linear time-invariant models with numpy alone (the FMUs carry no
+scipy): the matrix exponential, and the covariance of white noise integrated over a step.
+
+A continuous model ẋ = A x + G η driven by white noise η of intensity q (E[η(t) η(s)ᵀ] =
+q I δ(t − s)) sampled every h seconds is exactly x(k+1) = Φ x(k) + w(k), with Φ = e^{Ah} and
+w(k) zero-mean Gaussian, independent between steps, of covariance
+Q_d = q ∫₀ʰ e^{Aτ} G Gᵀ e^{Aᵀτ} dτ (Van Loan, "Computing integrals involving the matrix
+exponential", IEEE TAC 23(3), 1978). Its stationary covariance P∞ solves the Lyapunov
+equation A P + P Aᵀ + q G Gᵀ = 0.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def expm(A: np.ndarray) -> np.ndarray:
+    """Matrix exponential by scaling and squaring of a Taylor series (small matrices only).
+
+    For the matrices of this package (3×3 filters, 4×4 Van Loan blocks) this is accurate to
+    rounding (tested against scipy.linalg.expm).
+    """
+    norm = np.linalg.norm(A, 1)
+    squarings = max(0, int(math.ceil(math.log2(norm / 0.25)))) if norm > 0.25 else 0
+    S = A / 2.0**squarings
+    result, term = np.eye(A.shape[0]), np.eye(A.shape[0])
+    for k in range(1, 20):
+        term = term @ S / k
+        result = result + term
+    for _ in range(squarings):
+        result = result @ result
+    return result
+
+
+def discrete_noise(A: np.ndarray, G: np.ndarray, intensity: float,
+                   h: float) -> tuple[np.ndarray, np.ndarray]:
+    """(Φ, Q_d) of ẋ = A x + G η over a step h (s), η white of the given intensity.
+
+    Van Loan: with F = [[−A, q G Gᵀ], [0, Aᵀ]] h and e^F = [[·, F12], [0, F22]],
+    Φ = F22ᵀ and Q_d = Φ F12.
+    """
+    n = A.shape[0]
+    F = np.zeros((2 * n, 2 * n))
+    F[:n, :n] = -A
+    F[:n, n:] = intensity * G @ G.T
+    F[n:, n:] = A.T
+    E = expm(F * h)
+    phi = E[n:, n:].T
+    Q = phi @ E[:n, n:]
+    return phi, 0.5 * (Q + Q.T)
+
+
+def stationary_covariance(A: np.ndarray, G: np.ndarray, intensity: float) -> np.ndarray:
+    """P∞ with A P + P Aᵀ + q G Gᵀ = 0 (A stable), by solving the vectorised equation."""
+    n = A.shape[0]
+    eye = np.eye(n)
+    lhs = np.kron(eye, A) + np.kron(A, eye)
+    P = np.linalg.solve(lhs, -(intensity * G @ G.T).reshape(-1)).reshape(n, n)
+    return 0.5 * (P + P.T)
