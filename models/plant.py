@@ -190,11 +190,11 @@ class QuadrotorPlant:
             # The rotors hold their thrusts over the step; the allocation uses the attitude
             # at the start of the step to turn the commanded τ_η into a body moment.
             phi, theta = self.state[6], self.state[7]
-            tx, ty, tz = _generalised_to_body(phi, theta, tau)
+            tx, ty, tz = generalised_to_body(phi, theta, tau)
             alloc = self.mixer.allocate(U1, tx, ty, tz)
             self.last_allocation = alloc
             U1 = alloc.U1
-            dx, dy, dz = _generalised_to_body(phi, theta, dist_torque)
+            dx, dy, dz = generalised_to_body(phi, theta, dist_torque)
             bt = alloc.body_torque
             torque = (bt[0] + dx, bt[1] + dy, bt[2] + dz)
             body = True
@@ -231,7 +231,7 @@ class QuadrotorPlant:
         return 0.5 * p.m * (vx * vx + vy * vy + vz * vz) + 0.5 * rot + p.m * p.g * z
 
 
-def _generalised_to_body(phi: float, theta: float,
+def generalised_to_body(phi: float, theta: float,
                          tau: tuple[float, float, float]) -> tuple[float, float, float]:
     """τ_body = W⁻ᵀ τ_η (the inverse of τ_η = Wᵀ τ_body); singular at θ = ±π/2."""
     sp, cp, st, ct = sin(phi), cos(phi), sin(theta), cos(theta)

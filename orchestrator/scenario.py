@@ -581,6 +581,10 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = (),
                 raise UserError(f"{where}: {name}.{pname} is a {var.variability} "
                                 f"{var.causality}; only parameters and inputs can be set")
             parameters[pname] = _convert_parameter(var, value, where)
+            if pname == "waypoints_file" and value and not Path(value).is_absolute():
+                # relative to the scenario file, as the metrics read it; the FMU opens the path
+                # it is given relative to the working directory
+                parameters[pname] = str((path.parent / value).resolve())
         step = spec.get("step")
         sample_time = parameters.get("sample_time", getattr(variables.get("sample_time"),
                                                             "start", None))
