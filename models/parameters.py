@@ -292,6 +292,18 @@ def paper_disturbances() -> tuple[DisturbanceStep, ...]:
     )
 
 
+def enhanced_esspc_parameters() -> ESSPCParameters:
+    """The E-SSPC of the enhanced tracking mode (docs/tracking.md, scenarios/enhanced.toml).
+
+    The paper's weights with T = 0.1 s and horizons of 1.4 s (N2 = Nu = 14), the horizontal
+    feed-forward taken 0.1 s ahead (the delay 2ζ_f/ω_f of the paper's H∞ reference filter)
+    and the disturbance observer with τ = 0.3 s.
+    """
+    return ESSPCParameters(sample_time=0.1, N2_z=14, Nu_z=14, N2_xy=14, Nu_xy=14,
+                           feedforward_lead=0.1, disturbance_observer=True,
+                           observer_time_constant=0.3)
+
+
 @dataclass(frozen=True)
 class InitialState:
     """Initial plant state (paper §5: position (0, 0, 0.5) m, angles (0, 0, 0.5) rad).
@@ -321,5 +333,5 @@ STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "dphi", "
 __all__ = [
     "DISTURBANCE_CHANNELS", "ROTOR_EFFICIENCY_CHANNELS", "STATE_NAMES", "DisturbanceStep",
     "ESSPCParameters", "HinfParameters", "InitialState", "ParameterError", "QuadrotorParameters",
-    "RotorLimits", "paper_disturbances",
+    "RotorLimits", "enhanced_esspc_parameters", "paper_disturbances",
 ]

@@ -12,11 +12,11 @@ def test_rebuild_is_skipped_when_sources_are_unchanged_and_done_when_they_change
         tmp_path, monkeypatch):
     lines = []
     paths = build.build_all(tmp_path, log=lines.append)
-    assert sum(line.startswith("built") for line in lines) == 3
+    assert sum(line.startswith("built") for line in lines) == len(build.FMUS)
     stamps = {name: p.stat().st_mtime_ns for name, p in paths.items()}
     lines.clear()
     build.build_all(tmp_path, log=lines.append)
-    assert all("up to date" in line for line in lines) and len(lines) == 3
+    assert all("up to date" in line for line in lines) and len(lines) == len(build.FMUS)
     assert stamps == {name: p.stat().st_mtime_ns for name, p in paths.items()}
 
     extra = tmp_path / "changed_source.py"
@@ -25,7 +25,7 @@ def test_rebuild_is_skipped_when_sources_are_unchanged_and_done_when_they_change
     monkeypatch.setattr(build, "source_files", lambda: original() + [extra])
     lines.clear()
     build.build_all(tmp_path, log=lines.append)
-    assert sum(line.startswith("built") for line in lines) == 3
+    assert sum(line.startswith("built") for line in lines) == len(build.FMUS)
     digest = build.content_hash()
     for p in paths.values():
         assert build.built_hash(p) == digest
@@ -39,7 +39,7 @@ def test_build_and_validate_commands(tmp_path, fmus, capsys):
     assert main(["build", "--out", str(tmp_path)]) == 0
     assert main(["validate", *map(str, fmus.values())]) == 0
     out = capsys.readouterr().out
-    assert out.count("no problems") == 3
+    assert out.count("no problems") == len(build.FMUS)
 
 
 def broken_copy(source, target, old: bytes, new: bytes):

@@ -25,7 +25,7 @@ from quadcosim.models.plant import QuadrotorPlant as PlantModel
 from quadcosim.models.trajectories import Helix
 
 STATE = ["x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "dphi", "dtheta", "dpsi"]
-FMU_NAMES = ["QuadrotorPlant", "ESSPCController", "HinfAttitudeController"]
+FMU_NAMES = ["QuadrotorPlant", "ESSPCController", "HinfAttitudeController", "WindDisturbance"]
 
 
 @pytest.mark.parametrize("name", FMU_NAMES)
@@ -175,12 +175,19 @@ def run_to(inst, t_start, t_stop, h=1e-3):
     return out
 
 
+STATEFUL_PARAMETERS = {  # parameters that give each FMU its fullest internal state
+    "ESSPCController": {"disturbance_observer": True},
+    "WindDisturbance": {"mean_wind_x": 2.0, "sigma_u": 0.8, "sigma_v": 0.5, "sigma_w": 0.3},
+}
+
+
 @pytest.mark.parametrize("name", FMU_NAMES)
 def test_get_set_and_serialised_state_round_trip_bit_for_bit(Instance, fmus, name):
-    inst = Instance(fmus[name]).init()
+    inst = Instance(fmus[name]).init(**STATEFUL_PARAMETERS.get(name, {}))
     h = 1e-3 if name != "ESSPCController" else ESSPCParameters().sample_time
     inputs = {"QuadrotorPlant": ["U1", "tau_phi"], "ESSPCController": ["x", "z", "phi"],
-              "HinfAttitudeController": ["phi_ref", "phi", "dpsi"]}[name]
+              "HinfAttitudeController": ["phi_ref", "phi", "dpsi"],
+              "WindDisturbance": ["vx", "vy", "vz"]}[name]
     outputs = [v.name for v in inst.md.modelVariables if v.causality == "output"]
 
     def advance(k0, k1):
@@ -207,6 +214,7 @@ def test_get_set_and_serialised_state_round_trip_bit_for_bit(Instance, fmus, nam
     other = Instance(fmus[name], "other")
     other.fmu.setupExperiment(startTime=0.0)
     other.fmu.enterInitializationMode()
+    other.set(**STATEFUL_PARAMETERS.get(name, {}))
     other.fmu.exitInitializationMode()
     s = other.fmu.deSerializeFMUstate(serialised)
     other.fmu.setFMUstate(s)

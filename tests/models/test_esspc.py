@@ -17,7 +17,7 @@ from quadcosim.models.esspc import (
     xy_error_model,
 )
 from quadcosim.models.parameters import ESSPCParameters, ParameterError
-from quadcosim.models.trajectories import Helix, Hover
+from quadcosim.models.trajectories import FigureEight, Helix, Hover
 
 RNG = np.random.default_rng(27)
 
@@ -164,3 +164,86 @@ def test_constrained_controller_respects_thrust_and_tilt_bounds():
 def test_bad_thrust_bounds():
     with pytest.raises(ParameterError, match="U1_max"):
         ESSPCParameters(U1_min=5.0, U1_max=4.0).validate()
+
+
+# -- enhanced mode: feed-forward lead and disturbance observer ------------------------------
+
+def test_feedforward_lead_uses_the_mean_path_acceleration_over_the_advanced_interval():
+    """On the reference, u_ref = m ā/U1 with ā the mean of the analytic acceleration over
+    [t + d, t + T + d] (integrated numerically), the thrust's over [t, t + T]."""
+    from scipy.integrate import quad
+
+    traj = FigureEight(1.5, 0.6, 1.5, 0.0)
+    params = ESSPCParameters(sample_time=0.1, feedforward_lead=0.1)
+    t, T, d = 7.3, 0.1, 0.1
+    ref = traj.evaluate(t)
+    out = ESSPCController(params, traj).compute(
+        t, (*ref.position, *ref.velocity, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+    mean = [quad(lambda s, i=i: traj.evaluate(s).acceleration[i], t + d, t + T + d)[0] / T
+            for i in range(2)]
+    thrust_mean = quad(lambda s: traj.evaluate(s).acceleration[2], t, t + T)[0] / T
+    assert out.U1 == pytest.approx(params.m * (params.g + thrust_mean), rel=1e-12)
+    assert out.ux == pytest.approx(params.m * mean[0] / out.U1, rel=1e-9)
+    assert out.uy == pytest.approx(params.m * mean[1] / out.U1, rel=1e-9)
+
+
+def test_zero_lead_and_no_observer_is_the_paper_law_bit_for_bit():
+    traj = Helix()
+    paper = ESSPCController(ESSPCParameters(), traj)
+    explicit = ESSPCController(ESSPCParameters(feedforward_lead=0.0, disturbance_observer=False,
+                                               observer_time_constant=0.7), traj)
+    for k in range(20):
+        state = tuple(RNG.normal(0, 0.3, 12))
+        assert paper.compute(0.2 * k, state) == explicit.compute(0.2 * k, state)
+    assert paper.get_state() is None
+
+
+def test_thrust_acceleration_is_the_third_column_of_eq1():
+    from quadcosim.models.esspc import thrust_acceleration
+    from quadcosim.models.rigid_body import rotation_matrix
+
+    for _ in range(20):
+        phi, theta, psi = RNG.uniform(-1, 1, 3)
+        U1, m = RNG.uniform(1, 15), RNG.uniform(0.5, 2)
+        R = np.array(rotation_matrix(phi, theta, psi))
+        np.testing.assert_allclose(thrust_acceleration(U1, m, phi, theta, psi),
+                                   U1 / m * R[:, 2], rtol=1e-13, atol=1e-15)
+
+
+def test_observer_recovers_a_constant_disturbance_from_exact_samples():
+    """A vehicle under constant thrust and attitude plus d: the velocity changes by
+    (a_T + d − g e3) Δt; the estimate converges to d with e^(−Δt/τ) per sample."""
+    from quadcosim.models.esspc import DisturbanceObserver, thrust_acceleration
+
+    m, g, tau, dt = 0.74, 9.81, 0.3, 0.1
+    eta, U1 = (0.05, -0.02, 0.4), 7.4
+    d = np.array([0.3, -0.2, 0.5])
+    a = np.array(thrust_acceleration(U1, m, *eta)) + d - np.array([0, 0, g])
+    observer = DisturbanceObserver(m, g, tau)
+    v = np.zeros(3)
+    for k in range(40):
+        estimate = observer.update(k * dt, tuple(v), eta)
+        observer.hold(U1, eta)
+        expected = d * (1.0 - math.exp(-dt / tau) ** k)
+        np.testing.assert_allclose(estimate, expected, rtol=1e-9, atol=1e-12)
+        v = v + a * dt
+    saved = observer.get_state()
+    again = DisturbanceObserver(m, g, tau)
+    again.set_state(saved)
+    assert again.update(40 * dt, tuple(v), eta) == observer.update(40 * dt, tuple(v), eta)
+
+
+def test_observer_ignores_a_repeated_sample_instant():
+    from quadcosim.models.esspc import DisturbanceObserver
+
+    observer = DisturbanceObserver(0.74, 9.81, 0.3)
+    observer.update(0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    observer.hold(7.0, (0.0, 0.0, 0.0))
+    assert observer.update(0.0, (5.0, 5.0, 5.0), (0.0, 0.0, 0.0)) == (0.0, 0.0, 0.0)
+
+
+@pytest.mark.parametrize("field,value", [("feedforward_lead", -0.1),
+                                         ("observer_time_constant", 0.0)])
+def test_bad_enhanced_parameters(field, value):
+    with pytest.raises(ParameterError, match=field):
+        ESSPCParameters(**{field: value}).validate()

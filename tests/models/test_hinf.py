@@ -1,5 +1,7 @@
 """Nonlinear H∞ attitude controller against eq. 41, analytic poles and direct simulation."""
 
+from dataclasses import replace as dataclasses_replace
+
 import numpy as np
 import pytest
 
@@ -9,7 +11,12 @@ from quadcosim.models.hinf import (
     control_torque,
     gain_matrices,
 )
-from quadcosim.models.parameters import HinfParameters, ParameterError, QuadrotorParameters
+from quadcosim.models.parameters import (
+    HinfParameters,
+    InitialState,
+    ParameterError,
+    QuadrotorParameters,
+)
 from quadcosim.models.plant import QuadrotorPlant
 from quadcosim.models.rigid_body import coriolis_matrix, inertia_matrix
 
@@ -125,3 +132,58 @@ def test_state_round_trip():
 def test_bad_parameters(field):
     with pytest.raises(ParameterError, match=field):
         HinfAttitudeController(HinfParameters(**{field: -1.0}), 1e-3)
+
+
+# -- torque limits and anti-windup ----------------------------------------------------------
+
+def test_saturation_and_conditional_integration_truth_table():
+    from quadcosim.models.hinf import saturate_with_anti_windup
+
+    bounds = (1.0, 1.0, 0.1)
+    tau, e = (2.0, -2.0, 0.05), (0.1, 0.1, -0.3)
+    clipped, integrate = saturate_with_anti_windup(tau, e, bounds, anti_windup=True)
+    assert clipped == (1.0, -1.0, 0.05)
+    # roll: saturated high and e > 0 would push further: hold; pitch: saturated low but
+    # e > 0 pulls back: integrate; yaw: not saturated: integrate
+    assert integrate == (False, True, True)
+    assert saturate_with_anti_windup(tau, e, bounds, anti_windup=False)[1] == (True,) * 3
+
+
+def test_torque_limited_controller_never_exceeds_its_bounds_and_holds_the_integral():
+    params = HinfParameters(torque_limits=True, tau_max=(0.2, 0.2, 0.05), anti_windup=True)
+    ctrl = HinfAttitudeController(params, 1e-3)
+    windup = HinfAttitudeController(dataclasses_replace(params, anti_windup=False), 1e-3)
+    plant = QuadrotorPlant(QuadrotorParameters())
+    for _ in range(300):  # a 0.5 rad yaw step: the yaw moment saturates
+        s = plant.state
+        tau = ctrl.compute((0.0, 0.0, 1.0), s[6:9], s[9:12])
+        windup.compute((0.0, 0.0, 1.0), s[6:9], s[9:12])
+        assert all(abs(tau[i]) <= params.tau_max[i] for i in range(3))
+        plant.step(1e-3, 0.74 * 9.81, tau)
+    assert abs(tau[2]) == pytest.approx(0.05)
+    # the first step has e = 0 (the filter starts at the measured attitude) and from the
+    # second on the yaw moment is saturated with e·τ > 0: the integral is held at 0, while
+    # without anti-windup the whole 0.3 s of error is integrated
+    assert ctrl.integral[2] == 0.0
+    assert windup.integral[2] > 0.05
+
+
+def test_anti_windup_needs_torque_limits():
+    with pytest.raises(ParameterError, match="anti_windup"):
+        HinfAttitudeController(HinfParameters(anti_windup=True), 1e-3)
+    with pytest.raises(ParameterError, match="tau_max_psi"):
+        HinfAttitudeController(HinfParameters(torque_limits=True, tau_max=(1.0, 1.0, 0.0)),
+                               1e-3)
+
+
+def test_moment_step_leaves_the_integral_at_minus_wu2_tau_over_ki():
+    """At rest after a persistent moment step τ_d the law balances it with its integral term
+    k_i ∫e / ω_u² (C = 0 at rest): ∫e = −ω_u² τ_d / k_i (the velocity kick of the analysis)."""
+    params = HinfParameters()
+    ctrl = HinfAttitudeController(params, 1e-3)
+    plant = QuadrotorPlant(QuadrotorParameters(), InitialState(psi=0.0))
+    for _ in range(5000):
+        s = plant.state
+        tau = ctrl.compute((0.0, 0.0, 0.0), s[6:9], s[9:12])
+        plant.step(1e-3, 0.74 * 9.81, tau, dist_torque=(1.0, 0.0, 0.0))
+    assert ctrl.integral[0] == pytest.approx(-params.wu**2 * 1.0 / params.ki, rel=1e-6)
