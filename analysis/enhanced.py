@@ -26,7 +26,7 @@ u = −K (p, v) − d̂/(U1/m) with
 (height: d̂_k = (1 − α) d̂_{k−1} + α ((w_k − w_{k−1})/T − ΔU1_{k−1}/m), ΔU1 = −K (z, w) − m d̂).
 
 Numbers: closed-loop poles (z, and ln z / T), loop broken at the plant input
-L(z) = −C(z) P(z): phase margin (``control.stability_margins``), gain-margin interval
+L(z) = −C(z) P(z): phase margin (:func:`phase_margin`), gain-margin interval
 (spectral-radius scan, :func:`esspc_loops.stable_gain_interval`), sensitivity peak
 Ms = ‖1/(1 + L)‖∞ (slycot); the steady-state error for a constant disturbance; the peak
 position deviation after the velocity kick g ω_u² τ_d / k_i that a moment step τ_d gives
@@ -178,6 +178,21 @@ def feedforward_error(omega, sample_time: float, lead: float,
     return 1.0 - F * sinc**2 * np.exp(1j * omega * lead)
 
 
+def feedforward_tracking_error(esspc: ESSPCParameters, hinf: HinfParameters, omega: float,
+                               acceleration: float) -> float:
+    """Predicted amplitude (m) of the position error along a horizontal axis whose path is a
+    sinusoid of frequency ω (rad/s) and acceleration amplitude a (m/s²).
+
+    The feed-forward misses E(ω) a; that acts like an acceleration disturbance at the plant
+    input, which the loop passes with its input sensitivity S(e^{jωT}) = 1/(1 + L): the
+    error is |E(ω)| a/ω² |S| (double integrator, slow compared with the filter).
+    """
+    loop = xy_loop(esspc, hinf)
+    L = complex(loop.loop_transfer()(np.exp(1j * omega * esspc.sample_time)))
+    E = feedforward_error(omega, esspc.sample_time, esspc.feedforward_lead, hinf)
+    return float(abs(E) * acceleration / omega**2 / abs(1.0 + L))
+
+
 def moment_step_kick(hinf: HinfParameters, g: float, moment: float = 1.0) -> float:
     """Velocity change (m/s) a persistent moment step (N·m) leaves: g ω_u² τ_d / k_i."""
     return g * hinf.wu**2 * moment / hinf.ki
@@ -206,13 +221,42 @@ def kick_response(loop: SampledLoop, kick: float, duration: float = 15.0) -> np.
     return np.array(out)
 
 
+def phase_margin(L: control.StateSpace, points: int = 4000) -> tuple[float, float]:
+    """(PM in degrees, crossover in rad/s) of a discrete loop: the smallest angle between L
+    and −1 over the gain crossovers |L(e^{jωT})| = 1, ω up to the Nyquist frequency, found
+    on a logarithmic grid and refined by bisection. (``control.stability_margins`` can place
+    a discrete crossover where |L| is 4 % off 1 for these loops; tested.) NaN without a
+    crossover."""
+    T = L.dt
+
+    def value(w: float) -> complex:
+        return complex(L(np.exp(1j * w * T)))
+
+    grid = np.geomspace(1e-4, math.pi / T, points)
+    excess = np.array([abs(value(w)) - 1.0 for w in grid])
+    best = (math.nan, math.nan)
+    for i in np.nonzero(np.sign(excess[:-1]) != np.sign(excess[1:]))[0]:
+        lo, hi = grid[i], grid[i + 1]
+        for _ in range(60):
+            mid = math.sqrt(lo * hi)
+            if np.sign(abs(value(mid)) - 1.0) == np.sign(excess[i]):
+                lo = mid
+            else:
+                hi = mid
+        w = math.sqrt(lo * hi)
+        margin = math.degrees(abs(np.angle(-value(w))))
+        if not margin >= best[0]:
+            best = (margin, w)
+    return best
+
+
 def loop_numbers(loop: SampledLoop, kick: float) -> dict:
     """Poles, margins, disturbance figures of one loop (see module docstring)."""
     A_cl, B_cl = loop.closed_matrices()
     poles = np.linalg.eigvals(A_cl)
     rho = float(np.max(np.abs(poles)))
     L = loop.loop_transfer()
-    _, pm, _, _, w_pc, _ = control.stability_margins(L)
+    pm, w_pc = phase_margin(L)
     lower, upper = es.stable_gain_interval(
         lambda k: es.spectral_radius(loop.closed_matrices(k)[0]))
     one = control.ss([], [], [], [[1.0]], dt=loop.T)
@@ -362,5 +406,6 @@ def report_sections(data: dict) -> list[tuple[str, object]]:
     return out
 
 
-__all__ = ["SampledLoop", "analyse", "feedforward_error", "height_loop", "kick_response",
+__all__ = ["SampledLoop", "analyse", "feedforward_error", "feedforward_tracking_error",
+           "height_loop", "kick_response", "phase_margin",
            "loop_numbers", "moment_step_kick", "report_sections", "verdicts", "xy_loop"]

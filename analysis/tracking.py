@@ -44,6 +44,8 @@ ROOT = Path(__file__).resolve().parent.parent
 DOC = ROOT / "docs" / "tracking.md"
 FIGURES = ROOT / "docs" / "tracking"
 SCENARIOS = ROOT / "scenarios"
+#: Control counts as lost from the first instant the tilt exceeds this (deg).
+LOST_TILT_DEG = 60.0
 _BLOCK = re.compile(r"(<!-- BEGIN GENERATED (\w+) -->\n).*?(<!-- END GENERATED \2 -->)", re.S)
 
 #: (label, paper-mode scenario, enhanced-mode scenario), relative to scenarios/.
@@ -117,51 +119,53 @@ def commanded_rotor_thrusts(time, columns, arm_length: float, limits: RotorLimit
 
 
 def run_figures(time, columns, metrics: dict | None, arm_length: float,
-                limits: RotorLimits, lost_at: float | None = None) -> dict:
+                limits: RotorLimits, failed_at: float | None = None) -> dict:
     """What the tables of docs/tracking.md state about one run.
 
     Parameters
     ----------
     time, columns : arrays
-        The recorded run (``plant.*``, ``mpc.U1``, ``hinf.tau_*``; ``plant.rotor_thrust_*`` in
-        rotor mode).
+        The recorded run (``plant.*``, ``mpc.U1``, ``hinf.tau_*``).
     metrics : dict or None
-        ``tracking_metrics`` of the run (None when it was lost).
+        ``tracking_metrics`` of the run (None when it failed).
     arm_length : float
         l (m) of the plant, for the mixer.
     limits : RotorLimits
         The rotors the commands are measured against (the plant's own in rotor mode).
-    lost_at : float, optional
-        Time (s) at which the run failed (control lost).
+    failed_at : float, optional
+        Time (s) at which the run failed (the plant's state became non-finite).
 
     Returns
     -------
     dict
-        ``rmse_m``, ``max_m`` (None when lost), ``attitude_peaks_deg`` (axis → peak of the
-        attitude error after its disturbance step), ``tilt_max_deg``, ``U1_max_N``,
-        ``tau_max_Nm`` (3), ``rotor_needed_N`` ([min, max] over the run of the commanded rotor
-        thrusts), ``limit_hit`` (the commands needed a rotor outside the limits),
-        ``saturated_fraction`` (of the run), ``lost_at_s``.
+        ``lost_at_s``: the first time the tilt exceeds :data:`LOST_TILT_DEG` or the run failed
+        (None if neither); ``rmse_m``, ``max_m`` (None when lost), ``attitude_peaks_deg``
+        (axis → peak of the attitude error after its disturbance step), ``tilt_max_deg``,
+        ``U1_max_N``, ``tau_max_Nm`` (3), ``rotor_needed_N`` ([min, max] of the rotor thrusts
+        the commands need), ``limit_hit`` (some needed thrust outside the limits),
+        ``saturated_fraction``; all up to the loss.
     """
-    finite = np.all(np.isfinite(np.stack([columns[f"plant.{a}"] for a in ("phi", "theta")])),
-                    axis=0)
-    keep = np.nonzero(finite)[0]
-    keep = keep[keep < len(time) - 1] if lost_at is not None else keep
+    time = np.asarray(time)
+    with np.errstate(invalid="ignore"):
+        tilt = np.degrees(np.arccos(np.clip(np.cos(columns["plant.phi"])
+                                            * np.cos(columns["plant.theta"]), -1.0, 1.0)))
+    flipped = np.nonzero(~(tilt <= LOST_TILT_DEG))[0]
+    lost_at = float(time[flipped[0]]) if flipped.size else None
+    if failed_at is not None and (lost_at is None or failed_at < lost_at):
+        lost_at = failed_at
+    keep = time < lost_at if lost_at is not None else np.ones(time.size, dtype=bool)
     cols = {k: np.asarray(v)[keep] for k, v in columns.items()}
-    t = np.asarray(time)[keep]
-    thrusts = commanded_rotor_thrusts(t, cols, arm_length, limits, every=5)
+    thrusts = commanded_rotor_thrusts(time[keep], cols, arm_length, limits, every=5)
     outside = np.any((thrusts < limits.thrust_min - 1e-12) | (thrusts > limits.thrust_max + 1e-12),
                      axis=1)
-    tilt = np.degrees(np.arccos(np.clip(np.cos(cols["plant.phi"]) * np.cos(cols["plant.theta"]),
-                                        -1.0, 1.0)))
     out = {"rmse_m": None, "max_m": None, "attitude_peaks_deg": {},
-           "tilt_max_deg": float(tilt.max()), "U1_max_N": float(np.max(cols["mpc.U1"])),
+           "tilt_max_deg": float(tilt[keep].max()), "U1_max_N": float(np.max(cols["mpc.U1"])),
            "tau_max_Nm": [float(np.max(np.abs(cols[f"hinf.tau_{a}"])))
                           for a in ("phi", "theta", "psi")],
            "rotor_needed_N": [float(thrusts.min()), float(thrusts.max())],
            "limit_hit": bool(outside.any()), "saturated_fraction": float(outside.mean()),
            "lost_at_s": lost_at}
-    if metrics is not None:
+    if metrics is not None and lost_at is None:
         out["rmse_m"] = metrics["position"]["rmse_3d_m"]
         out["max_m"] = metrics["position"]["max_3d_m"]
         out["attitude_peaks_deg"] = {r["axis"]: r["peak_deg"]
@@ -176,31 +180,31 @@ def run_case(relative: str) -> dict:
     from quadcosim.orchestrator.slave import SimulationError
 
     scenario = load_scenario(SCENARIOS / relative)
-    lost_at = None
+    failed_at = None
     try:
         result = run(scenario, write=False, plots=False)
     except SimulationError as exc:
         result = exc.result
-        lost_at = float(result.time[-1])
+        failed_at = float(result.time[-1])
     rotor_mode = bool(_parameter(scenario, "plant", "rotor_mode"))
     limits = (RotorLimits(thrust_min=_parameter(scenario, "plant", "thrust_min"),
                           thrust_max=_parameter(scenario, "plant", "thrust_max"),
                           yaw_coefficient=_parameter(scenario, "plant", "yaw_coefficient"))
               if rotor_mode else RotorLimits())
-    metrics = result.summary.get("metrics") if lost_at is None else None
+    metrics = result.summary.get("metrics") if failed_at is None else None
     figures = run_figures(result.time, result.columns, metrics,
-                          _parameter(scenario, "plant", "l"), limits, lost_at)
+                          _parameter(scenario, "plant", "l"), limits, failed_at)
     return {"scenario": relative, "figures": figures, "time": result.time,
             "columns": result.columns}
 
 
 # --------------------------------------------------------------------------- the design study
 
-def design_study() -> list[dict]:
-    """In-process runs of :data:`DESIGN_VARIANTS` on :data:`DESIGN_PATHS` with the paper's
-    moment steps, and the linear figures of each variant."""
+def design_study(variants=DESIGN_VARIANTS) -> list[dict]:
+    """In-process runs of the ``variants`` (label, E-SSPC, H∞) on :data:`DESIGN_PATHS` with the
+    paper's moment steps, and the linear figures of each variant."""
     rows = []
-    for label, esspc, hinf in DESIGN_VARIANTS:
+    for label, esspc, hinf in variants:
         row = {"variant": label, "paths": {}}
         for name, trajectory in DESIGN_PATHS:
             config = ClosedLoopConfig(esspc=esspc, hinf=hinf, trajectory=trajectory)
@@ -227,7 +231,8 @@ def _fmt(value, digits=4):
 
 def _result_cells(f: dict) -> list[str]:
     if f["lost_at_s"] is not None:
-        return [f"lost at {f['lost_at_s']:.2f} s", "—"]
+        return [f"lost at {f['lost_at_s']:.2f} s (tilt > {LOST_TILT_DEG:g}°; the other "
+                "figures until then)", "—"]
     return [_fmt(f["rmse_m"]), _fmt(f["max_m"])]
 
 
