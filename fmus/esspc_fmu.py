@@ -85,7 +85,8 @@ PARAMETERS = (
     Variable("traj_yaw", "parameter", "fixed", "Yaw reference", _S.yaw, "rad"),
     Variable("waypoints_file", "parameter", "fixed",
              "CSV file t,x,y,z[,yaw] for trajectory = waypoints (absolute, or relative to the "
-             "working directory)", "", type="String"),
+             "working directory; quadcosim scenarios give it relative to the scenario file)",
+             "", type="String"),
 )
 CALCULATED = (
     Variable("prediction_time_z", "calculatedParameter", "fixed",

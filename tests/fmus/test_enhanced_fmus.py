@@ -211,3 +211,16 @@ value = 0.5
     for column in ["plant." + s for s in STATE]:
         assert np.array_equal(outcome.columns[column], ref[column]), column
     assert outcome.columns["plant.rotor_efficiency_1"][-1] == 0.5
+
+
+def test_a_waypoint_scenario_runs_from_any_working_directory(tmp_path, monkeypatch):
+    """The slalom's waypoints_file is relative to its scenario file: the orchestrator hands
+    the FMU an absolute path, and the metrics read the same file."""
+    from quadcosim.orchestrator.execution import run
+
+    monkeypatch.chdir(tmp_path)
+    outcome = run(SCENARIOS / "tracking" / "slalom-enhanced.toml", write=False,
+                  overrides=["stop_time=1.0"])
+    csv = (SCENARIOS / "tracking" / "slalom.csv").resolve()
+    assert outcome.summary["instances"]["mpc"]["parameters"]["waypoints_file"] == str(csv)
+    assert outcome.summary["metrics"]["position"]["rmse_3d_m"] < 1.0

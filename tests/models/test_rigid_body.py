@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from quadcosim.models.parameters import QuadrotorParameters
-from quadcosim.models.plant import QuadrotorPlant, _generalised_to_body
+from quadcosim.models.plant import QuadrotorPlant, generalised_to_body
 from quadcosim.models.rigid_body import (
     coriolis_matrix,
     euler_rate_matrix,
@@ -132,7 +132,7 @@ def test_solve_symmetric3_and_body_torque_map():
         np.testing.assert_allclose(solve_symmetric3(tuple(map(tuple, M)), tuple(b)),
                                    np.linalg.solve(M, b), rtol=1e-10)
         W = W_numpy(*eta[:2])
-        np.testing.assert_allclose(_generalised_to_body(*eta[:2], tuple(b)),
+        np.testing.assert_allclose(generalised_to_body(*eta[:2], tuple(b)),
                                    np.linalg.solve(W.T, b), rtol=1e-10, atol=1e-12)
 
 
