@@ -13,6 +13,11 @@ current angles as parameters: U1_ref = m (g + z̈_d) / (cθ cφ), u_ref = m (ẍ
 The error is driven to zero: the error references x̃_r and Ũ_r of eqs. 24–27 are zero
 (see docs/paper-notes.md for why the printed definitions are not used).
 Roll and pitch references follow from (u_x, u_y) and the current ψ by inverting eq. 19.
+
+The enhanced tracking mode (docs/tracking.md; off in the paper) adds two options: the
+horizontal feed-forward taken ``feedforward_lead`` seconds ahead, to cancel the attitude
+loop's reference-filter delay, and a :class:`DisturbanceObserver` whose estimate of the
+unmeasured acceleration the virtual vehicle cancels.
 """
 
 from __future__ import annotations

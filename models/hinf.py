@@ -23,6 +23,9 @@ The references η̇_d, η̈_d that the law needs are not produced by the E-SSPC 
 piecewise-constant angle references); a critically damped second-order reference filter per
 axis turns them into a smooth η_d with its first two derivatives. The filter starts at the
 measured attitude at rest, so the first step does not see a jump in η_d.
+
+Optionally (off in the paper) the moments are saturated to ±tau_max, with conditional
+integration as anti-windup (:func:`saturate_with_anti_windup`; docs/tracking.md).
 """
 
 from __future__ import annotations

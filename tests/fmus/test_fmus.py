@@ -260,6 +260,13 @@ def test_many_instances_in_one_process(Instance, fmus):
     ("ESSPCController", "trajectory", "waypoints", "parameter 'waypoints_file' must name"),
     ("HinfAttitudeController", "Ixx", 0.0, "parameter 'Ixx'"),
     ("HinfAttitudeController", "sample_time", 0.0, "parameter 'sample_time'"),
+    ("HinfAttitudeController", "anti_windup", True, "parameter 'anti_windup' must be used with"),
+    ("HinfAttitudeController", "tau_max_psi", -0.1, "parameter 'tau_max_psi'"),
+    ("ESSPCController", "feedforward_lead", -0.1, "parameter 'feedforward_lead'"),
+    ("ESSPCController", "observer_time_constant", 0.0, "parameter 'observer_time_constant'"),
+    ("WindDisturbance", "sigma_u", -1.0, "parameter 'sigma_u'"),
+    ("WindDisturbance", "seed", -1, "parameter 'seed' must be an integer >= 0"),
+    ("WindDisturbance", "scale_length_w", 0.0, "parameter 'scale_length_w'"),
 ])
 def test_bad_parameter_fails_initialisation_with_fmi2Error_naming_it(
         Instance, fmus, name, param, value, expected, capfd):
