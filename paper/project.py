@@ -20,17 +20,36 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from quadcosim.errors import UserError
+from quadcosim.fmus.build import FMUS
 from quadcosim.orchestrator.fmu import PathResolver
 from quadcosim.orchestrator.parse import ScenarioDocument, parse_toml, toml_literal
 from quadcosim.orchestrator.resolve import resolve_scenario
 from quadcosim.orchestrator.structure import Scenario
 
-#: The project's FMUs by name (``fmu = "QuadrotorPlant"`` in a scenario).
-PROJECT_FMUS = ("QuadrotorPlant", "ESSPCController", "HinfAttitudeController")
+#: The project's FMUs by name (``fmu = "QuadrotorPlant"`` in a scenario): fmus/build.py's table.
+PROJECT_FMUS = tuple(FMUS)
 #: Parameters of the project's FMUs that name files (the paths rule of the module docstring).
 PATH_PARAMETERS = ("waypoints_file",)
 REPOSITORY = Path(__file__).resolve().parent.parent
 DEFAULT_SCENARIO = Path("scenarios") / "paper.toml"
+
+
+def build_fmus(out_dir: Path | None = None) -> dict[str, Path]:
+    """Build the project's FMUs when missing or stale (content-hash cached).
+
+    Parameters
+    ----------
+    out_dir : Path, optional
+        Default ``quadcosim.fmus.build.DEFAULT_OUT`` (``build/fmus/`` of the checkout).
+
+    Returns
+    -------
+    dict of str to Path
+        FMU name → its ``.fmu`` file.
+    """
+    from quadcosim.fmus.build import DEFAULT_OUT, build_all
+
+    return {name: Path(path) for name, path in build_all(out_dir or DEFAULT_OUT).items()}
 
 
 class ProjectResolver:
@@ -49,9 +68,7 @@ class ProjectResolver:
     def __call__(self, spec: str, base_dir: Path, where: str) -> Path:
         if spec in PROJECT_FMUS:
             if self._built is None:
-                from quadcosim.fmus.build import DEFAULT_OUT, build_all
-
-                self._built = build_all(self.out_dir or DEFAULT_OUT)
+                self._built = build_fmus(self.out_dir)
             return self._built[spec]
         try:
             return PathResolver()(spec, base_dir, where)
@@ -142,4 +159,4 @@ def load(path: str | Path, overrides: Sequence[str] = (), algorithm: str | None 
 
 
 __all__ = ["DEFAULT_SCENARIO", "PATH_PARAMETERS", "PROJECT_FMUS", "ProjectResolver",
-           "absolute_paths", "default_scenario", "load", "parse"]
+           "absolute_paths", "build_fmus", "default_scenario", "load", "parse"]
