@@ -14,7 +14,12 @@ The base class turns that into an FMI 2.0 slave that never raises: problems are 
 status fmi2Error (the status shim in ``fmus/shim`` turns a logged error into the return status
 fmi2Error) and the instance refuses to go on. It also writes the parts of
 ``modelDescription.xml`` that pythonfmu does not: units and declared types, calculated
-parameters, ``ModelStructure`` with dependencies, ``DefaultExperiment``.
+parameters, ``ModelStructure`` with dependencies, ``DefaultExperiment``, and for a
+sampled-data controller the vendor annotation that names its sample-period parameter::
+
+    <VendorAnnotations><Tool name="quadcosim">
+      <SampledData periodParameter="sample_time"/>
+    </Tool></VendorAnnotations>
 
 Values live in one list indexed by value reference, so ``fmi2GetReal``/``fmi2SetReal`` cost a
 list comprehension and adapters read their inputs and write their outputs as slices.
@@ -24,7 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from xml.etree.ElementTree import Element, SubElement
+from xml.etree.ElementTree import Element, SubElement, fromstring
 
 from pythonfmu import Fmi2Slave
 from pythonfmu.default_experiment import DefaultExperiment
@@ -34,6 +39,9 @@ from pythonfmu.variables import Boolean, Integer, Real, String
 from ..models.parameters import ParameterError
 
 VERSION = "0.1.0"
+# The vendor annotation of a sampled-data controller (docs/fmus.md)
+VENDOR_TOOL = "quadcosim"
+SAMPLED_DATA_ELEMENT = "SampledData"
 
 # unit name -> SI base-unit exponents (FMI 2.0 BaseUnit attributes)
 UNITS = {
@@ -56,6 +64,16 @@ DECLARED_TYPES = {
     "1/s": ("Rate", "Frequency"), "1/s2": ("RateSquared", "FrequencySquared"),
     "1": ("Dimensionless", "Dimensionless"),
 }
+
+
+def sample_period_parameter(model_description: bytes) -> str | None:
+    """The parameter holding the sample period of a sampled-data controller, read from the
+    ``SampledData`` vendor annotation of a modelDescription.xml (see the module docstring);
+    None for an FMU without it."""
+    element = fromstring(model_description).find(
+        f"VendorAnnotations/Tool[@name='{VENDOR_TOOL}']/{SAMPLED_DATA_ELEMENT}")
+    return None if element is None else element.get("periodParameter")
+
 
 _CAUSALITY = {"input": Fmi2Causality.input, "output": Fmi2Causality.output,
               "parameter": Fmi2Causality.parameter,
@@ -117,8 +135,15 @@ class QuadcosimSlave(Fmi2Slave):
     """Base of the three FMUs (see module docstring). Subclasses set the class attributes."""
 
     VARIABLES: tuple[Variable, ...] = ()
+    # DefaultExperiment: the communication step a standard single-rate master should use,
+    # the base step of the loop; a sampled-data controller samples at its own sample time
+    # inside it (stepped at the sample time, a master would publish its outputs one period
+    # late, docs/fmus.md)
     DEFAULT_STEP = 1e-3
     DEFAULT_STOP = 40.0
+    # The parameter holding the sample period, written as the SampledData vendor annotation
+    # (None: not a sampled-data controller)
+    SAMPLE_PERIOD_PARAMETER: str | None = None
     author = "quadcosim developers"
     license = "MIT"
     version = VERSION
@@ -366,6 +391,12 @@ class QuadcosimSlave(Fmi2Slave):
         position = list(root).index(root.find("CoSimulation")) + 1
         root.insert(position, units)
         root.insert(position + 1, types)
+        if self.SAMPLE_PERIOD_PARAMETER is not None:
+            # schema order: ... DefaultExperiment, VendorAnnotations, ModelVariables
+            vendor = Element("VendorAnnotations")
+            tool = SubElement(vendor, "Tool", name=VENDOR_TOOL)
+            SubElement(tool, SAMPLED_DATA_ELEMENT, periodParameter=self.SAMPLE_PERIOD_PARAMETER)
+            root.insert(list(root).index(root.find("ModelVariables")), vendor)
         by_name = {v.name: v for v in self.VARIABLES}
         index = {}
         for i, sv in enumerate(root.find("ModelVariables"), start=1):
@@ -405,10 +436,13 @@ class SampledDataSlave(QuadcosimSlave):
     drift. Subclasses implement ``_sample(t)``.
     """
 
+    SAMPLE_PERIOD_PARAMETER = "sample_time"
+
     def _setup_sampling(self) -> None:
-        self.sample_time = self.value("sample_time")
+        period = self.SAMPLE_PERIOD_PARAMETER
+        self.sample_time = self.value(period)
         if not (math.isfinite(self.sample_time) and self.sample_time > 0):
-            raise ParameterError("parameter 'sample_time' must be a finite number > 0, "
+            raise ParameterError(f"parameter '{period}' must be a finite number > 0, "
                                  f"got {self.sample_time}")
         self.next_sample = 0  # index k of the next sample instant t0 + kT
 
@@ -416,7 +450,8 @@ class SampledDataSlave(QuadcosimSlave):
         T = self.sample_time
         ratio = T / h
         if abs(ratio - round(ratio)) > 1e-6 * ratio or round(ratio) < 1:
-            self._error(f"communication step {h} s does not divide sample_time = {T} s")
+            self._error(f"communication step {h} s does not divide "
+                        f"{self.SAMPLE_PERIOD_PARAMETER} = {T} s")
             return
         k = (t - self.start_time) / T
         if abs(k - round(k)) * T < 1e-6 * h and round(k) == self.next_sample:

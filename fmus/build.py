@@ -1,17 +1,29 @@
 """Build the three FMUs into ``build/fmus/`` with pythonfmu, cached by content hash.
 
 Each FMU carries its own copy of the code it runs: ``models/`` and the adapters of ``fmus/``
-are bundled in ``resources/`` as one package named ``quadcosim_fmu_<hash>``. pythonfmu FMUs
-share the host's interpreter and a module already in ``sys.modules`` is not loaded again, so a
-bundle named ``quadcosim`` would silently run the host's copy; the content hash in the name
-makes the FMU import exactly the code it was built from (two FMUs built from the same sources
-share one identical module, which holds no state). The slave script has the hash in its name
-for the same reason.
+are bundled in ``resources/`` as a package named ``quadcosim_fmu_<FMU name>_<hash>``.
+pythonfmu FMUs share the host's interpreter and a module already in ``sys.modules`` is not
+loaded again, so
 
-The FMU binary is the status shim of ``fmus/shim/`` (compiled here with the system C compiler)
-in front of pythonfmu's export library, so that errors the slaves log are returned as
-fmi2Error (see the shim's header comment). Only linux64 binaries are shipped: the shim is
-built on this platform.
+* the content hash in the name makes the FMU import exactly the code it was built from, never
+  a different copy that the host (or an FMU built from other sources) has already imported;
+* the FMU name in it gives each FMU a package of its own: a package shared by the three would
+  stay bound to the folder of whichever FMU was imported first, and break the others once a
+  host removed that folder;
+* the slave script imports every module of its package when the FMU is first instantiated,
+  so that nothing is imported from an extracted folder afterwards: a host may free the
+  instance, delete the folder and instantiate again from another extraction, of this FMU or
+  of another one, in any order.
+
+The slave script has the hash in its name for the same reason.
+
+The FMU binary is the status shim of ``fmus/shim/`` (compiled here with the system C compiler
+against the build interpreter's ``Python.h``) in front of pythonfmu's export library, so that
+errors the slaves log are returned as fmi2Error, and so that a host without Python loads the
+FMU: the shim then brings up the build's interpreter, which ``resources/quadcosim_python.txt``
+describes (see ``fmus/shim/python_runtime.c`` and docs/hosts.md). ``documentation/index.html``
+is generated from the model description (``fmus/docs.py``). Only linux64 binaries are
+shipped: the shim is built on this platform.
 """
 
 from __future__ import annotations
@@ -23,15 +35,21 @@ import json
 import shutil
 import subprocess
 import sys
+import sysconfig
 import tempfile
 import zipfile
+from functools import cache
 from pathlib import Path
 
 from ..errors import UserError
 from ..fileio import write_bytes_atomic
 
 FMUS_DIR = Path(__file__).resolve().parent
-SHIM_SOURCE = FMUS_DIR / "shim" / "fmi2_status_shim.c"
+SHIM_DIR = FMUS_DIR / "shim"
+SHIM_SOURCES = (SHIM_DIR / "fmi2_status_shim.c", SHIM_DIR / "python_runtime.c")
+SHIM_HEADER = SHIM_DIR / "python_runtime.h"
+# Describes an interpreter (run at build time, and by the shim for QUADCOSIM_FMU_PYTHON)
+PYTHON_PROBE = SHIM_DIR / "python_environment.py"
 ADAPTER_FILES = ("base.py", "plant_fmu.py", "esspc_fmu.py", "hinf_fmu.py")
 DEFAULT_OUT = Path("build/fmus")
 
@@ -42,31 +60,48 @@ FMUS = {
     "HinfAttitudeController": "hinf_fmu",
 }
 BUILD_INFO = "resources/quadcosim_build.json"
+# Names in resources/ that python_runtime.h expects
+PYTHON_RECORD = "resources/quadcosim_python.txt"
+PYTHON_PROBE_MEMBER = "resources/quadcosim_python_environment.py"
+DOCUMENTATION = "documentation/index.html"
 
-# The slave script pythonfmu loads. pythonfmu 0.7's loader (findClass) re-executes this file in
-# the module's namespace and then releases a reference to that namespace which it never took
-# (Py_DECREF of the borrowed PyModule_GetDict). Without the extra reference taken here, the
-# namespace is freed on the first instantiation and a second instance of the FMU in the same
-# process fails ("module has no attribute ..."), or worse. One reference per execution balances
-# the release exactly (tested by instantiating an FMU many times in one process).
+# The slave script pythonfmu loads. pythonfmu 0.7's loader (findClass) imports this module
+# once per process and then, at every instantiation, executes the file of the FMU being
+# instantiated again in the module's namespace and releases a reference to that namespace
+# which it never took (Py_DECREF of the borrowed PyModule_GetDict). Without the extra reference
+# taken here, the namespace is freed on the first instantiation and a second instance of the
+# FMU in the same process fails ("module has no attribute ..."), or worse. One reference per
+# execution balances the release exactly (tested by instantiating an FMU many times in one
+# process).
+#
+# Every module of the bundle is imported here, at the first instantiation: afterwards the
+# imports of a later instantiation, wherever its folder, are found in sys.modules.
 #
 # pythonfmu also puts the FMU's resources/ first on the host's sys.path at every
 # instantiation; the script takes it out again once its own imports are done, so that the
 # host does not import other modules (pythonfmu's copy shipped in resources/, for one) from
 # inside an FMU.
-SCRIPT_TEMPLATE = '''"""FMU entry point: {name} from the quadcosim code bundled in resources/."""
+SCRIPT_TEMPLATE = '''"""FMU entry point: {name}, quadcosim code bundled in resources/{package}/."""
 import ctypes as _ctypes
+import importlib as _importlib
 import os as _os
 import sys as _sys
 
 _ctypes.pythonapi.Py_IncRef(_ctypes.py_object(globals()))
 
+for _module in {modules!r}:
+    _importlib.import_module(_module)
 from {package}.fmus.{module} import {name}  # noqa: E402,F401
 
 _resources = _os.path.dirname(_os.path.abspath(__file__))
 if _os.path.basename(_resources) == "resources":  # in an FMU (not in pythonfmu's builder)
     _sys.path[:] = [p for p in _sys.path if _os.path.abspath(p or ".") != _resources]
 '''
+
+
+def bundle_package(name: str, digest: str) -> str:
+    """The name of the package that FMU ``name`` built from sources ``digest`` carries."""
+    return f"quadcosim_fmu_{name}_{digest}"
 
 
 def _models_dir() -> Path:
@@ -79,16 +114,31 @@ def _models_dir() -> Path:
 def source_files() -> list[Path]:
     """Every file whose content goes into the FMUs."""
     files = sorted(_models_dir().glob("*.py")) + [FMUS_DIR / f for f in ADAPTER_FILES]
-    return files + [SHIM_SOURCE]
+    documentation = sorted((FMUS_DIR / "documentation").glob("*.html"))
+    return files + [*SHIM_SOURCES, SHIM_HEADER, PYTHON_PROBE, FMUS_DIR / "docs.py",
+                    *documentation]
+
+
+@cache
+def python_environment() -> str:
+    """The description of the build interpreter that the FMUs record (``PYTHON_RECORD``):
+    what ``fmus/shim/python_environment.py`` prints when this interpreter runs it."""
+    done = subprocess.run([sys.executable, str(PYTHON_PROBE)], capture_output=True, text=True)
+    if done.returncode != 0:
+        raise UserError(f"{PYTHON_PROBE}: describing the build interpreter {sys.executable} "
+                        f"failed: {done.stderr.strip()}")
+    return done.stdout
 
 
 def content_hash() -> str:
-    """SHA-256 over the bundled sources, the shim and the pythonfmu version (hex, 12 chars)."""
+    """SHA-256 over the bundled sources, the shim, the pythonfmu version and the recorded
+    build interpreter (hex, 12 chars)."""
     digest = hashlib.sha256()
     for path in source_files():
         digest.update(path.name.encode())
         digest.update(path.read_bytes())
     digest.update(importlib.metadata.version("pythonfmu").encode())
+    digest.update(python_environment().encode())
     return digest.hexdigest()[:12]
 
 
@@ -126,37 +176,49 @@ def _compile_shim(work: Path) -> Path:
     compiler = shutil.which("cc") or shutil.which("gcc")
     if compiler is None:
         raise UserError("building the FMUs needs a C compiler for the status shim "
-                        "(fmus/shim/fmi2_status_shim.c): install gcc")
+                        f"({SHIM_SOURCES[0]}): install gcc")
+    python_include = Path(sysconfig.get_paths()["include"])
+    if not (python_include / "Python.h").is_file():
+        raise UserError(f"building the FMUs needs the C headers of this Python "
+                        f"({python_include}/Python.h) for {SHIM_SOURCES[1].name}: install "
+                        f"the python{sys.version_info[0]}.{sys.version_info[1]}-dev package")
     out = work / "shim.so"
     cmd = [compiler, "-O2", "-shared", "-fPIC", "-Wall", f"-I{_fmi_headers()}",
-           "-o", str(out), str(SHIM_SOURCE), "-ldl"]
+           f"-I{python_include}", "-o", str(out), *map(str, SHIM_SOURCES), "-ldl", "-pthread"]
     done = subprocess.run(cmd, capture_output=True, text=True)
     if done.returncode != 0:
-        raise UserError(f"{SHIM_SOURCE}: C compilation failed: {done.stderr.strip()}")
+        raise UserError(f"{SHIM_DIR}: C compilation failed: {done.stderr.strip()}")
     return out
 
 
-def _bundle(work: Path, package: str) -> Path:
-    """Copy models/ and the adapters into ``work/<package>`` with relative imports intact."""
+def _bundle(work: Path, package: str) -> list[str]:
+    """Copy models/ and the adapters into ``work/<package>`` with relative imports intact;
+    return the names of its modules."""
     root = work / package
     (root / "models").mkdir(parents=True)
     (root / "fmus").mkdir()
     (root / "__init__.py").write_text(f'"""quadcosim code bundled in an FMU ({package})."""\n')
+    modules = []
     for path in sorted(_models_dir().glob("*.py")):
         shutil.copy2(path, root / "models" / path.name)
+        modules.append(f"{package}.models" + ("" if path.stem == "__init__" else f".{path.stem}"))
     (root / "fmus" / "__init__.py").write_text('"""FMU adapters."""\n')
+    modules.append(f"{package}.fmus")
     for name in ADAPTER_FILES:
         shutil.copy2(FMUS_DIR / name, root / "fmus" / name)
+        modules.append(f"{package}.fmus.{Path(name).stem}")
     # the bundle has no quadcosim.errors / fileio: the adapters do not import them
-    return root
+    return modules
 
 
-def _build_one(name: str, module: str, work: Path, package: str, shim: Path,
-               digest: str) -> bytes:
+def _build_one(name: str, module: str, work: Path, shim: Path, digest: str) -> bytes:
     from pythonfmu.builder import FmuBuilder
 
+    package = bundle_package(name, digest)
+    modules = _bundle(work, package)
     script = work / f"{module}_{digest}.py"
-    script.write_text(SCRIPT_TEMPLATE.format(name=name, package=package, module=module))
+    script.write_text(SCRIPT_TEMPLATE.format(name=name, package=package, module=module,
+                                             modules=tuple(modules)))
     dest = work / "out"
     saved_path = list(sys.path)
     try:
@@ -172,17 +234,23 @@ def _build_one(name: str, module: str, work: Path, package: str, shim: Path,
 
 def _repackage(fmu: Path, name: str, shim: Path, digest: str) -> bytes:
     """Put in the status shim and pythonfmu's library (linux64 only: the platform the shim is
-    built for), record the build info."""
+    built for), the build interpreter's description and the documentation, record the build
+    info."""
+    from .docs import fmu_documentation
+
     out = io.BytesIO()
     with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as dst:
         for item in src.infolist():
-            if item.filename.startswith("binaries/"):
+            if item.filename.startswith(("binaries/", "documentation/")):
                 continue
             if "__pycache__" in item.filename:
                 continue
             dst.writestr(item, src.read(item))
         dst.write(_pythonfmu_library(), "binaries/linux64/pythonfmu-export.so")
         dst.write(shim, f"binaries/linux64/{name}.so")
+        dst.writestr(PYTHON_RECORD, python_environment())
+        dst.write(PYTHON_PROBE, PYTHON_PROBE_MEMBER)
+        dst.writestr(DOCUMENTATION, fmu_documentation(fmu, python_environment()))
         info = {"content_hash": digest, "fmu": name,
                 "quadcosim_version": _version(),
                 "pythonfmu_version": importlib.metadata.version("pythonfmu"),
@@ -228,13 +296,11 @@ def build_all(out_dir: Path = DEFAULT_OUT, force: bool = False,
             log(f"{paths[name]} is up to date ({digest})")
     if not stale:
         return paths
-    package = f"quadcosim_fmu_{digest}"
     with tempfile.TemporaryDirectory(prefix="quadcosim_build_") as tmp:
         work = Path(tmp)
         shim = _compile_shim(work)
-        _bundle(work, package)
         for name, path in stale.items():
-            write_bytes_atomic(path, _build_one(name, FMUS[name], work, package, shim, digest))
+            write_bytes_atomic(path, _build_one(name, FMUS[name], work / name, shim, digest))
             if log:
                 log(f"built {path} ({digest})")
     return paths

@@ -98,7 +98,6 @@ class ESSPCController(SampledDataSlave):
                    "measured state and a reference trajectory; sampled-data, outputs held "
                    "between samples.")
     VARIABLES = INPUTS + OUTPUTS + PARAMETERS + CALCULATED
-    DEFAULT_STEP = _E.sample_time
 
     def _setup(self) -> None:
         self._setup_sampling()

@@ -8,7 +8,14 @@ What goes where (docs/interop.md):
   (start and stop time), and in the default experiment two annotations:
   ``org.quadcosim.multirate`` (base step, each component's step, ratio and sampled-data flag,
   master algorithm and order) and ``org.quadcosim.scenario`` (events, recording, metrics,
-  output folder, provenance) — what SSP 1.0 has no field for.
+  output folder, provenance) — what SSP 1.0 has no field for;
+- for other masters, the Open Simulation Platform's step-size annotations, which libcosim's
+  and ecos' SSP readers take: ``com.opensimulationplatform`` ``osp:FixedStepAlgorithm
+  baseStepSize`` in the default experiment (the base step) and, on a component that must
+  step at another rate, ``osp:StepSizeHint``. A standard master exchanges every output at the
+  end of its step, so a sampled-data FMU that samples internally (one that declares the
+  quadcosim ``SampledData`` vendor annotation) is hinted at the base step, not at its sample
+  time: stepped at T, its outputs would arrive one period late (docs/hosts.md).
 - ``resources/<instance>.ssv``: the instance's parameter values (``ssv:ParameterSet`` with
   bare names), bound by the component's ``ssd:ParameterBinding``.
 - ``resources/*.fmu``: the FMUs, byte for byte.
@@ -27,6 +34,7 @@ import zipfile
 from pathlib import Path
 
 from quadcosim.errors import UserError
+from quadcosim.fmus.base import sample_period_parameter
 
 from .common import (
     FMU_MIME_TYPE,
@@ -42,6 +50,9 @@ from .common import (
 )
 
 CONNECTOR_MODES = ("all", "connected")
+# The Open Simulation Platform's SSP annotations (libcosim's ssp_parser.cpp, ecos' ssp.cpp)
+OSP_ANNOTATION = "com.opensimulationplatform"
+OSP_NAMESPACE = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 # Zip timestamp of every member: a fixed date makes the archive reproducible.
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 _KIND_OF_CAUSALITY = {"input": "input", "output": "output", "parameter": "parameter",
@@ -121,6 +132,25 @@ def _multirate(parent, scenario) -> None:
                          sampledData="true" if inst.sampled_data else "false")
 
 
+def standard_master_step(inst, base_step: float) -> float:
+    """The communication step a standard single-rate master should give ``inst`` (s).
+
+    An FMU that declares the ``SampledData`` vendor annotation samples at its sample time
+    inside any step that divides it: the base step, so that its outputs are exchanged when
+    they change. Any other FMU: its scenario step.
+    """
+    with zipfile.ZipFile(inst.fmu_path) as fmu:
+        samples_itself = sample_period_parameter(fmu.read("modelDescription.xml")) is not None
+    return base_step if samples_itself else inst.step
+
+
+def _osp_element(parent, tag: str, **attributes):
+    from lxml import etree
+
+    annotation = _annotation(etree.SubElement(parent, q("ssd", "Annotations")), OSP_ANNOTATION)
+    return etree.SubElement(annotation, f"{{{OSP_NAMESPACE}}}{tag}", **attributes)
+
+
 def _scenario_annotation(parent, scenario) -> None:
     from lxml import etree
 
@@ -196,7 +226,8 @@ def system_structure_xml(scenario, fmu_members: dict[Path, str], ssv_members: di
     """The ``SystemStructure.ssd`` document of a resolved scenario (see the module notes)."""
     from lxml import etree
 
-    nsmap = {"ssd": NS["ssd"], "ssc": NS["ssc"], "qc": NS["qc"]}
+    # libcosim reads element names with their prefixes literally: keep ssd, ssc and osp
+    nsmap = {"ssd": NS["ssd"], "ssc": NS["ssc"], "qc": NS["qc"], "osp": OSP_NAMESPACE}
     root = etree.Element(q("ssd", "SystemStructureDescription"), nsmap=nsmap,
                          version=SSP_VERSION, name=scenario.name)
     if scenario.description:
@@ -223,6 +254,9 @@ def system_structure_xml(scenario, fmu_members: dict[Path, str], ssv_members: di
             bindings = etree.SubElement(component, q("ssd", "ParameterBindings"))
             etree.SubElement(bindings, q("ssd", "ParameterBinding"),
                              source=ssv_members[inst.name])
+        step = standard_master_step(inst, scenario.base_step)
+        if step != scenario.base_step:  # without a hint, libcosim steps at the base step
+            _osp_element(component, "StepSizeHint", value=format_real(step))
     if scenario.connections:
         box = etree.SubElement(system, q("ssd", "Connections"))
         for c in scenario.connections:
@@ -235,6 +269,10 @@ def system_structure_xml(scenario, fmu_members: dict[Path, str], ssv_members: di
                                   startTime=format_real(scenario.start_time),
                                   stopTime=format_real(scenario.stop_time))
     annotations = etree.SubElement(experiment, q("ssd", "Annotations"))
+    algorithm = etree.SubElement(_annotation(annotations, OSP_ANNOTATION),
+                                 f"{{{OSP_NAMESPACE}}}Algorithm")
+    etree.SubElement(algorithm, f"{{{OSP_NAMESPACE}}}FixedStepAlgorithm",
+                     baseStepSize=format_real(scenario.base_step))
     _multirate(annotations, scenario)
     _scenario_annotation(annotations, scenario)
     return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
@@ -333,4 +371,5 @@ def _write(archive: zipfile.ZipFile, member: str, data: bytes, compression: int)
     archive.writestr(info, data)
 
 
-__all__ = ["CONNECTOR_MODES", "export_ssp", "parameter_set_xml", "system_structure_xml"]
+__all__ = ["CONNECTOR_MODES", "OSP_ANNOTATION", "export_ssp", "parameter_set_xml",
+           "standard_master_step", "system_structure_xml"]

@@ -13,15 +13,21 @@
  * and of the statuses logged during that call. Messages are passed on to the environment's
  * logger: always for fmi2Warning and worse, and for other statuses when the environment enabled
  * debug logging for their category (fmi2SetDebugLogging), as the standard asks.
+ *
+ * Before pythonfmu's library is loaded, ensure_python() (python_runtime.c) makes sure that a
+ * Python interpreter runs in the process: the host's, or the one recorded at build time, so
+ * that hosts without Python (C/C++ masters, command-line tools) load the FMU unmodified.
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
+#include <pthread.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "fmi2Functions.h"
+#include "python_runtime.h"
 
 #ifndef PYTHONFMU_LIBRARY
 #define PYTHONFMU_LIBRARY "pythonfmu-export.so"
@@ -61,6 +67,7 @@ typedef struct {
 typedef struct {
     fmi2Component inner;
     Inner fn;                           /* pythonfmu's functions */
+    void (*finalize_py_state)(void);    /* pythonfmu's finalizePythonInterpreter, or NULL */
     fmi2CallbackFunctions environment;  /* the host's callbacks */
     fmi2CallbackFunctions wrapped;      /* given to the inner library: our logger */
     fmi2Status worst;                   /* worst status logged during the current call */
@@ -69,13 +76,9 @@ typedef struct {
     char *categories[MAX_CATEGORIES];
 } Shim;
 
-/* pythonfmu's library is found from the resource location of each instantiation
- * (<FMU>/resources -> <FMU>/binaries/linux64/), not from this library's own file name: a host
- * that extracts FMUs into temporary folders and deletes them can have a new copy of this file
- * get the inode of a deleted one, and the dynamic loader then hands back the old, already
- * loaded copy, whose file name points into the deleted folder. The library is never closed:
- * unloading pythonfmu's library while Python objects it created live crashes the host. */
-static const char *inner_path(const char *resource_location, char *path, size_t size) {
+/* The file system path of the FMU's resources/ folder from the resource location URI
+ * (file:///..., file:/..., file://localhost/..., percent-encoded). */
+static const char *resource_dir(const char *resource_location, char *path, size_t size) {
     const char *p = resource_location;
     size_t j = 0;
     if (p == NULL) return "no resource location";
@@ -94,19 +97,27 @@ static const char *inner_path(const char *resource_location, char *path, size_t 
             path[j++] = *p;
         }
     }
+    if (*p) return "resource location too long";
     while (j > 0 && path[j - 1] == '/') j--;
     path[j] = '\0';
-    if (j + strlen("/../binaries/linux64/" PYTHONFMU_LIBRARY) + 1 > size) return "path too long";
-    strcat(path, "/../binaries/linux64/" PYTHONFMU_LIBRARY);
     return NULL;
 }
 
-static const char *load_inner(Inner *fn, const char *resource_location) {
-    char path[4096];
-    const char *problem = inner_path(resource_location, path, sizeof path);
-    if (problem) return problem;
+/* pythonfmu's library is found from the resource location of each instantiation
+ * (<FMU>/resources -> <FMU>/binaries/linux64/), not from this library's own file name: a host
+ * that extracts FMUs into temporary folders and deletes them can have a new copy of this file
+ * get the inode of a deleted one, and the dynamic loader then hands back the old, already
+ * loaded copy, whose file name points into the deleted folder. The library is never closed:
+ * unloading pythonfmu's library while Python objects it created live crashes the host. */
+static const char *load_inner(Shim *s, const char *resources, char *problem, size_t size) {
+    Inner *fn = &s->fn;
+    char path[4200];
+    snprintf(path, sizeof path, "%s/../binaries/linux64/" PYTHONFMU_LIBRARY, resources);
     void *h = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-    if (h == NULL) return dlerror();
+    if (h == NULL) {
+        snprintf(problem, size, "cannot load the pythonfmu library: %s", dlerror());
+        return problem;
+    }
     int missing = 0;
 #define LOAD(field) \
     if ((fn->field = (fmi2##field##TYPE *)dlsym(h, "fmi2" #field)) == NULL) missing = 1
@@ -118,7 +129,10 @@ static const char *load_inner(Inner *fn, const char *resource_location) {
     LOAD(SerializedFMUstateSize); LOAD(SerializeFMUstate); LOAD(DeSerializeFMUstate);
     LOAD(DoStep); LOAD(GetRealStatus);
 #undef LOAD
-    return missing ? "a function is missing in the pythonfmu library" : NULL;
+    s->finalize_py_state = (void (*)(void))dlsym(h, "finalizePythonInterpreter");
+    if (!missing) return NULL;
+    snprintf(problem, size, "%s: a function is missing in the pythonfmu library", path);
+    return problem;
 }
 
 static int category_enabled(const Shim *s, fmi2String category) {
@@ -133,20 +147,25 @@ static int category_enabled(const Shim *s, fmi2String category) {
  * as a format string without arguments too, with every '%' doubled: a printf-style logger
  * prints the text unchanged, and a logger that cannot take variadic arguments (ctypes
  * callbacks, FMPy's) still receives the text itself rather than a bare "%s". */
-static void shim_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
-                        fmi2String category, fmi2String message, ...) {
-    Shim *s = (Shim *)env;
+static void log_text(const fmi2CallbackFunctions *to, fmi2String name, fmi2Status status,
+                     fmi2String category, const char *message) {
     char escaped[4096];
     size_t j = 0;
-    if (status > s->worst) s->worst = status;
-    if (!s->environment.logger || (status < fmi2Warning && !category_enabled(s, category)))
-        return;
     for (size_t i = 0; message && message[i] && j + 2 < sizeof escaped; i++) {
         if (message[i] == '%') escaped[j++] = '%';
         escaped[j++] = message[i];
     }
     escaped[j] = '\0';
-    s->environment.logger(s->environment.componentEnvironment, name, status, category, escaped);
+    to->logger(to->componentEnvironment, name, status, category, escaped);
+}
+
+static void shim_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
+                        fmi2String category, fmi2String message, ...) {
+    Shim *s = (Shim *)env;
+    if (status > s->worst) s->worst = status;
+    if (!s->environment.logger || (status < fmi2Warning && !category_enabled(s, category)))
+        return;
+    log_text(&s->environment, name, status, category, message);
 }
 
 static fmi2Status result(Shim *s, fmi2Status status) {
@@ -156,6 +175,26 @@ static fmi2Status result(Shim *s, fmi2Status status) {
 
 #define BEGIN(c) Shim *s = (Shim *)(c); if (s == NULL) return fmi2Error; s->worst = fmi2OK
 
+/* pythonfmu 0.7 keeps a static shared_ptr<PyState> (the helper that would initialise Python
+ * in a thread of its own) and releases it twice at process exit: its C++ static destructor
+ * runs, then its destructor function finalizePythonInterpreter assigns nullptr to the
+ * destroyed object, a use-after-free that aborts hosts at exit ("free(): corrupted unsorted
+ * chunks"). The interpreter is never that helper's (ensure_python brought it up before), so
+ * the helper is released right after each instantiation, leaving nothing to release at exit.
+ * Instantiations are serialised: the helper is not guarded against concurrent release. */
+static pthread_mutex_t instantiation = PTHREAD_MUTEX_INITIALIZER;
+
+static fmi2Component inner_instantiate(Shim *s, fmi2String instanceName, fmi2Type fmuType,
+                                       fmi2String fmuGUID, fmi2String fmuResourceLocation,
+                                       fmi2Boolean visible) {
+    pthread_mutex_lock(&instantiation);
+    fmi2Component inner = s->fn.Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation,
+                                            &s->wrapped, visible, fmi2True);
+    if (s->finalize_py_state) s->finalize_py_state();
+    pthread_mutex_unlock(&instantiation);
+    return inner;
+}
+
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 const char *fmi2GetVersion(void) { return fmi2Version; }
 
@@ -163,13 +202,15 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                               fmi2String fmuResourceLocation,
                               const fmi2CallbackFunctions *functions, fmi2Boolean visible,
                               fmi2Boolean loggingOn) {
+    char resources[4096], problem[4096];
     Shim *s = (Shim *)calloc(1, sizeof(Shim));
     if (s == NULL) return NULL;
-    const char *problem = load_inner(&s->fn, fmuResourceLocation);
-    if (problem) {
+    const char *failure = resource_dir(fmuResourceLocation, resources, sizeof resources);
+    if (failure == NULL) failure = ensure_python(resources, problem, sizeof problem);
+    if (failure == NULL) failure = load_inner(s, resources, problem, sizeof problem);
+    if (failure) {
         if (functions && functions->logger)
-            functions->logger(functions->componentEnvironment, instanceName, fmi2Fatal,
-                              "logStatusFatal", "cannot load the pythonfmu library: %s", problem);
+            log_text(functions, instanceName, fmi2Fatal, "logStatusFatal", failure);
         free(s);
         return NULL;
     }
@@ -178,8 +219,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     s->wrapped.logger = shim_logger;
     s->wrapped.componentEnvironment = s;
     s->logging_on = loggingOn == fmi2True;
-    s->inner = s->fn.Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation,
-                                 &s->wrapped, visible, fmi2True);
+    s->inner = inner_instantiate(s, instanceName, fmuType, fmuGUID, fmuResourceLocation,
+                                 visible);
     if (s->inner == NULL) {
         free(s);
         return NULL;
@@ -286,9 +327,10 @@ fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind kind, fmi2Rea
 
 static fmi2Status unsupported(fmi2Component c, const char *what) {
     Shim *s = (Shim *)c;
+    char message[256];
+    snprintf(message, sizeof message, "%s is not supported by this FMU", what);
     if (s && s->environment.logger)
-        s->environment.logger(s->environment.componentEnvironment, "", fmi2Error,
-                              "logStatusError", "%s is not supported by this FMU", what);
+        log_text(&s->environment, "", fmi2Error, "logStatusError", message);
     return fmi2Error;
 }
 

@@ -27,11 +27,11 @@ def test_rebuild_is_skipped_when_sources_are_unchanged_and_done_when_they_change
     build.build_all(tmp_path, log=lines.append)
     assert sum(line.startswith("built") for line in lines) == 3
     digest = build.content_hash()
-    for p in paths.values():
+    for name, p in paths.items():
         assert build.built_hash(p) == digest
         with zipfile.ZipFile(p) as zf:
             names = zf.namelist()
-        assert f"resources/quadcosim_fmu_{digest}/models/plant.py" in names
+        assert f"resources/{build.bundle_package(name, digest)}/models/plant.py" in names
         assert not any(n.startswith("binaries/win64") for n in names)
 
 

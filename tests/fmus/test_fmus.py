@@ -49,8 +49,33 @@ def test_model_description_is_complete(fmus):
     assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
     assert all(u.dependencies == [] for u in md.outputs)
     mpc = read_model_description(str(fmus["ESSPCController"]))
-    assert float(mpc.defaultExperiment.stepSize) == ESSPCParameters().sample_time
     assert {v.variability for v in mpc.modelVariables if v.causality == "output"} == {"discrete"}
+
+
+def test_default_experiment_is_the_base_step_and_controllers_declare_their_sample_period(fmus):
+    """A standard single-rate master steps everything at the DefaultExperiment step: the base
+    step for all three FMUs; the controllers name their sample-period parameter in the
+    vendor annotation, in schema order, and fmpy validate still finds no problem."""
+    import zipfile
+
+    from fmpy import read_model_description
+
+    from quadcosim.fmus.base import sample_period_parameter
+
+    for name, period in (("QuadrotorPlant", None), ("ESSPCController", "sample_time"),
+                         ("HinfAttitudeController", "sample_time")):
+        assert read_model_description(str(fmus[name])).defaultExperiment.stepSize == "0.001"
+        xml = zipfile.ZipFile(fmus[name]).read("modelDescription.xml")
+        assert sample_period_parameter(xml) == period
+        text = xml.decode()
+        if period:
+            assert ('<VendorAnnotations>\n\t\t<Tool name="quadcosim">\n\t\t\t'
+                    '<SampledData periodParameter="sample_time"/>') in text
+            assert text.index("<DefaultExperiment") < text.index("<VendorAnnotations>") \
+                < text.index("<ModelVariables>")
+        else:
+            assert "VendorAnnotations" not in text
+        assert validate_fmu(str(fmus[name])) == []
 
 
 def helix_inputs(times):
@@ -309,10 +334,11 @@ def test_fmu_runs_the_code_it_carries_not_the_hosts(Instance, fmus, monkeypatch)
     inst.fmu.setReal([inst.vr["U1"]], [0.74 * 9.81])
     inst.fmu.doStep(0.0, 1e-3)
     assert inst.errors() == []
-    from quadcosim.fmus.build import content_hash
+    from quadcosim.fmus.build import bundle_package, content_hash
 
-    bundled = sys.modules[f"quadcosim_fmu_{content_hash()}.models.plant"]
-    assert bundled.__file__.endswith(f"resources/quadcosim_fmu_{content_hash()}/models/plant.py")
+    package = bundle_package("QuadrotorPlant", content_hash())
+    bundled = sys.modules[f"{package}.models.plant"]
+    assert bundled.__file__.endswith(f"resources/{package}/models/plant.py")
     assert bundled.QuadrotorPlant is not host_plant.QuadrotorPlant
     inst.free()
 
