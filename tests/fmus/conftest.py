@@ -1,7 +1,16 @@
-"""Shared fixtures: the three FMUs built once per test session, and a small FMPy loader."""
+"""Shared fixtures: the three FMUs built once per test session, a small FMPy loader, and what
+the host tests share (a clean environment, the minimal C host, extracted FMUs)."""
 
 from __future__ import annotations
 
+import os
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import fmpy
 import pytest
 from fmpy import calloc as _calloc
 from fmpy import extract, read_model_description
@@ -76,3 +85,60 @@ class Instance:
 @pytest.fixture(name="Instance")
 def instance_class():
     return Instance
+
+
+STATE = ["x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "dphi", "dtheta", "dpsi"]
+FMU_NAMES = ["QuadrotorPlant", "ESSPCController", "HinfAttitudeController"]
+HOSTRUN = Path(__file__).resolve().parent / "hostrun.py"
+
+
+def clean_environment(home: Path, **extra: str) -> dict[str, str]:
+    """What a user's shell without any Python set-up has: no LD_PRELOAD, PYTHONHOME,
+    PYTHONPATH or VIRTUAL_ENV, and no virtual environment on PATH."""
+    return {"PATH": "/usr/local/bin:/usr/bin:/bin", "HOME": str(home), "LANG": "C.UTF-8",
+            **extra}
+
+
+@pytest.fixture(name="clean_environment", scope="session")
+def clean_environment_fixture():
+    return clean_environment
+
+
+def extract_to(fmu: Path, folder: Path) -> Path:
+    """``fmu`` unzipped into ``folder`` (created)."""
+    with zipfile.ZipFile(fmu) as zf:
+        zf.extractall(folder)
+    return folder
+
+
+@pytest.fixture(scope="session")
+def minimal_host(tmp_path_factory) -> Path:
+    """fmus/host/minimal_host.c compiled (a test that cannot compile it fails)."""
+    compiler = shutil.which("cc") or shutil.which("gcc")
+    assert compiler, "the host tests need a C compiler (cc or gcc)"
+    host = tmp_path_factory.mktemp("host") / "minimal_host"
+    source = Path(__file__).resolve().parents[2] / "fmus" / "host" / "minimal_host.c"
+    subprocess.run([compiler, "-O2", "-Wall", "-Werror",
+                    f"-I{Path(fmpy.__file__).parent / 'c-code'}", "-o", str(host), str(source),
+                    "-ldl", "-lm"], check=True)
+    return host
+
+
+@pytest.fixture(scope="session")
+def extracted(fmus, tmp_path_factory) -> dict[str, Path]:
+    """The three FMUs unzipped, one folder each."""
+    root = tmp_path_factory.mktemp("extracted")
+    return {name: extract_to(path, root / name) for name, path in fmus.items()}
+
+
+def start_hostrun(args: list[str], tmp: Path) -> subprocess.Popen:
+    """Start ``hostrun.py`` in a subprocess with a private TMPDIR (the hosts extract there)."""
+    tmp.mkdir(parents=True, exist_ok=True)
+    env = {**os.environ, "TMPDIR": str(tmp)}
+    return subprocess.Popen([sys.executable, str(HOSTRUN), *map(str, args)], env=env,
+                            text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+
+
+@pytest.fixture(name="start_hostrun", scope="session")
+def start_hostrun_fixture():
+    return start_hostrun

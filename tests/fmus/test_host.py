@@ -1,79 +1,154 @@
-"""The documented recipe for a non-Python FMI host (docs/fmus.md), and the generated docs."""
+"""Hosts without Python: the minimal C master (fmus/host/minimal_host.c) in a clean
+environment, the FMU binary bringing up the recorded Python, its override and its failures;
+the generated docs."""
 
 from __future__ import annotations
 
-import os
-import re
 import shutil
-import site
 import subprocess
 import sys
-import sysconfig
 import zipfile
 from pathlib import Path
 
-import fmpy
+import numpy as np
 import pytest
 
-from quadcosim.fmus import docs
+from quadcosim.fmus import build, docs
+from quadcosim.models.closed_loop import ClosedLoopConfig, simulate
+from quadcosim.models.parameters import paper_disturbances
 
-ROOT = Path(__file__).resolve().parents[2]
+STATE = ["x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "dphi", "dtheta", "dpsi"]
 
 
-@pytest.mark.skipif(shutil.which("cc") is None, reason="needs a C compiler")
-def test_plant_fmu_runs_in_a_minimal_c_host(fmus, tmp_path):
-    host = tmp_path / "minimal_host"
-    subprocess.run(["cc", "-O2", f"-I{Path(fmpy.__file__).parent / 'c-code'}", "-o", str(host),
-                    str(ROOT / "fmus/host/minimal_host.c"), "-ldl"], check=True)
-    unzipped = tmp_path / "plant"
-    with zipfile.ZipFile(fmus["QuadrotorPlant"]) as zf:
-        zf.extractall(unzipped)
-    guid = re.search(r'guid="([^"]+)"', (unzipped / "modelDescription.xml").read_text())[1]
-    libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("LDLIBRARY")
-    # only what docs/fmus.md says: libpython, PYTHONHOME, a site-packages with numpy
-    env = {"PATH": os.environ.get("PATH", ""), "LD_PRELOAD": str(libpython),
-           "PYTHONHOME": sys.base_prefix, "PYTHONPATH": site.getsitepackages()[0]}
-    done = subprocess.run([str(host), str(unzipped), "QuadrotorPlant", guid, "0.001", "1000",
-                           "0", "7.2594", "12"], env=env, capture_output=True, text=True,
-                          timeout=120)
+def run(host, args, env, timeout=120):
+    return subprocess.run([str(host), *map(str, args)], env=env, capture_output=True, text=True,
+                          timeout=timeout)
+
+
+@pytest.mark.parametrize("name,inputs,output,expected", [
+    # hover thrust m g: z stays at z0 = 0.5 m
+    ("QuadrotorPlant", ["U1=7.2594"], "z", 0.5),
+    # kd = sqrt(w2^2 + 2 w1 w3) / w1 of eq. 41
+    ("HinfAttitudeController", [], "kd", (0.5**2 + 2 * 0.05 * 5.0) ** 0.5 / 0.05),
+    # N2_z * sample_time
+    ("ESSPCController", [], "prediction_time_z", 0.6),
+])
+def test_each_fmu_runs_in_the_minimal_c_host_without_any_python_setup(
+        minimal_host, extracted, clean_environment, tmp_path, name, inputs, output, expected):
+    done = run(minimal_host, ["fmu", extracted[name], 0.001, 1000, *inputs, output],
+               clean_environment(tmp_path))
     assert done.returncode == 0, done.stderr
-    lines = done.stdout.split("\n")
-    t, z = map(float, lines[999].split())
+    t, value = map(float, done.stdout.splitlines()[-1].split())
     assert t == pytest.approx(1.0)
-    assert z == pytest.approx(0.5 + 0.5 * (7.2594 / 0.74 - 9.81) * 1.0, abs=1e-9)
+    assert value == pytest.approx(expected, abs=1e-12)
 
 
-def test_docs_interface_tables_are_current(fmus):
-    text = docs.DOC.read_text()
-    assert docs.render(text, fmus) == text, "run: python -m quadcosim.fmus.docs"
+def test_the_c_master_runs_the_paper_loop_of_the_three_fmus_exactly(
+        minimal_host, extracted, clean_environment, tmp_path):
+    """A plain C master stepping all three FMUs at 1 ms (Gauss-Seidel E-SSPC -> H-infinity ->
+    plant, the E-SSPC sampling itself every 0.2 s) with the paper's disturbance steps, in a
+    process without Python and without any environment set-up, equals the in-process loop
+    quadcosim.models.closed_loop to the last bit over the 40 s."""
+    done = run(minimal_host, ["loop", extracted["QuadrotorPlant"], extracted["ESSPCController"],
+                              extracted["HinfAttitudeController"], 40,
+                              *(f"{d.time}:{d.channel}={d.value}" for d in paper_disturbances())],
+               clean_environment(tmp_path), timeout=300)
+    assert done.returncode == 0, done.stderr
+    got = np.loadtxt(done.stdout.splitlines())
+    ref = simulate(ClosedLoopConfig(stop_time=40.0, disturbances=paper_disturbances()))
+    expected = np.column_stack([ref.time] + [ref[f"plant.{s}"] for s in STATE])
+    assert got.shape == expected.shape == (40001, 13)
+    assert np.abs(got - expected).max() == 0.0
 
 
-def test_binary_handed_back_by_the_loader_after_its_folder_was_deleted(fmus, tmp_path):
-    """The dynamic loader identifies a library by device and inode: a host that deletes an
-    extracted FMU and extracts it again can be handed the old, still loaded copy of the FMU
-    binary, whose file name points into the deleted folder. The shim must find pythonfmu's
-    library from the resource location of the instantiation, not from its own file name."""
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
+def copy_with_record(source, target, record: str):
+    """The extracted FMU ``source`` copied to ``target`` with another Python record."""
+    shutil.copytree(source, target)
+    (target / "resources" / "quadcosim_python.txt").write_text(record)
+    return target
 
-    path = fmus["QuadrotorPlant"]
-    md = read_model_description(str(path))
-    binary = Path("binaries/linux64/QuadrotorPlant.so")
-    first_dir = Path(extract(str(path), unzipdir=str(tmp_path / "first")))
-    # loaded but never instantiated (a master that stopped at a scenario error), kept loaded
-    FMU2Slave(guid=md.guid, unzipDirectory=str(first_dir), modelIdentifier="QuadrotorPlant",
-              instanceName="first")
-    second_dir = tmp_path / "second"
-    shutil.copytree(first_dir, second_dir)
-    (second_dir / binary).unlink()
-    os.link(first_dir / binary, second_dir / binary)  # same inode: the loaded copy is reused
-    shutil.rmtree(first_dir)
-    second = FMU2Slave(guid=md.guid, unzipDirectory=str(second_dir),
-                       modelIdentifier="QuadrotorPlant", instanceName="second")
-    second.instantiate()
-    second.setupExperiment(startTime=0.0)
-    second.enterInitializationMode()
-    second.exitInitializationMode()
-    second.doStep(0.0, 1e-3)
-    assert second.getReal([md.modelVariables[12].valueReference]) == [0.5 - 0.5 * 9.81e-6]
-    second.fmi2FreeInstance(second.component)
+
+def fatal_message(done) -> str:
+    assert done.returncode == 1 and "instantiation failed" in done.stderr, done.stderr
+    fatal = [line for line in done.stderr.splitlines() if "status 4 logStatusFatal" in line]
+    assert len(fatal) == 1, done.stderr
+    return fatal[0]
+
+
+def test_a_missing_libpython_is_one_fatal_message_naming_what_was_looked_for(
+        minimal_host, extracted, clean_environment, tmp_path):
+    record = (extracted["QuadrotorPlant"] / "resources" / "quadcosim_python.txt").read_text()
+    moved = record.replace("library=", "library=/nonexistent")
+    broken = copy_with_record(extracted["QuadrotorPlant"], tmp_path / "plant", moved)
+    message = fatal_message(run(minimal_host, ["fmu", broken, 0.001, 1, "z"],
+                                clean_environment(tmp_path)))
+    library = next(line[8:] for line in record.splitlines() if line.startswith("library="))
+    assert f"its libpython /nonexistent{library} (from {broken}/resources/quadcosim_python.txt " \
+           "(recorded at build time)) cannot be loaded" in message
+
+
+def test_a_missing_record_names_it_and_the_override_variable(
+        minimal_host, extracted, clean_environment, tmp_path):
+    broken = shutil.copytree(extracted["QuadrotorPlant"], tmp_path / "plant")
+    (broken / "resources" / "quadcosim_python.txt").unlink()
+    message = fatal_message(run(minimal_host, ["fmu", broken, 0.001, 1, "z"],
+                                clean_environment(tmp_path)))
+    assert f"the record of the build's Python {broken}/resources/quadcosim_python.txt cannot be " \
+           "read: No such file or directory (or set QUADCOSIM_FMU_PYTHON to a python3.11 " \
+           "executable)" in message
+
+
+def test_the_override_variable_names_the_python_to_bring_up(
+        minimal_host, extracted, clean_environment, tmp_path):
+    """QUADCOSIM_FMU_PYTHON wins over the record (here a record that points nowhere): the FMU
+    asks that python for its libpython, prefix and sys.path and runs."""
+    broken = copy_with_record(extracted["QuadrotorPlant"], tmp_path / "plant", "version=3.11\n")
+    env = clean_environment(tmp_path, QUADCOSIM_FMU_PYTHON=sys.executable)
+    done = run(minimal_host, ["fmu", broken, 0.001, 10, "U1=7.2594", "z"], env)
+    assert done.returncode == 0, done.stderr
+    assert float(done.stdout.split()[-1]) == pytest.approx(0.5, abs=1e-12)
+
+
+def test_an_override_that_cannot_run_or_has_another_version_is_a_fatal_message(
+        minimal_host, extracted, clean_environment, tmp_path):
+    plant = extracted["QuadrotorPlant"]
+    env = clean_environment(tmp_path, QUADCOSIM_FMU_PYTHON="/nonexistent/python3")
+    message = fatal_message(run(minimal_host, ["fmu", plant, 0.001, 1, "z"], env))
+    assert "there is no Python in this process, and QUADCOSIM_FMU_PYTHON=/nonexistent/python3 " \
+           "cannot be used: cannot run it: No such file or directory" in message
+    # an executable that describes itself as another Python version (as python3.12 would)
+    other = tmp_path / "python3.12"
+    other.write_text("#!/bin/sh\nprintf 'version=3.12\\nlibrary=\\nexecutable=%s\\n"
+                     "base_executable=x\\nprefix=x\\nexec_prefix=x\\nbase_prefix=x\\n"
+                     f"base_exec_prefix=x\\n' {other}\n")
+    other.chmod(0o755)
+    env = clean_environment(tmp_path, QUADCOSIM_FMU_PYTHON=str(other))
+    message = fatal_message(run(minimal_host, ["fmu", plant, 0.001, 1, "z"], env))
+    assert f"QUADCOSIM_FMU_PYTHON={other} describes Python 3.12, but this FMU's binary was " \
+           "compiled for Python 3.11 (set QUADCOSIM_FMU_PYTHON to a python3.11 executable)" \
+           in message
+
+
+def test_the_recorded_python_is_the_build_interpreter(fmus):
+    """The record names the build's own interpreter (the virtual environment), its shared
+    libpython and its module search path (where numpy is)."""
+    import numpy
+
+    record = zipfile.ZipFile(fmus["QuadrotorPlant"]).read(build.PYTHON_RECORD).decode()
+    facts = {}
+    for line in record.splitlines():
+        key, _, value = line.partition("=")
+        facts.setdefault(key, []).append(value)
+    assert facts["executable"] == [sys.executable]
+    assert facts["prefix"] == [sys.prefix] and facts["base_prefix"] == [sys.base_prefix]
+    assert facts["version"] == [f"{sys.version_info[0]}.{sys.version_info[1]}"]
+    version = facts["version"][0]
+    library = Path(facts["library"][0])
+    assert library.is_file() and library.name.startswith(f"libpython{version}.so")
+    assert str(Path(numpy.__file__).parents[1]) in facts["path"]
+
+
+def test_docs_generated_blocks_are_current(fmus):
+    for doc in (docs.DOC, docs.HOSTS_DOC):
+        text = doc.read_text()
+        assert docs.render(text, fmus) == text, "run: python -m quadcosim.fmus.docs"
