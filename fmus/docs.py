@@ -31,16 +31,17 @@ _BLOCK = re.compile(r"(<!-- BEGIN GENERATED (\w+) -->\n).*?(<!-- END GENERATED \
 HOST_REQUIREMENTS = (
     "**Platform**: Linux x86-64 (`binaries/linux64/`); no other platform is built.",
     "**Python**: the FMU runs Python code (pythonfmu). A host that runs Python itself (FMPy, "
-    "libcosimpy, ecospy, a Python tool) lends it its interpreter, which must be the Python "
-    "version the FMU was built with, with numpy installed.",
+    "libcosimpy, ecospy, a Python tool) lends it its interpreter, which needs Python 3.11 or "
+    "later with numpy installed (tested with the build's).",
     "**Hosts without Python** (C/C++/Java masters, `ecos simulate`, commercial tools): the FMU "
     "binary brings up the Python it was built with (libpython, prefix and module search path "
     "recorded in `resources/quadcosim_python.txt`), so it runs unmodified on the build "
     "machine: no `LD_PRELOAD`, `PYTHONHOME` or `PYTHONPATH`.",
     "**Another machine**: the recorded interpreter must exist there, or "
     "`QUADCOSIM_FMU_PYTHON` must name a python executable of the same version with a shared "
-    "libpython (Debian's `libpython3.X`, pyenv and python.org builds have one) and numpy "
-    "installed (`pip install numpy`); the FMU asks that executable for its libpython, prefix "
+    "libpython (Debian's python3 with its `libpython3.X` package has one; a Python built from "
+    "source needs `--enable-shared`) and numpy installed (`pip install numpy`); the FMU asks "
+    "that executable for its libpython, prefix "
     "and `sys.path`. `daqp` is needed only for the E-SSPC's `constrained = true`. quadcosim "
     "itself is not needed: the FMU carries its code.",
     "**Failure**: if no usable Python is found, `fmi2Instantiate` returns NULL and logs one "
