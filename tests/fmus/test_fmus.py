@@ -343,6 +343,25 @@ def test_fmu_runs_the_code_it_carries_not_the_hosts(Instance, fmus, monkeypatch)
     inst.free()
 
 
+def test_the_first_instantiation_imports_the_whole_bundle(Instance, fmus):
+    """Nothing of an FMU's package is left to import from its folder after the first
+    instantiation (a host may delete the folder): every module file the FMU carries is
+    imported, from that FMU's own package."""
+    import zipfile
+
+    from quadcosim.fmus.build import bundle_package, content_hash
+
+    package = bundle_package("HinfAttitudeController", content_hash())
+    with zipfile.ZipFile(fmus["HinfAttitudeController"]) as zf:
+        carried = {name[len("resources/"):-len(".py")].replace("/", ".").removesuffix(
+            ".__init__") for name in zf.namelist()
+            if name.startswith(f"resources/{package}/") and name.endswith(".py")}
+    inst = Instance(fmus["HinfAttitudeController"]).init()
+    assert len(carried) > 10 and carried <= set(sys.modules)
+    assert f"{package}.models.closed_loop" in carried  # imported by no adapter
+    inst.free()
+
+
 def test_cosimulated_loop_of_the_three_fmus_equals_the_in_process_loop(Instance, fmus):
     """Gauss-Seidel mpc -> hinf -> plant at 1 ms, MPC at T: the FMUs add nothing (5 s)."""
     plant = Instance(fmus["QuadrotorPlant"], "plant").init()
