@@ -129,6 +129,21 @@ def test_an_override_that_cannot_run_or_has_another_version_is_a_fatal_message(
            in message
 
 
+def test_a_preloaded_but_uninitialised_libpython_is_brought_up_the_same_way(
+        minimal_host, extracted, clean_environment, tmp_path):
+    """The old recipe (LD_PRELOAD of libpython) still works: the FMU initialises that library
+    with the recorded prefixes and module search path; PYTHONHOME and PYTHONPATH, here
+    pointing nowhere, are not read."""
+    record = (extracted["QuadrotorPlant"] / "resources" / "quadcosim_python.txt").read_text()
+    library = next(line[8:] for line in record.splitlines() if line.startswith("library="))
+    env = clean_environment(tmp_path, LD_PRELOAD=library, PYTHONHOME="/nonexistent",
+                            PYTHONPATH="/nonexistent")
+    done = run(minimal_host, ["fmu", extracted["QuadrotorPlant"], 0.001, 10, "U1=7.2594", "z"],
+               env)
+    assert done.returncode == 0, done.stderr
+    assert float(done.stdout.split()[-1]) == pytest.approx(0.5, abs=1e-12)
+
+
 def test_the_recorded_python_is_the_build_interpreter(fmus):
     """The record names the build's own interpreter (the virtual environment), its shared
     libpython and its module search path (where numpy is)."""
