@@ -26,6 +26,10 @@ NS = {
 MULTIRATE_ANNOTATION = "org.quadcosim.multirate"
 SCENARIO_ANNOTATION = "org.quadcosim.scenario"
 KNOWN_ANNOTATIONS = (MULTIRATE_ANNOTATION, SCENARIO_ANNOTATION)
+# The Open Simulation Platform's SSP annotations (libcosim's ssp_parser.cpp, ecos' ssp.cpp):
+# written for those hosts; the multi-rate annotation carries the same steps for quadcosim.
+OSP_ANNOTATION = "com.opensimulationplatform"
+OSP_NAMESPACE = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 FMU_MIME_TYPE = "application/x-fmu-sharedlibrary"
 SSV_MIME_TYPE = "application/x-ssp-parameter-set"
 SCHEMA_FILES = {"ssd": "SystemStructureDescription.xsd",

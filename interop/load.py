@@ -37,6 +37,7 @@ from .common import (
     KNOWN_ANNOTATIONS,
     MULTIRATE_ANNOTATION,
     NS,
+    OSP_ANNOTATION,
     SCENARIO_ANNOTATION,
     SSD_NAME,
     SSV_MIME_TYPE,
@@ -237,6 +238,8 @@ def _annotations(archive: _Archive, root) -> dict[str, object]:
     for annotation in root.iter(q("ssc", "Annotation")):
         kind = annotation.get("type")
         content = next(iter(annotation), None)
+        if kind == OSP_ANNOTATION:  # step hints for libcosim and ecos, also in MultiRate
+            continue
         if kind in KNOWN_ANNOTATIONS and content is not None and \
                 content.get("version") == "1" and content.tag in (q("qc", "MultiRate"),
                                                                   q("qc", "Scenario")):

@@ -189,7 +189,8 @@ def test_unknown_annotation_is_a_warning(exported, tmp_path):
 
 
 def test_archive_without_quadcosim_annotations_still_loads(exported, tmp_path):
-    """A plain SSP (another tool's): steps from the FMUs' sample_time, no events."""
+    """A plain SSP (another tool's): steps and sampled-data from the FMUs' SampledData
+    annotation, no events."""
     from quadcosim.interop import SSPWarning, scenario_from_ssp
 
     def strip(name, data):
@@ -206,7 +207,8 @@ def test_archive_without_quadcosim_annotations_still_loads(exported, tmp_path):
     assert scenario.events == () and scenario.base_step == 0.001
     assert {n: i.step for n, i in scenario.instances.items()} == \
         {"plant": 0.001, "mpc": 0.2, "hinf": 0.001}
-    assert not any(i.sampled_data for i in scenario.instances.values())
+    assert {n: i.sampled_data for n, i in scenario.instances.items()} == \
+        {"plant": False, "mpc": True, "hinf": True}
 
 
 # --------------------------------------------------------------------------- FMPy's SSP master
