@@ -405,8 +405,12 @@ class QuadcosimSlave(Fmi2Slave):
         for i, sv in enumerate(root.find("ModelVariables"), start=1):
             var = by_name[sv.get("name")]
             index[var.name] = i
+            real = sv.find("Real")
+            if real is not None and real.get("start") is not None:
+                # pythonfmu writes %.16g, which does not always read back as the same float
+                # (0.0084 -> 0.008399999999999999): the shortest exact form does
+                real.set("start", repr(float(var.start)))
             if var.unit:
-                real = sv.find("Real")
                 real.set("declaredType", DECLARED_TYPES[var.unit][0])
                 real.set("unit", var.unit)
         structure = root.find("ModelStructure")

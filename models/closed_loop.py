@@ -174,13 +174,5 @@ def simulate(config: ClosedLoopConfig = ClosedLoopConfig()) -> ClosedLoopResult:
     return ClosedLoopResult(data[:, 0], {name: data[:, i + 1] for i, name in enumerate(names)})
 
 
-def paper_variants() -> dict[str, ClosedLoopConfig]:
-    """The paper's scenario with the plant's inertia at nominal, +20 % and −20 %."""
-    base = ClosedLoopConfig()
-    return {label: ClosedLoopConfig(plant=base.plant.with_inertia_scale(scale))
-            for label, scale in (("nominal", 1.0), ("inertia +20%", 1.2),
-                                 ("inertia -20%", 0.8))}
-
-
 __all__ = ["ClosedLoopConfig", "ClosedLoopResult", "HINF_OUTPUTS", "MPC_OUTPUTS", "WIND_OUTPUTS",
-           "paper_variants", "simulate", "steps_per_sample"]
+           "simulate", "steps_per_sample"]

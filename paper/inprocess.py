@@ -1,7 +1,11 @@
-"""``quadcosim inprocess``: the paper's scenario in-process (no FMI), nominal and ±20 % inertia.
+"""``quadcosim inprocess [SCENARIO …]``: the scenarios' models stepped in-process (no FMI).
 
-This is the reference the co-simulation is checked against; it prints the tracking table
-and can write the metrics as JSON.
+This is the reference the co-simulation is checked against. A scenario file is read as
+``quadcosim run`` reads it (:func:`~.project.load`), and :func:`closed_loop_config` turns the
+parameters of its instances into the in-process loop's :class:`ClosedLoopConfig` through the
+very functions the FMUs use (each adapter's ``build_model(values)``), so a scenario means the
+same thing in both. Default: the paper's scenario and its ±20 % inertia variants
+(``scenarios/paper*.toml``). Prints the tracking table and can write the metrics as JSON.
 """
 
 from __future__ import annotations
@@ -11,34 +15,145 @@ import sys
 import time
 from pathlib import Path
 
+DEFAULT_SCENARIOS = ("paper.toml", "paper-inertia-plus20.toml", "paper-inertia-minus20.toml")
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scenarios", nargs="*", type=Path, metavar="SCENARIO",
+                        help="scenario files (default: scenarios/paper.toml and its ±20 %% "
+                             "inertia variants)")
     parser.add_argument("--json", type=Path, metavar="FILE",
                         help="also write the metrics of every case to FILE")
 
 
+def _instance_of(scenario, fmu_name: str) -> str | None:
+    """The one instance of a project FMU (None if there is none)."""
+    names = [n for n, inst in scenario.instances.items() if inst.fmu.model_name == fmu_name]
+    return names[0] if len(names) == 1 else None
+
+
+def closed_loop_config(scenario):
+    """The in-process loop of a scenario of the paper's structure.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Instances of the project's plant, E-SSPC and H∞ FMUs (and optionally the wind FMU)
+        in the roles its ``[metrics]`` table names, connected as the paper's scenario is,
+        stepped by Gauss–Seidel; events may only ``set`` the plant's disturbance inputs and
+        rotor efficiencies.
+
+    Returns
+    -------
+    ClosedLoopConfig
+        The same models, with the instances' parameters (scenario values over the FMUs' start
+        values), built by the FMU adapters' ``build_model``.
+
+    Raises
+    ------
+    UserError
+        A scenario the in-process loop cannot represent, saying what.
+    """
+    from quadcosim.errors import UserError
+    from quadcosim.fmus import esspc_fmu, hinf_fmu, plant_fmu, wind_fmu
+    from quadcosim.models.closed_loop import ClosedLoopConfig
+    from quadcosim.models.parameters import (
+        DISTURBANCE_CHANNELS,
+        ROTOR_EFFICIENCY_CHANNELS,
+        DisturbanceStep,
+        InitialState,
+    )
+
+    from .metrics import roles
+
+    r = roles(scenario)
+    where = f"{scenario.origin}: in-process"
+    expected = {r.plant: "QuadrotorPlant", r.mpc: "ESSPCController",
+                r.hinf: "HinfAttitudeController"}
+    for name, model in expected.items():
+        inst = scenario.instances.get(name)
+        if inst is None or inst.fmu.model_name != model:
+            raise UserError(f"{where}: instance {name!r} must be the project's {model} FMU")
+    wind_name = _instance_of(scenario, "WindDisturbance")
+    if set(scenario.instances) - set(expected) - {wind_name}:
+        raise UserError(f"{where}: only the plant, the E-SSPC, the H∞ controller and a wind "
+                        f"instance can run in-process (instances: "
+                        f"{', '.join(scenario.instances)})")
+    if scenario.algorithm != "gauss-seidel" or scenario.start_time != 0.0:
+        raise UserError(f"{where}: the in-process loop is Gauss–Seidel from t = 0")
+
+    def values(name: str) -> dict:
+        inst = scenario.instances[name]
+        return {v: inst.value(v) for v in inst.variables}
+
+    plant = plant_fmu.build_model(values(r.plant))
+    mpc = esspc_fmu.build_model(values(r.mpc))
+    hinf = hinf_fmu.build_model(values(r.hinf))
+    if hinf.step != scenario.base_step or scenario.instances[r.plant].step != hinf.step:
+        raise UserError(f"{where}: the H∞ sample time and the plant's step must be the base "
+                        f"step {scenario.base_step} s")
+    if plant.mixer is not None and plant.mixer.efficiency != (1.0, 1.0, 1.0, 1.0):
+        raise UserError(f"{where}: rotor efficiencies below 1 from the start are not "
+                        f"represented; set them with events")
+    disturbances = []
+    for event in scenario.events:
+        instance, channel = event.variable
+        if event.action != "set" or instance != r.plant or channel not in \
+                DISTURBANCE_CHANNELS + ROTOR_EFFICIENCY_CHANNELS:
+            raise UserError(f"{where}: {event.label}: only 'set' events on the plant's "
+                            f"disturbance inputs and rotor efficiencies run in-process")
+        disturbances.append(DisturbanceStep(event.time, channel, event.value))
+    for channel in DISTURBANCE_CHANNELS:
+        start = scenario.instances[r.plant].value(channel)
+        if start:
+            disturbances.insert(0, DisturbanceStep(0.0, channel, float(start)))
+    wind = wind_fmu.build_model(values(wind_name)).params if wind_name else None
+    return ClosedLoopConfig(
+        plant=plant.params, initial_state=InitialState(*plant.state), esspc=mpc.params,
+        hinf=hinf.params, trajectory=mpc.trajectory, disturbances=tuple(disturbances),
+        step=scenario.base_step, plant_internal_step=plant.internal_step,
+        stop_time=scenario.stop_time,
+        rotor_limits=plant.mixer.limits if plant.mixer is not None else None, wind=wind)
+
+
 def main(args: argparse.Namespace) -> int:
-    from quadcosim.fileio import check_output_file
+    from tqdm import tqdm
+
+    from quadcosim.fileio import check_output_file, write_json_atomic
+    from quadcosim.models.closed_loop import simulate
+    from quadcosim.models.metrics import tracking_metrics, tracking_table
+
+    from .metrics import disturbance_steps, roles
+    from .project import REPOSITORY, load
 
     if args.json:
         check_output_file(args.json, "--json")
-    from tqdm import tqdm
-
-    from quadcosim.models.closed_loop import paper_variants, simulate
-    from quadcosim.models.metrics import tracking_metrics, tracking_table
-
+    paths = args.scenarios or [REPOSITORY / "scenarios" / name for name in DEFAULT_SCENARIOS]
+    cases = {}
+    for path in paths:
+        scenario = load(path)
+        if scenario.name in cases:
+            raise_duplicate(scenario.name, path)
+        cases[scenario.name] = (scenario, closed_loop_config(scenario))
     metrics, wall = {}, {}
-    variants = paper_variants()
-    for label, config in tqdm(variants.items(), total=len(variants), desc="in-process runs",
-                              unit="run", delay=1.0, file=sys.stderr):
+    for name, (scenario, config) in tqdm(cases.items(), desc="in-process runs", unit="run",
+                                         delay=1.0, file=sys.stderr):
         start = time.perf_counter()
         result = simulate(config)
-        wall[label] = time.perf_counter() - start
-        metrics[label] = tracking_metrics(result.time, result.columns, config.trajectory,
-                                          config.disturbances)
+        wall[name] = time.perf_counter() - start
+        r = roles(scenario)
+        metrics[name] = tracking_metrics(result.time, result.columns, config.trajectory,
+                                         disturbance_steps(scenario, r.plant), window=r.window,
+                                         tolerance=r.tolerance)
     print(tracking_table(metrics))
-    print("\nwall time per 40 s run: " + ", ".join(f"{k} {v:.2f} s" for k, v in wall.items()))
+    print("\nwall time per run: " + ", ".join(f"{k} {v:.2f} s" for k, v in wall.items()))
     if args.json:
-        from quadcosim.fileio import write_json_atomic
         write_json_atomic(args.json, {"metrics": metrics, "wall_time_s": wall})
     return 0
+
+
+def raise_duplicate(name: str, path: Path) -> None:
+    """Two scenarios with one name would share a row of the table: bad input."""
+    from quadcosim.errors import UserError
+
+    raise UserError(f"{path}: a second scenario named {name!r} (names label the cases)")

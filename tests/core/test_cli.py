@@ -47,8 +47,8 @@ def test_argument_errors_are_one_line_exit_2(argv, fragment, capsys):
 def test_inprocess_prints_the_table_and_writes_json(tmp_path, capsys):
     assert main(["inprocess", "--json", str(tmp_path / "m.json")]) == 0
     out = capsys.readouterr().out
-    assert out.count("| inertia ") == 2 and "| nominal |" in out
+    assert "| paper |" in out and "| paper-inertia-plus20 |" in out
     data = json.loads((tmp_path / "m.json").read_text())
-    assert set(data["metrics"]) == {"nominal", "inertia +20%", "inertia -20%"}
+    assert set(data["metrics"]) == {"paper", "paper-inertia-plus20", "paper-inertia-minus20"}
     for m in data["metrics"].values():
         assert m["position"]["rmse_3d_m"] < 0.05

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quadcosim.models.closed_loop import ClosedLoopConfig, paper_variants, simulate
+from quadcosim.models.closed_loop import ClosedLoopConfig, simulate
 from quadcosim.models.metrics import tracking_metrics
 from quadcosim.models.parameters import (
     DisturbanceStep,
@@ -17,11 +17,21 @@ from quadcosim.models.parameters import (
 )
 from quadcosim.models.trajectories import FigureEight, Helix, Waypoints, circle
 
+#: The paper's loop with the plant's inertia scaled (the commands run the same cases from
+#: scenarios/paper*.toml: tests/orchestrator/test_paper.py checks they are these).
+INERTIA_SCALES = {"nominal": 1.0, "inertia +20%": 1.2, "inertia -20%": 0.8}
+
+
+def inertia_variant(label: str) -> ClosedLoopConfig:
+    return ClosedLoopConfig(plant=ClosedLoopConfig().plant.with_inertia_scale(
+        INERTIA_SCALES[label]))
+
 
 @pytest.fixture(scope="module")
 def paper_runs():
     runs = {}
-    for label, config in paper_variants().items():
+    for label in INERTIA_SCALES:
+        config = inertia_variant(label)
         result = simulate(config)
         runs[label] = (result, tracking_metrics(result.time, result.columns, config.trajectory,
                                                 config.disturbances))
@@ -53,7 +63,7 @@ def test_disturbances_really_act(paper_runs):
 
 def test_inertia_variants_use_the_nominal_controller(paper_runs):
     for label, scale in (("inertia +20%", 1.2), ("inertia -20%", 0.8)):
-        config = paper_variants()[label]
+        config = inertia_variant(label)
         assert config.plant.Ixx == pytest.approx(0.004 * scale)
         assert config.hinf.Ixx == 0.004
     a, b = paper_runs["nominal"][0], paper_runs["inertia +20%"][0]

@@ -1,7 +1,7 @@
 """The paper's scenario through the three project FMUs.
 
-- Gauss–Seidel (mpc -> hinf -> plant) equals the in-process closed loop to 1e-9, read back
-  from results.csv (which is written with exact float round-trip);
+- Gauss–Seidel (mpc -> hinf -> plant) equals the in-process closed loop of the same scenario
+  files bit for bit, read back from results.csv (written with exact float round-trip);
 - Jacobi differs by one communication step of delay, measured;
 - the tracking metrics from results.csv reproduce the in-process ones for nominal and ±20 %
   inertia, and the metrics the run computed while it went equal the batch computation on
@@ -11,15 +11,17 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
 import pytest
 
 from quadcosim.cli import main as quadcosim
-from quadcosim.models.closed_loop import paper_variants, simulate
+from quadcosim.models.closed_loop import simulate
 from quadcosim.models.metrics import tracking_metrics
 from quadcosim.orchestrator.tables import read_table
+from quadcosim.paper.inprocess import closed_loop_config
 from quadcosim.paper.project import load
 from quadcosim.paper.run import run
 
@@ -31,8 +33,11 @@ SCENARIOS = {"nominal": "paper.toml", "inertia +20%": "paper-inertia-plus20.toml
 
 
 @pytest.fixture(scope="module")
-def inprocess():
-    return {label: (config, simulate(config)) for label, config in paper_variants().items()}
+def inprocess(project_fmus):
+    """label → (config, in-process result) of the same scenario files (one definition)."""
+    configs = {label: closed_loop_config(load(REPO / "scenarios" / name))
+               for label, name in SCENARIOS.items()}
+    return {label: (config, simulate(config)) for label, config in configs.items()}
 
 
 @pytest.fixture(scope="module")
@@ -61,7 +66,7 @@ def test_gauss_seidel_equals_the_inprocess_loop(cosim, inprocess):
         errors = {name: float(np.max(np.abs(columns[name] - values)))
                   for name, values in reference.columns.items()}
         worst = max(errors, key=errors.get)
-        assert errors[worst] <= 1e-9, f"{label}: {worst} differs by {errors[worst]:.3g}"
+        assert errors[worst] == 0.0, f"{label}: {worst} differs by {errors[worst]:.3g}"
 
 
 def test_tracking_metrics_from_results_csv_reproduce_inprocess(cosim, inprocess):
@@ -160,3 +165,22 @@ def test_fault_injection_lost_rotor_and_stuck_sensor(project_fmus, tmp_path):
         np.testing.assert_array_equal(rotor[name][before], healthy[name][before])
     assert np.abs(rotor["plant.z"][1500:] - healthy["plant.z"][1500:]).max() > 1e-3
     assert np.abs(rotor["mpc.U1"][1200:] - healthy["mpc.U1"][1200:]).max() > 1e-3
+
+
+def test_the_paper_is_defined_once(project_fmus):
+    """scenarios/paper.toml, read through the FMUs' own parameter mapping, is the models'
+    default loop (ClosedLoopConfig(): the paper's values), and its ±20 % variants differ from
+    it only in the plant's inertia."""
+    from quadcosim.models.closed_loop import ClosedLoopConfig
+
+    paper = closed_loop_config(load(REPO / "scenarios" / "paper.toml"))
+    assert paper == ClosedLoopConfig()
+    for name, scale in (("paper-inertia-plus20.toml", 1.2), ("paper-inertia-minus20.toml", 0.8)):
+        variant = closed_loop_config(load(REPO / "scenarios" / name))
+        scaled = paper.plant.with_inertia_scale(scale)
+        for field in ("Ixx", "Iyy", "Izz"):
+            assert getattr(variant.plant, field) == pytest.approx(getattr(scaled, field),
+                                                                  rel=1e-15)
+        assert dataclasses.replace(variant.plant, Ixx=0.004, Iyy=0.004, Izz=0.0084) == \
+            paper.plant
+        assert dataclasses.replace(variant, plant=paper.plant) == paper
