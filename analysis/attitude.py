@@ -243,9 +243,28 @@ class AttitudeCase:
 
 
 def attitude_case(params: HinfParameters, label: str, inertia_scale: float = 1.0,
-                  gamma: float = DEFAULT_GAMMA, eta=(0.0, 0.0, 0.0)) -> AttitudeCase:
-    """Poles and norms at rest at attitude ``eta`` with the plant inertia scaled."""
-    inertia = tuple(inertia_scale * v for v in nominal_inertia(params))
+                  gamma: float = DEFAULT_GAMMA, eta=(0.0, 0.0, 0.0),
+                  plant_inertia=None) -> AttitudeCase:
+    """Poles and norms of the attitude loop at rest at attitude ``eta``.
+
+    Parameters
+    ----------
+    params : HinfParameters
+        The controller (weights, nominal inertia).
+    label : str
+        Name of the case.
+    inertia_scale : float
+        The plant's inertia as a multiple of the controller's nominal one (when
+        ``plant_inertia`` is not given).
+    gamma : float
+        Design attenuation level γ.
+    eta : 3 floats
+        Attitude of the linearisation (rad).
+    plant_inertia : 3 floats, optional
+        The plant's (Ixx, Iyy, Izz) (kg·m²).
+    """
+    inertia = tuple(plant_inertia) if plant_inertia is not None else \
+        tuple(inertia_scale * v for v in nominal_inertia(params))
     A, _ = closed_loop_matrices(params, eta, plant_inertia=inertia)
     hz, wz = hinf_norm(disturbance_to_z(params, gamma, eta, plant_inertia=inertia))
     he, _ = hinf_norm(torque_to_angle_error(params, eta, plant_inertia=inertia))

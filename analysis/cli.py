@@ -1,7 +1,10 @@
-"""``quadcosim report``: the linear stability report of a scenario (Markdown or HTML + JSON).
+"""``quadcosim report [SCENARIO …]``: the linear stability report of a scenario (Markdown or
+HTML + JSON).
 
-Only the built-in paper scenario is supported for now; scenario files are being defined by
-the orchestrator (``scenarios/*.toml``) and will be read here once their format is fixed.
+The first scenario file is analysed (its E-SSPC, H∞ controller and plant, read through the
+FMUs' own parameter mapping: quadcosim.paper.inprocess); the attitude loop's robustness cases
+are the plant inertias of the other files. Default: ``scenarios/paper.toml`` with its ±20 %
+inertia variants.
 """
 
 from __future__ import annotations
@@ -10,16 +13,14 @@ import argparse
 import math
 from pathlib import Path
 
-from quadcosim.errors import UserError
-
-BUILTIN_SCENARIOS = ("paper",)
 DEFAULT_OUT = Path("results/report")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("scenario", nargs="?", default="paper",
-                        help="built-in scenario name ('paper', the default) or a scenario "
-                             "file (not supported yet)")
+    parser.add_argument("scenarios", nargs="*", type=Path, metavar="SCENARIO",
+                        help="scenario file to analyse, then variant files whose plant inertia "
+                             "gives the attitude loop's robustness cases (default: "
+                             "scenarios/paper.toml and its ±20 %% inertia variants)")
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR",
                         help=f"output directory (default {DEFAULT_OUT}/)")
     parser.add_argument("--format", choices=("md", "html"), default="md",
@@ -39,19 +40,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def resolve_scenario(name: str) -> str:
-    """The built-in scenario named ``name``, or a UserError that says why not."""
-    if name in BUILTIN_SCENARIOS:
-        return name
-    path = Path(name)
-    if not path.exists():
-        raise UserError(f"{name}: no such scenario (built-in: {', '.join(BUILTIN_SCENARIOS)}; "
-                        "or give the path of an existing scenario file)")
-    raise UserError(f"{name}: scenario files are not supported by 'report' yet; use the "
-                    "built-in scenario 'paper'")
-
-
 def _operating_point(args, esspc):
+    from quadcosim.errors import UserError
+
     from .esspc_loops import OperatingPoint
 
     thrust = esspc.m * esspc.g if args.thrust is None else args.thrust
@@ -63,24 +54,45 @@ def _operating_point(args, esspc):
     return OperatingPoint(U1=thrust, phi=math.radians(args.tilt))
 
 
+def variant_label(nominal, plant) -> str:
+    """``inertia +20%`` for a plant whose inertia is the nominal one scaled, else its values.
+
+    Parameters
+    ----------
+    nominal, plant : QuadrotorParameters
+        The analysed scenario's plant and a variant's.
+    """
+    scales = [getattr(plant, a) / getattr(nominal, a) for a in ("Ixx", "Iyy", "Izz")]
+    if max(scales) - min(scales) < 1e-12:
+        return f"inertia {round(100 * (scales[0] - 1)):+d}%"
+    return "inertia " + ", ".join(f"{getattr(plant, a):g}" for a in ("Ixx", "Iyy", "Izz"))
+
+
 def main(args: argparse.Namespace) -> int:
+    from quadcosim.errors import UserError
     from quadcosim.fileio import check_output_folder
-    from quadcosim.models.closed_loop import ClosedLoopConfig
+    from quadcosim.paper.inprocess import DEFAULT_SCENARIOS, closed_loop_config
+    from quadcosim.paper.project import REPOSITORY, load
 
     from .attitude import DEFAULT_GAMMA
     from .report import ReportOptions, build_report, write_report
 
     check_output_folder(args.out)  # before the analysis, which takes a while
-    scenario = resolve_scenario(args.scenario)
-    config = ClosedLoopConfig()
+    paths = args.scenarios or [REPOSITORY / "scenarios" / name for name in DEFAULT_SCENARIOS]
+    scenario = load(paths[0])
+    config = closed_loop_config(scenario)
+    variants = {}
+    for path in paths[1:]:
+        plant = closed_loop_config(load(path)).plant
+        variants[variant_label(config.plant, plant)] = (plant.Ixx, plant.Iyy, plant.Izz)
     point = _operating_point(args, config.esspc)
     gamma = DEFAULT_GAMMA if args.gamma is None else args.gamma
     if not (math.isfinite(gamma) and gamma > config.hinf.wu):
         raise UserError(f"--gamma must exceed w_u = {config.hinf.wu:g}, got {gamma:g}")
     if not (math.isfinite(args.tilt_limit) and 0.0 < args.tilt_limit < 90.0):
         raise UserError(f"--tilt-limit must be within (0, 90) degrees, got {args.tilt_limit:g}")
-    options = ReportOptions(scenario=scenario, config=config, point=point, gamma=gamma,
-                            tilt_limit=math.radians(args.tilt_limit),
+    options = ReportOptions(scenario=scenario.name, config=config, variants=variants,
+                            point=point, gamma=gamma, tilt_limit=math.radians(args.tilt_limit),
                             progress=not args.no_progress)
     report = build_report(options)
     written = write_report(report, args.out, args.format)

@@ -24,8 +24,8 @@ from quadcosim.models.closed_loop import ClosedLoopConfig, simulate
 from quadcosim.models.metrics import tracking_metrics
 
 from . import attitude as att
+from . import enhanced, plots
 from . import esspc_loops as es
-from . import plots
 
 #: Dominant closed-loop rates at hover from the table "Choice of the E-SSPC sample time T" in
 #: docs/paper-notes.md (1/s, three decimals), cross-checked by the T sweep.
@@ -51,9 +51,13 @@ class ReportOptions:
     Attributes
     ----------
     scenario : str
-        Name of the scenario (only the built-in "paper" for now).
+        Name of the scenario analysed.
     config : ClosedLoopConfig
-        The closed loop of the scenario (tuning, plant, trajectory, steps).
+        The closed loop of the scenario (tuning, plant, trajectory, steps):
+        quadcosim.paper.inprocess.closed_loop_config of its file.
+    variants : dict of str to 3 floats
+        Robustness cases of the attitude loop: label → the plant's inertia (Ixx, Iyy, Izz;
+        kg·m²), from the variant scenario files (default the paper's ±20 %).
     point : esspc_loops.OperatingPoint
         Operating point of the E-SSPC error models.
     gamma : float
@@ -66,6 +70,7 @@ class ReportOptions:
 
     scenario: str = "paper"
     config: ClosedLoopConfig = field(default_factory=ClosedLoopConfig)
+    variants: dict = field(default_factory=dict)
     point: es.OperatingPoint | None = None
     gamma: float = att.DEFAULT_GAMMA
     tilt_limit: float = math.radians(80.0)
@@ -133,9 +138,10 @@ def build_report(options: ReportOptions = ReportOptions()) -> Report:
     advance(stages[4])
 
     rho = att.rho_for_gamma(hinf, options.gamma)
-    cases = [att.attitude_case(hinf, label, scale, options.gamma)
-             for label, scale in (("nominal", 1.0), ("inertia +20%", 1.2),
-                                  ("inertia -20%", 0.8))]
+    plant = config.plant
+    inertia = {"nominal": (plant.Ixx, plant.Iyy, plant.Izz), **options.variants}
+    cases = [att.attitude_case(hinf, label, gamma=options.gamma, plant_inertia=value)
+             for label, value in inertia.items()]
     analytic = att.analytic_poles(hinf)
     nominal_poles = cases[0].poles
     pole_error = att.max_relative_root_distance(nominal_poles, analytic)
@@ -244,6 +250,8 @@ def build_report(options: ReportOptions = ReportOptions()) -> Report:
         f"{attitude_wn_slowest:.2f} rad/s vs {xy_wn:.3f} rad/s "
         f"(× {data['multi_rate']['separation']:.1f}); T = {esspc.sample_time:g} s, "
         f"h = {config.step * 1e3:g} ms"))
+    data["loops_as_closed"] = enhanced.analyse(config)
+    verdicts += data["loops_as_closed"]["verdicts"]
     data["verdicts"] = verdicts
 
     # -- figures -------------------------------------------------------------------------
@@ -373,6 +381,7 @@ def _sections(report: Report) -> list:
                      f"‖T_zω‖∞ ≤ {ar['hinf_norm_max']:.5f}."))
     out += [("img", "attitude_poles.png"), ("img", "attitude_sigma.png"),
             ("img", "attitude_sampled.png")]
+    out += enhanced.report_sections(d["loops_as_closed"])
     return out
 
 

@@ -9,8 +9,8 @@ from quadcosim.cli import main
 
 
 @pytest.mark.parametrize("argv, fragment", [
-    (["report", "nosuch"], "no such scenario"),
-    (["report", "scenarios/does-not-exist.toml"], "no such scenario"),
+    (["report", "nosuch.toml"], "nosuch.toml: scenario file not found"),
+    (["report", "scenarios/does-not-exist.toml"], "does-not-exist.toml: scenario file not found"),
     (["report", "--thrust", "0"], "--thrust"),
     (["report", "--thrust", "-3.5"], "--thrust"),
     (["report", "--thrust", "nan"], "--thrust"),
@@ -31,17 +31,22 @@ def test_bad_input_is_one_line_and_exit_2(argv, fragment, capsys, tmp_path):
     assert not (tmp_path / "out").exists()
 
 
-def test_existing_scenario_file_is_a_clean_error(capsys, tmp_path):
+def test_a_scenario_the_report_cannot_analyse_is_a_clean_error(capsys, tmp_path):
     path = tmp_path / "other.toml"
     path.write_text("[scenario]\n")
-    assert main(["report", str(path), "--no-progress"]) == 2
+    assert main(["report", str(path), "--no-progress", "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "not supported" in err[0]
+    assert len(err) == 1 and "other.toml" in err[0] and "instances" in err[0]
+    tiny = tmp_path / "tiny.toml"  # resolvable, but not the paper's structure
+    tiny.write_text('stop_time = 1.0\n[instances.plant]\nfmu = "QuadrotorPlant"\n')
+    assert main(["report", str(tiny), "--no-progress", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "instance 'mpc' must be the project's ESSPCController" in err[0]
 
 
 def test_full_html_report(capsys, tmp_path):
     out = tmp_path / "rep"
-    assert main(["report", "paper", "--out", str(out), "--format", "html", "--no-progress"]) == 0
+    assert main(["report", "--out", str(out), "--format", "html", "--no-progress"]) == 0
     data = json.loads((out / "report.json").read_text())
     html = (out / "report.html").read_text()
     assert html.count("src='data:image/png;base64,") == 9
@@ -62,9 +67,29 @@ def test_full_html_report(capsys, tmp_path):
     table = data["esspc"]["sample_time_sweep"]
     np.testing.assert_allclose(table["recomputed_at_table_T"]["xy"],
                                table["paper_notes_table"]["xy"], atol=5.1e-4)
-    assert [v["verdict"] for v in data["verdicts"]] == ["PASS"] * 5
+    assert data["scenario"] == "paper"
+    assert [c["label"] for c in a["cases"]] == ["nominal", "inertia +20%", "inertia -20%"]
+    assert [v["verdict"] for v in data["verdicts"]] == ["PASS"] * 8
+    assert "paper x–y loop as closed" in html
     stdout = capsys.readouterr().out
-    assert "report.html" in stdout and stdout.count("PASS") == 5
+    assert "report.html" in stdout and stdout.count("PASS") == 8
+
+
+def test_report_analyses_the_scenario_it_is_given(capsys, tmp_path):
+    """scenarios/enhanced.toml: its E-SSPC (T = 0.1 s, N = 14, lead, observer), verdicts of
+    the enhanced loops as closed."""
+    from quadcosim.paper.project import REPOSITORY
+
+    out = tmp_path / "enhanced"
+    assert main(["report", str(REPOSITORY / "scenarios" / "enhanced.toml"), "--out", str(out),
+                 "--no-progress"]) == 0
+    data = json.loads((out / "report.json").read_text())
+    assert data["scenario"] == "enhanced"
+    assert data["esspc"]["parameters"]["sample_time"] == 0.1
+    assert data["esspc"]["parameters"]["N2_xy"] == 14
+    names = [v["loop"] for v in data["verdicts"]]
+    assert any(n.startswith("enhanced x–y loop as closed") for n in names)
+    assert all(v["verdict"] == "PASS" for v in data["verdicts"])
 
 
 def test_markdown_report_at_an_operating_point(tmp_path):
