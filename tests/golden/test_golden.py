@@ -6,8 +6,9 @@ digits) and, for the FMUs alone, also as FMPy compares its suites' results
 (``fmpy.util.validate_result``: no sample outside the tolerance tube around the reference).
 The tube assumes signals that the samples resolve; the paper run's reference keeps every
 100th row, where the first transient of the angle rates is a one-sample spike that FMPy's tube
-flags even in the reference against itself, so it is compared by the tolerance alone. Columns added to an FMU later are
-not in the reference and are not compared; a column the reference has must still exist.
+flags even in the reference against itself, so it is compared by the tolerance alone. Columns
+added to an FMU later are not in the reference and are not compared; a column the reference
+has must still exist.
 """
 
 from __future__ import annotations
