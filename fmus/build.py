@@ -41,6 +41,7 @@ import tempfile
 import zipfile
 from functools import cache
 from pathlib import Path
+from xml.etree import ElementTree
 
 from ..errors import UserError
 from ..fileio import write_bytes_atomic
@@ -127,11 +128,11 @@ def _models_dir() -> Path:
 
 
 def source_files() -> list[Path]:
-    """Every file whose content goes into the FMUs."""
+    """Every file whose content goes into the FMUs, and this build procedure itself."""
     files = sorted(_models_dir().glob("*.py")) + [FMUS_DIR / f for f in ADAPTER_FILES]
     documentation = sorted((FMUS_DIR / "documentation").glob("*.html"))
     return files + [*SHIM_SOURCES, SHIM_HEADER, PYTHON_PROBE, FMUS_DIR / "docs.py",
-                    *documentation]
+                    Path(__file__).resolve(), *documentation]
 
 
 @cache
@@ -260,13 +261,16 @@ def _repackage(fmu: Path, name: str, shim: Path, digest: str) -> bytes:
                 continue
             if "__pycache__" in item.filename:
                 continue
-            dst.writestr(item, src.read(item))
+            data = src.read(item)
+            if item.filename == "modelDescription.xml":
+                guid = ElementTree.fromstring(data).get("guid")
+            dst.writestr(item, data)
         dst.write(_pythonfmu_library(), "binaries/linux64/pythonfmu-export.so")
         dst.write(shim, f"binaries/linux64/{name}.so")
         dst.writestr(PYTHON_RECORD, python_environment())
         dst.write(PYTHON_PROBE, PYTHON_PROBE_MEMBER)
         dst.writestr(DOCUMENTATION, fmu_documentation(fmu, python_environment()))
-        info = {"content_hash": digest, "fmu": name,
+        info = {"content_hash": digest, "fmu": name, "guid": guid,
                 "quadcosim_version": _version(),
                 "pythonfmu_version": importlib.metadata.version("pythonfmu"),
                 "sources": [p.name for p in source_files()]}

@@ -6,8 +6,13 @@ values, causality/variability, units):
 * every variable has a description, and every Real variable a unit;
 * output dependencies refer only to inputs, initial-unknown dependencies only to inputs and
   parameters;
+* the archive is a zip with a model description and a binary for this platform;
+* an FMU built by quadcosim carries the GUID it was built with (``resources/
+  quadcosim_build.json``): a model description whose GUID differs was swapped or edited;
 * the FMU instantiates, initialises with its start values and takes one step of its default
-  step size with status fmi2OK (a runtime smoke test).
+  step size with status fmi2OK (a runtime smoke test). **This runs the FMU's code** (an FMU
+  is a program: validate only FMUs you would run); ``--no-run`` makes only the static
+  checks.
 
 Exit code 0 when no FMU has a problem, 1 otherwise; bad arguments exit 2.
 """
@@ -18,11 +23,60 @@ import argparse
 from pathlib import Path
 
 from ..errors import UserError
-from .build import DEFAULT_OUT, build_all
+from .build import BUILD_INFO, DEFAULT_OUT, build_all
 
 
-def model_checks(path: Path) -> list[str]:
-    """quadcosim's checks of one FMU (see module docstring); a list of problems."""
+def archive_checks(path: Path) -> tuple[list[str], object]:
+    """The checks that need no model description parser's success: (problems, description).
+
+    Parameters
+    ----------
+    path : Path
+        The ``.fmu`` file.
+    """
+    import json
+    import zipfile
+
+    from fmpy import read_model_description
+
+    try:
+        with zipfile.ZipFile(path) as archive:
+            names = set(archive.namelist())
+            recorded = json.loads(archive.read(BUILD_INFO)) if BUILD_INFO in names else {}
+    except zipfile.BadZipFile:
+        return ["not an FMU: not a zip archive"], None
+    except (OSError, ValueError) as exc:
+        return [f"cannot read the archive: {' '.join(str(exc).split())}"], None
+    if "modelDescription.xml" not in names:
+        return ["not an FMU: no modelDescription.xml"], None
+    try:
+        md = read_model_description(str(path), validate=False)
+    except Exception as exc:  # lxml and fmpy raise many types for a broken description
+        return [f"modelDescription.xml cannot be read: {' '.join(str(exc).split())}"], None
+    problems = []
+    if md.coSimulation is None:
+        problems.append("no CoSimulation interface")
+    else:
+        binary = f"binaries/linux64/{md.coSimulation.modelIdentifier}.so"
+        if binary not in names:
+            problems.append(f"no binary for this platform ({binary})")
+    if recorded.get("guid") and recorded["guid"] != md.guid:
+        problems.append(f"the GUID of modelDescription.xml ({md.guid}) is not the one the FMU "
+                        f"was built with ({recorded['guid']}): the description was replaced "
+                        f"or edited")
+    return problems, md
+
+
+def model_checks(path: Path, run: bool = True) -> list[str]:
+    """quadcosim's checks of one FMU (see module docstring); a list of problems.
+
+    Parameters
+    ----------
+    path : Path
+        The ``.fmu`` file (it passed FMPy's validation).
+    run : bool
+        Also the runtime smoke test, which runs the FMU's code.
+    """
     from fmpy import read_model_description
 
     md = read_model_description(str(path))
@@ -42,7 +96,8 @@ def model_checks(path: Path) -> list[str]:
             if dep.causality not in ("input", "parameter"):
                 problems.append(f'initial unknown "{unknown.variable.name}" depends on '
                                 f'"{dep.name}", which is neither an input nor a parameter')
-    problems += _smoke_test(path, md)
+    if run:
+        problems += _smoke_test(path, md)
     return problems
 
 
@@ -54,9 +109,10 @@ def _smoke_test(path: Path, md) -> list[str]:
     if not step:
         return ["the FMU has no DefaultExperiment stepSize"]
     unzipped = extract(str(path))
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipped,
-                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="validate")
+    fmu = None
     try:
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipped,
+                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName="validate")
         fmu.instantiate()
         fmu.setupExperiment(startTime=0.0)
         fmu.enterInitializationMode()
@@ -64,16 +120,22 @@ def _smoke_test(path: Path, md) -> list[str]:
         fmu.doStep(0.0, float(step))
         fmu.terminate()
     except Exception as exc:  # FMPy raises on any status other than OK/warning
-        return [f"runtime smoke test failed: {exc}"]
+        return [f"runtime smoke test failed: {' '.join(str(exc).split())}"]
     finally:
-        fmu.freeInstance()
+        if fmu is not None and fmu.component is not None:
+            fmu.freeInstance()
     return []
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.description = ("Check FMUs: FMPy's validation, quadcosim's checks and a runtime smoke "
+                          "test that instantiates and steps each FMU — that runs the FMU's "
+                          "code; --no-run makes only the static checks.")
     parser.add_argument("fmus", nargs="*", type=Path, metavar="FMU",
                         help=f"FMU files (default: the project's FMUs in {DEFAULT_OUT}, "
                              "built if needed)")
+    parser.add_argument("--no-run", action="store_true",
+                        help="static checks only: do not load or step the FMU (its code)")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -85,13 +147,16 @@ def main(args: argparse.Namespace) -> int:
             raise UserError(f"{path}: no such FMU file")
     failed = 0
     for path in paths:
-        problems = validate_fmu(str(path))
-        problems += [] if problems else model_checks(path)
+        problems, md = archive_checks(path)
+        if md is not None and not problems:
+            problems = validate_fmu(str(path))
+            problems += [] if problems else model_checks(path, run=not args.no_run)
         if problems:
             failed += 1
             print(f"{path}: {len(problems)} problem(s)")
             for p in problems:
                 print(f"  - {p}")
         else:
-            print(f"{path}: no problems (FMPy validation and quadcosim checks)")
+            what = "static checks" if args.no_run else "checks and a run"
+            print(f"{path}: no problems (FMPy validation and quadcosim {what})")
     return 1 if failed else 0
