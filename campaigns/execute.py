@@ -376,9 +376,9 @@ def _run_campaign_in(plan, out_dir, scheduler, security, connect_timeout, n_work
     if traj_path.is_file():
         result.files.append(TRAJECTORIES_NAME)
     if report:
-        from .report import write_report
+        from .report import write_campaign_report
 
-        result.summary, files = write_report(plan, result, plots=plots)
+        result.summary, files = write_campaign_report(plan, result, plots=plots)
         result.files += files
     return result
 

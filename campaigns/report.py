@@ -113,7 +113,7 @@ def _json_ready(obj):
     return _clean(obj)
 
 
-def write_report(plan, result, plots: bool = True) -> tuple[dict, list[str]]:
+def write_campaign_report(plan, result, plots: bool = True) -> tuple[dict, list[str]]:
     """Write ``campaign.json`` (and the plots); return the summary and the file names."""
     summary = summarise(plan, result)
     files = []

@@ -23,12 +23,11 @@ from fmpy.fmi2 import (
     fmi2CallbackLoggerTYPE,
 )
 
-from quadcosim.fmus.build import build_all
-
 
 @pytest.fixture(scope="session")
-def fmus(tmp_path_factory):
-    return build_all(tmp_path_factory.mktemp("fmus"))
+def fmus(project_fmus):
+    """The project's FMUs (tests/conftest.py builds them once per session)."""
+    return project_fmus
 
 
 class Instance:
