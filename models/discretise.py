@@ -21,6 +21,17 @@ def expm(A: np.ndarray) -> np.ndarray:
 
     For the matrices of this package (3×3 filters, 4×4 Van Loan blocks) this is accurate to
     rounding (tested against scipy.linalg.expm).
+
+    Parameters
+    ----------
+    A : array of shape (n, n)
+        Square matrix (dimensionless: the caller has multiplied a system matrix by a time).
+
+    Returns
+    -------
+    array of shape (n, n)
+        e^A: A is scaled by 2^-s until its 1-norm is at most 0.25, the Taylor series is
+        summed to degree 19, and the result squared s times.
     """
     norm = np.linalg.norm(A, 1)
     squarings = max(0, int(math.ceil(math.log2(norm / 0.25)))) if norm > 0.25 else 0
@@ -40,6 +51,25 @@ def discrete_noise(A: np.ndarray, G: np.ndarray, intensity: float,
 
     Van Loan: with F = [[−A, q G Gᵀ], [0, Aᵀ]] h and e^F = [[·, F12], [0, F22]],
     Φ = F22ᵀ and Q_d = Φ F12.
+
+    Parameters
+    ----------
+    A : array of shape (n, n)
+        System matrix of the continuous model (1/s).
+    G : array of shape (n, m)
+        Noise input matrix (state units per unit of η).
+    intensity : float
+        Intensity q of the white noise η, E[η(t) η(s)ᵀ] = q I δ(t − s) (units of η² · s).
+    h : float
+        Sampling step (s).
+
+    Returns
+    -------
+    phi : array of shape (n, n)
+        Transition matrix Φ = e^{Ah}.
+    Q : array of shape (n, n)
+        Covariance Q_d of the noise w(k) added over one step (state units squared),
+        symmetrised against rounding.
     """
     n = A.shape[0]
     F = np.zeros((2 * n, 2 * n))
@@ -53,7 +83,22 @@ def discrete_noise(A: np.ndarray, G: np.ndarray, intensity: float,
 
 
 def stationary_covariance(A: np.ndarray, G: np.ndarray, intensity: float) -> np.ndarray:
-    """P∞ with A P + P Aᵀ + q G Gᵀ = 0 (A stable), by solving the vectorised equation."""
+    """P∞ with A P + P Aᵀ + q G Gᵀ = 0 (A stable), by solving the vectorised equation.
+
+    Parameters
+    ----------
+    A : array of shape (n, n)
+        Stable system matrix of the continuous model (1/s).
+    G : array of shape (n, m)
+        Noise input matrix (state units per unit of η).
+    intensity : float
+        Intensity q of the white noise η (units of η² · s).
+
+    Returns
+    -------
+    array of shape (n, n)
+        The stationary state covariance P∞ (state units squared), symmetrised.
+    """
     n = A.shape[0]
     eye = np.eye(n)
     lhs = np.kron(eye, A) + np.kron(A, eye)

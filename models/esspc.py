@@ -32,14 +32,49 @@ from .trajectories import Trajectory
 
 
 def height_error_model(T: float, m: float, phi: float, theta: float) -> tuple[np.ndarray, ...]:
-    """(A, B) of the height error model, eq. 22 corrected; T in s, m in kg, angles in rad."""
+    """(A, B) of the height error model, eq. 22 corrected; T in s, m in kg, angles in rad.
+
+    Parameters
+    ----------
+    T : float
+        Sample time of the E-SSPC (s).
+    m : float
+        Nominal mass of the controller's model (kg).
+    phi, theta : float
+        Current roll and pitch angles (rad), parameters of the time-varying input matrix.
+
+    Returns
+    -------
+    A : array of shape (2, 2)
+        [[1, T], [0, 1]], acting on the error (z̃ in m, w̃0 in m/s).
+    B : array of shape (2, 1)
+        [[0], [T cθ cφ / m]] (m/s per N), acting on the thrust error Ũ1 (N).
+    """
     A = np.array([[1.0, T], [0.0, 1.0]])
     B = np.array([[0.0], [T / m * math.cos(theta) * math.cos(phi)]])
     return A, B
 
 
 def xy_error_model(T: float, m: float, U1: float) -> tuple[np.ndarray, ...]:
-    """(A, B) of the x–y error model, eq. 23; U1 in N is the time-varying parameter."""
+    """(A, B) of the x–y error model, eq. 23; U1 in N is the time-varying parameter.
+
+    Parameters
+    ----------
+    T : float
+        Sample time of the E-SSPC (s).
+    m : float
+        Nominal mass of the controller's model (kg).
+    U1 : float
+        Current thrust (N).
+
+    Returns
+    -------
+    A : array of shape (4, 4)
+        Two Euler-discretised double integrators on the error (x̃, ũ0, ỹ, ṽ0) (m, m/s).
+    B : array of shape (4, 2)
+        T U1 / m (m/s) in the velocity rows, acting on the virtual-input errors (ũx, ũy)
+        (dimensionless).
+    """
     A = np.array([[1.0, T, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0],
                   [0.0, 0.0, 1.0, T], [0.0, 0.0, 0.0, 1.0]])
     b = T / m * U1
@@ -53,6 +88,17 @@ def prediction_matrices(A: np.ndarray, B: np.ndarray, N2: int,
 
     X stacks x̃(k+1) … x̃(k+N2); Ũ stacks ũ(k) … ũ(k+Nu−1) and the input is held at
     ũ(k+Nu−1) after the control horizon. B is frozen at its value at k.
+
+    Parameters
+    ----------
+    A : array of shape (n, n)
+        Transition matrix of the error model (eq. 22 or 23).
+    B : array of shape (n, p)
+        Input matrix of the error model at sample k.
+    N2 : int
+        Prediction horizon (samples).
+    Nu : int
+        Control horizon (samples), 1 ≤ Nu ≤ N2.
 
     Returns
     -------
@@ -107,6 +153,30 @@ def constrained_moves(P: np.ndarray, H: np.ndarray, Q: np.ndarray, R: np.ndarray
     The cost X̃ᵀQX̃ + ŨᵀRŨ with X̃ = P x̃(k) + HŨ is the QP ½ŨᵀGŨ + fᵀŨ with G = HᵀQH + R and
     f = HᵀQP x̃(k) (both halved). DAQP (a dual active-set solver) is imported only here, so the
     unconstrained default — and the FMUs using it — need numpy alone.
+
+    Parameters
+    ----------
+    P, H : arrays
+        Prediction matrices from :func:`prediction_matrices`.
+    Q, R : arrays
+        Block-diagonal stacked weights, shapes (N2·n, N2·n) and (Nu·p, Nu·p).
+    x0 : array of shape (n,)
+        Current error x̃(k).
+    lower, upper : arrays of shape (Nu·p,)
+        Bounds of the stacked input errors Ũ (the input bounds minus the virtual vehicle's
+        input, in the units of the input: N for the thrust, dimensionless for u_x, u_y).
+
+    Returns
+    -------
+    array of shape (Nu·p,)
+        The optimal constrained sequence; only its first p entries are applied.
+
+    Raises
+    ------
+    ParameterError
+        DAQP is not installed.
+    FloatingPointError
+        DAQP reports no solution (exit flag < 1).
     """
     try:
         import daqp
@@ -126,14 +196,47 @@ def constrained_moves(P: np.ndarray, H: np.ndarray, Q: np.ndarray, R: np.ndarray
 
 
 def stacked_weights(q_diag, r_diag, N2: int, Nu: int) -> tuple[np.ndarray, np.ndarray]:
-    """Block-diagonal Q = I_N2 ⊗ diag(q), R = I_Nu ⊗ diag(r)."""
+    """Block-diagonal Q = I_N2 ⊗ diag(q), R = I_Nu ⊗ diag(r): the weights of eq. 24.
+
+    Parameters
+    ----------
+    q_diag : float or sequence of floats
+        Diagonal of the weight on one predicted error x̃(k+j) (Qz or Qxy).
+    r_diag : float or sequence of floats
+        Diagonal of the weight on one input error ũ(k+j) (Rz or Rxy).
+    N2, Nu : int
+        Prediction and control horizons (samples).
+
+    Returns
+    -------
+    Q : array of shape (N2·n, N2·n)
+    R : array of shape (Nu·p, Nu·p)
+    """
     return (np.kron(np.eye(N2), np.diag(np.atleast_1d(np.asarray(q_diag, dtype=float)))),
             np.kron(np.eye(Nu), np.diag(np.atleast_1d(np.asarray(r_diag, dtype=float)))))
 
 
 def first_move_gain(P: np.ndarray, H: np.ndarray, Q: np.ndarray, R: np.ndarray,
                     inputs: int) -> np.ndarray:
-    """State-feedback gain K with ũ(k) = −K x̃(k) equivalent to the unconstrained law."""
+    """State-feedback gain K with ũ(k) = −K x̃(k) equivalent to the unconstrained law.
+
+    The first ``inputs`` rows of (HᵀQH + R)⁻¹ HᵀQP: eq. 26/27 with zero references, of which
+    only the first move is applied.
+
+    Parameters
+    ----------
+    P, H : arrays
+        Prediction matrices from :func:`prediction_matrices`.
+    Q, R : arrays
+        Block-diagonal stacked weights from :func:`stacked_weights`.
+    inputs : int
+        Number p of inputs of the error model (1 for the height loop, 2 for x–y).
+
+    Returns
+    -------
+    array of shape (p, n)
+        K, in input units per error unit.
+    """
     HtQ = H.T @ Q
     return np.linalg.solve(HtQ @ H + R, HtQ @ P)[:inputs]
 
@@ -144,6 +247,20 @@ def tilt_from_virtual_inputs(ux: float, uy: float, psi: float,
 
     u_x = cψ sθ cφ + sψ sφ and u_y = sψ sθ cφ − cψ sφ give sφ = sψ u_x − cψ u_y and
     sθ cφ = cψ u_x + sψ u_y. Both angles are limited to ±max_tilt.
+
+    Parameters
+    ----------
+    ux, uy : float
+        Virtual inputs u_x, u_y of eq. 19 (dimensionless).
+    psi : float
+        Current yaw angle ψ (rad).
+    max_tilt : float
+        Bound of both angles (rad), in (0, π/2); the sines are clipped to ±sin(max_tilt).
+
+    Returns
+    -------
+    phi_ref, theta_ref : float
+        Roll and pitch references (rad).
     """
     sphi = math.sin(psi) * ux - math.cos(psi) * uy
     smax = math.sin(max_tilt)
@@ -187,7 +304,22 @@ class ESSPCOutput:
 
 def thrust_acceleration(U1: float, m: float, phi: float, theta: float,
                         psi: float) -> tuple[float, float, float]:
-    """(U1/m) R_I e3 (m/s²): the thrust's part of eq. 15, from the attitude (rad)."""
+    """(U1/m) R_I e3 (m/s²): the thrust's part of eq. 15, from the attitude (rad).
+
+    Parameters
+    ----------
+    U1 : float
+        Thrust (N).
+    m : float
+        Mass (kg).
+    phi, theta, psi : float
+        Roll, pitch and yaw (rad).
+
+    Returns
+    -------
+    tuple of 3 floats
+        The thrust's acceleration along the inertial x, y, z axes (m/s²), gravity excluded.
+    """
     sp, cp, st, ct, ss, cs = (math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta),
                               math.sin(psi), math.cos(psi))
     a = U1 / m
@@ -221,11 +353,31 @@ class DisturbanceObserver:
         self.reset()
 
     def reset(self) -> None:
+        """Forget the history: the estimate d̂ back to zero, no previous sample."""
         self.estimate = (0.0, 0.0, 0.0)
         self.last = None  # (t, velocity, U1, thrust acceleration just after t)
 
     def update(self, t: float, velocity, eta) -> tuple[float, float, float]:
-        """d̂ at sample time t (s) from the measured velocity (m/s) and attitude (rad)."""
+        """d̂ at sample time t (s) from the measured velocity (m/s) and attitude (rad).
+
+        The first sample, and a sample not later than the previous one, only record the
+        velocity; the estimate is updated from the second sample on. :meth:`hold` must
+        follow each call, before the next one.
+
+        Parameters
+        ----------
+        t : float
+            Sample time (s).
+        velocity : sequence of 3 floats
+            Measured velocity (vx, vy, vz) in the inertial frame (m/s).
+        eta : sequence of 3 floats
+            Measured attitude (φ, θ, ψ) (rad).
+
+        Returns
+        -------
+        tuple of 3 floats
+            The estimate d̂ of the disturbance acceleration in the inertial frame (m/s²).
+        """
         if self.last is not None and t > self.last[0]:
             t0, v0, U1, a0 = self.last
             dt = t - t0
@@ -239,16 +391,33 @@ class DisturbanceObserver:
         return self.estimate
 
     def hold(self, U1: float, eta) -> None:
-        """Record the thrust U1 (N) held from the current sample on, at attitude η (rad)."""
+        """Record the thrust U1 (N) held from the current sample on, at attitude η (rad).
+
+        Parameters
+        ----------
+        U1 : float
+            Thrust commanded at this sample (N).
+        eta : sequence of 3 floats
+            Attitude (φ, θ, ψ) at this sample (rad), the start of the trapezoid.
+        """
         t, velocity = self.last[0], self.last[1]
         self.last = (t, velocity, U1, thrust_acceleration(U1, self.m, *eta))
 
     def get_state(self):
+        """The observer's memory as JSON-ready data: the estimate and the last sample."""
         return {"estimate": list(self.estimate),
                 "last": None if self.last is None else [self.last[0], list(self.last[1]),
                                                          self.last[2], list(self.last[3])]}
 
     def set_state(self, state) -> None:
+        """Restore a memory returned by :meth:`get_state`.
+
+        Parameters
+        ----------
+        state : dict
+            ``{"estimate": [3 floats (m/s²)], "last": null or [t (s), velocity (m/s),
+            U1 (N), thrust acceleration (m/s²)]}``.
+        """
         self.estimate = tuple(state["estimate"])
         last = state["last"]
         self.last = None if last is None else (last[0], tuple(last[1]), last[2],
@@ -285,11 +454,36 @@ class ESSPCController:
         return None if self.observer is None else self.observer.get_state()
 
     def set_state(self, state) -> None:
+        """Restore a state returned by :meth:`get_state` (ignored for the paper law).
+
+        Parameters
+        ----------
+        state : dict or None
+            The disturbance observer's memory (:meth:`DisturbanceObserver.set_state`).
+        """
         if self.observer is not None:
             self.observer.set_state(state)
 
     def compute(self, t: float, state) -> ESSPCOutput:
-        """Control at sample time t (s) from the measured 12-state (see models.plant)."""
+        """Control at sample time t (s) from the measured 12-state (see models.plant).
+
+        The height loop (eqs. 22, 26) gives U1, the x–y loop (eqs. 23, 27) with that U1 as
+        parameter the virtual inputs, and the inversion of eq. 19 the attitude references.
+
+        Parameters
+        ----------
+        t : float
+            Sample time (s).
+        state : sequence of at least 9 floats
+            The plant state in the order of ``models.parameters.STATE_NAMES``: position
+            x, y, z (m), inertial velocity vx, vy, vz (m/s), angles φ, θ, ψ (rad); the
+            angle rates that follow are not used.
+
+        Returns
+        -------
+        ESSPCOutput
+            The thrust, the attitude references and the virtual vehicle's values.
+        """
         p = self.params
         x, y, z, vx, vy, vz, phi, theta, psi = (float(v) for v in state[:9])
         ref = self.trajectory.evaluate(t)

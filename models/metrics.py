@@ -1,6 +1,7 @@
 """Tracking metrics of a recorded run.
 
-A run is a time vector (s) and columns named ``instance.variable`` (DESIGN.md §2), from the
+A run is a time vector (s) and columns named ``instance.variable`` (the FMU variable names
+docs/fmus.md lists), from the
 in-process loop or from a co-simulation's results table. Position errors are taken against
 the reference trajectory evaluated at the recorded instants (not the E-SSPC's held
 ``x_ref`` outputs, which are a staircase at the MPC's sample time). Attitude errors are taken
@@ -22,7 +23,20 @@ _CHANNEL_AXIS = {"dist_tau_phi": "phi", "dist_tau_theta": "theta", "dist_tau_psi
 
 
 def reference_positions(trajectory: Trajectory, time: np.ndarray) -> np.ndarray:
-    """Reference positions at ``time``, shape (n, 3) (m)."""
+    """Reference positions at ``time``, shape (n, 3) (m).
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+        The reference.
+    time : array of shape (n,)
+        Instants (s).
+
+    Returns
+    -------
+    array of shape (n, 3)
+        Reference (x, y, z) at each instant (m).
+    """
     return np.array([trajectory.evaluate(float(t)).position for t in time])
 
 
@@ -34,7 +48,33 @@ def _integral(time: np.ndarray, values: np.ndarray) -> float:
 def position_metrics(time: np.ndarray, columns: Mapping[str, np.ndarray],
                      trajectory: Trajectory, window: tuple[float, float],
                      plant: str = "plant") -> dict:
-    """3-D and per-axis RMSE and maximum of the position error over ``window`` (m)."""
+    """3-D and per-axis RMSE and maximum of the position error over ``window`` (m).
+
+    Parameters
+    ----------
+    time : array of shape (n,)
+        Sample instants (s).
+    columns : mapping
+        ``instance.variable`` → array of shape (n,); ``{plant}.x``, ``.y``, ``.z`` (m) are
+        read.
+    trajectory : Trajectory
+        The reference the error is taken against, evaluated at the recorded instants.
+    window : (float, float)
+        Closed interval of the samples measured (s).
+    plant : str
+        Instance name of the plant.
+
+    Returns
+    -------
+    dict
+        ``window_s``, ``rmse_3d_m``, ``max_3d_m``, ``rmse_x_m`` … ``max_z_m`` and
+        ``final_error_m`` (the 3-D error at the window's last sample).
+
+    Raises
+    ------
+    ValueError
+        No sample lies in the window.
+    """
     mask = (time >= window[0] - 1e-12) & (time <= window[1] + 1e-12)
     if not np.any(mask):
         raise ValueError(f"metric window {window} s contains no recorded sample")
@@ -120,6 +160,15 @@ def tracking_metrics(time: np.ndarray, columns: Mapping[str, np.ndarray],
         Attitude error band for the "back within" time (rad).
     plant, mpc, hinf : str
         Instance names.
+
+    Returns
+    -------
+    dict
+        ``position`` (:func:`position_metrics`), ``disturbance_responses`` (one
+        :func:`disturbance_response` per moment step, with its channel, axis and value),
+        ``attitude`` (largest attitude error after the first 2 s and the mean error of
+        each angle over the last second, rad) and ``effort`` (∫U1² dt in N²·s and
+        ∫‖τ‖² dt in N²·m²·s).
     """
     time = np.asarray(time, dtype=float)
     window = (max(window[0], float(time[0])), min(window[1], float(time[-1])))
@@ -151,7 +200,20 @@ def tracking_metrics(time: np.ndarray, columns: Mapping[str, np.ndarray],
 
 
 def tracking_table(metrics_by_case: Mapping[str, dict]) -> str:
-    """A Markdown table of the headline metrics, one row per case."""
+    """A Markdown table of the headline metrics, one row per case.
+
+    Parameters
+    ----------
+    metrics_by_case : mapping
+        Case label → the dict :func:`tracking_metrics` returns.
+
+    Returns
+    -------
+    str
+        Columns: 3-D RMSE and maximum (m), the attitude peak of each disturbance response
+        (deg), the time back within the attitude tolerance (s; the header names the
+        default 0.01 rad) and the largest steady-state attitude error (rad).
+    """
     header = ("| case | RMSE 3-D (m) | max 3-D (m) | attitude peaks (deg) | back within "
               "0.01 rad (s) | steady-state attitude error (rad) |")
     lines = [header, "|---|---|---|---|---|---|"]

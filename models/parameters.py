@@ -46,6 +46,8 @@ class QuadrotorParameters:
     Izz: float = 0.0084
 
     def validate(self) -> QuadrotorParameters:
+        """``self`` if m, l and the inertias are finite and > 0 and g is finite and ≥ 0;
+        otherwise a ParameterError naming the first bad parameter."""
         for name in ("m", "l", "Ixx", "Iyy", "Izz"):
             _positive(name, getattr(self, name))
         _require(math.isfinite(self.g) and self.g >= 0.0, "g", "a finite number >= 0", self.g)
@@ -79,6 +81,8 @@ class RotorLimits:
     yaw_coefficient: float = 0.016
 
     def validate(self) -> RotorLimits:
+        """``self`` if 0 ≤ thrust_min < thrust_max (finite) and yaw_coefficient > 0;
+        otherwise a ParameterError naming the first bad parameter."""
         _require(math.isfinite(self.thrust_min) and self.thrust_min >= 0.0,
                  "thrust_min", "a finite number >= 0", self.thrust_min)
         _require(math.isfinite(self.thrust_max) and self.thrust_max > self.thrust_min,
@@ -156,6 +160,10 @@ class ESSPCParameters:
     observer_time_constant: float = 0.5
 
     def validate(self) -> ESSPCParameters:
+        """``self`` if every field is in its range, otherwise a ParameterError naming the
+        first bad parameter: T > 0, integer horizons ≥ 1 with Nu ≤ N2, weights finite and
+        ≥ 0 with Rz and Rxy > 0, m and g > 0, 0 < max_tilt < π/2, 0 ≤ U1_min < U1_max,
+        feedforward_lead ≥ 0 and observer_time_constant > 0."""
         _positive("sample_time", self.sample_time)
         for name in ("N2_z", "Nu_z", "N2_xy", "Nu_xy"):
             value = getattr(self, name)
@@ -223,6 +231,9 @@ class HinfParameters:
     anti_windup: bool = False
 
     def validate(self) -> HinfParameters:
+        """``self`` if the weights, inertias and filter parameters and the three bounds of
+        tau_max are finite and > 0 and anti_windup is only set with torque_limits;
+        otherwise a ParameterError naming the first bad parameter."""
         for name in ("w1", "w2", "w3", "wu", "Ixx", "Iyy", "Izz", "ref_filter_omega",
                      "ref_filter_zeta"):
             _positive(name, getattr(self, name))
@@ -309,6 +320,17 @@ class InitialState:
     """Initial plant state (paper §5: position (0, 0, 0.5) m, angles (0, 0, 0.5) rad).
 
     Velocities are in the inertial frame (m/s), angle rates are Euler-angle rates (rad/s).
+
+    Attributes
+    ----------
+    x, y, z : float
+        Position of the centre of mass in the inertial frame (m).
+    vx, vy, vz : float
+        Velocity in the inertial frame (m/s).
+    phi, theta, psi : float
+        Roll, pitch and yaw angles (rad).
+    dphi, dtheta, dpsi : float
+        Euler-angle rates φ̇, θ̇, ψ̇ (rad/s).
     """
 
     x: float = 0.0
@@ -325,6 +347,7 @@ class InitialState:
     dpsi: float = 0.0
 
     def as_tuple(self) -> tuple[float, ...]:
+        """The 12 values in the order of :data:`STATE_NAMES` (the plant's state vector)."""
         return tuple(getattr(self, name) for name in STATE_NAMES)
 
 

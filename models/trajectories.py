@@ -37,6 +37,8 @@ class Trajectory:
     """Base class: subclasses implement :meth:`evaluate`."""
 
     def evaluate(self, t: float) -> TrajectoryPoint:  # pragma: no cover - interface
+        """The reference at time ``t`` (s), defined for any t (also before 0 and beyond
+        the end of a finite trajectory)."""
         raise NotImplementedError
 
 
@@ -46,6 +48,21 @@ class Helix(Trajectory):
 
     x = cx + r cos(ω t), y = cy + r sin(ω t), z = z0 + c t, ψ = yaw; paper: r = 0.5 m,
     ω = 0.5 rad/s, z0 = 1 m, c = 0.1 m/s, ψ = π/3. A circle is a helix with c = 0.
+
+    Attributes
+    ----------
+    radius : float
+        Radius r (m).
+    omega : float
+        Angular rate ω about the vertical axis (rad/s).
+    z0 : float
+        Height at t = 0 (m).
+    climb_rate : float
+        Vertical speed c (m/s).
+    yaw : float
+        Constant yaw reference ψ_d (rad).
+    center_x, center_y : float
+        Centre (cx, cy) of the helix in the horizontal plane (m).
     """
 
     radius: float = 0.5
@@ -57,6 +74,8 @@ class Helix(Trajectory):
     center_y: float = 0.0
 
     def evaluate(self, t: float) -> TrajectoryPoint:
+        """Position, velocity and acceleration of the helix at ``t`` (s), derived
+        analytically; the acceleration is the centripetal −r ω² (cos ω t, sin ω t, 0)."""
         r, w = self.radius, self.omega
         c, s = math.cos(w * t), math.sin(w * t)
         return TrajectoryPoint((self.center_x + r * c, self.center_y + r * s,
@@ -67,13 +86,40 @@ class Helix(Trajectory):
 
 def circle(radius: float = 1.0, omega: float = 0.5, z: float = 1.0, yaw: float = 0.0,
            center_x: float = 0.0, center_y: float = 0.0) -> Helix:
-    """A horizontal circle: a helix that does not climb."""
+    """A horizontal circle: a helix that does not climb.
+
+    Parameters
+    ----------
+    radius : float
+        Radius (m).
+    omega : float
+        Angular rate (rad/s).
+    z : float
+        Constant height (m).
+    yaw : float
+        Constant yaw reference (rad).
+    center_x, center_y : float
+        Centre of the circle (m).
+
+    Returns
+    -------
+    Helix
+        With ``climb_rate`` = 0 and ``z0`` = z.
+    """
     return Helix(radius, omega, z, 0.0, yaw, center_x, center_y)
 
 
 @dataclass(frozen=True)
 class Hover(Trajectory):
-    """A fixed set-point (m) and yaw (rad)."""
+    """A fixed set-point (m) and yaw (rad).
+
+    Attributes
+    ----------
+    x, y, z : float
+        Set-point position (m).
+    yaw : float
+        Yaw reference (rad).
+    """
 
     x: float = 0.0
     y: float = 0.0
@@ -81,6 +127,7 @@ class Hover(Trajectory):
     yaw: float = 0.0
 
     def evaluate(self, t: float) -> TrajectoryPoint:
+        """The set-point at any ``t`` (s), with zero velocity and acceleration."""
         return TrajectoryPoint((self.x, self.y, self.z), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
                                self.yaw)
 
@@ -88,7 +135,21 @@ class Hover(Trajectory):
 @dataclass(frozen=True)
 class FigureEight(Trajectory):
     """A horizontal lemniscate of Gerono about (center_x, center_y) at height z:
-    x = cx + a sin(ω t), y = cy + (a/2) sin(2 ω t)."""
+    x = cx + a sin(ω t), y = cy + (a/2) sin(2 ω t).
+
+    Attributes
+    ----------
+    amplitude : float
+        Half-width a along x (m); the half-width along y is a/2.
+    omega : float
+        Angular rate ω of the x motion (rad/s); one loop of the eight takes 2π/ω s.
+    z : float
+        Constant height (m).
+    yaw : float
+        Constant yaw reference (rad).
+    center_x, center_y : float
+        Centre (cx, cy) of the eight (m).
+    """
 
     amplitude: float = 1.0
     omega: float = 0.3
@@ -98,6 +159,8 @@ class FigureEight(Trajectory):
     center_y: float = 0.0
 
     def evaluate(self, t: float) -> TrajectoryPoint:
+        """Position, velocity and acceleration of the eight at ``t`` (s), derived
+        analytically."""
         a, w = self.amplitude, self.omega
         s1, c1 = math.sin(w * t), math.cos(w * t)
         s2, c2 = math.sin(2 * w * t), math.cos(2 * w * t)
@@ -146,6 +209,24 @@ class Waypoints(Trajectory):
         """Parse CSV text with a header ``t,x,y,z[,yaw]`` (s, m, m, m, rad).
 
         Errors name ``source`` and the line, e.g. ``path.csv:4: expected 4 or 5 numbers``.
+
+        Parameters
+        ----------
+        text : str
+            The CSV: blank lines and lines starting with ``#`` are ignored, the first other
+            line is the header (case-insensitive), then one way-point per line.
+        source : str
+            Name of the text in error messages (e.g. its file name).
+
+        Returns
+        -------
+        Waypoints
+
+        Raises
+        ------
+        ParameterError
+            A bad header, a row of the wrong length, a field that is not a number, fewer
+            than 2 way-points, or times that do not increase strictly.
         """
         rows, lines = [], io.StringIO(text).read().splitlines()
         header = None
@@ -176,6 +257,9 @@ class Waypoints(Trajectory):
             raise ParameterError(f"{source}: {exc}") from None
 
     def evaluate(self, t: float) -> TrajectoryPoint:
+        """The spline's position, velocity and acceleration at ``t`` (s); outside the
+        way-points' time span the end point at rest. The yaw is interpolated linearly
+        and held beyond the ends."""
         ts, p, m2 = self.times, self.positions, self._second_derivatives
         yaw = float(np.interp(t, ts, self.yaw_values))
         if t <= ts[0] or t >= ts[-1]:

@@ -90,6 +90,10 @@ class WindParameters:
     linear_drag: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def validate(self) -> WindParameters:
+        """``self`` if every field is in its range, otherwise a ParameterError naming the
+        first bad parameter (by its FMU name): three finite values per vector, σ, drag areas
+        and linear drag ≥ 0, scale lengths, airspeed, gust duration and air density > 0, an
+        integer seed ≥ 0 and a finite gust start."""
         names = {"mean": ("mean_wind_x", "mean_wind_y", "mean_wind_z"),
                  "sigma": ("sigma_u", "sigma_v", "sigma_w"),
                  "scale_length": ("scale_length_u", "scale_length_v", "scale_length_w"),
@@ -123,6 +127,13 @@ def low_altitude_turbulence(altitude: float, wind_at_20ft: float) -> dict:
     L_w = h/2 in its Dryden version. W20 is 15, 30, 45 kt (7.7, 15.4, 23.2 m/s) for light,
     moderate and severe turbulence.
 
+    Parameters
+    ----------
+    altitude : float
+        Height above ground (m), ≥ 0.
+    wind_at_20ft : float
+        Wind speed W20 at 20 ft (6.1 m) above ground (m/s), ≥ 0.
+
     Returns
     -------
     dict
@@ -146,6 +157,31 @@ def dryden_filter(component: str, sigma: float, length: float,
 
     u: ẋ = −(V/L) x + G η, y = x, G = (V/L) σ √(2L/(πV)). v, w: controllable canonical form of
     K (1 + √3 τ s)/(1 + τ s)² = (K/τ²)(√3 τ s + 1)/(s + 1/τ)², K = σ √(L/(πV)), τ = L/V.
+
+    Parameters
+    ----------
+    component : str
+        ``"u"``, ``"v"`` or ``"w"``.
+    sigma : float
+        Turbulence intensity σ of the component (m/s).
+    length : float
+        Scale length L (m).
+    airspeed : float
+        Speed V at which the turbulence passes the vehicle (m/s).
+
+    Returns
+    -------
+    A : array of shape (n, n)
+        System matrix (1/s); n = 1 for u, 2 for v and w.
+    G : array of shape (n, 1)
+        Input matrix of the white noise η of intensity π.
+    C : array of shape (1, n)
+        Output matrix: the gust velocity (m/s) is C x.
+
+    Raises
+    ------
+    ValueError
+        ``component`` is not one of the three.
     """
     tau = length / airspeed
     if component == "u":
@@ -162,7 +198,27 @@ def dryden_filter(component: str, sigma: float, length: float,
 
 def dryden_psd(component: str, sigma: float, length: float, airspeed: float,
                omega: np.ndarray) -> np.ndarray:
-    """One-sided Dryden spectrum Φ(ω) ((m/s)² per rad/s) of MIL-F-8785C, ∫₀^∞ Φ dω = σ²."""
+    """One-sided Dryden spectrum Φ(ω) ((m/s)² per rad/s) of MIL-F-8785C, ∫₀^∞ Φ dω = σ².
+
+    Parameters
+    ----------
+    component : str
+        ``"u"`` for the longitudinal form; any other value gives the lateral/vertical form
+        of ``"v"`` and ``"w"``.
+    sigma : float
+        Turbulence intensity σ (m/s).
+    length : float
+        Scale length L (m).
+    airspeed : float
+        Speed V at which the turbulence passes the vehicle (m/s).
+    omega : array
+        Angular frequencies ω (rad/s).
+
+    Returns
+    -------
+    array
+        Φ(ω), the shape of ``omega``.
+    """
     x = length * np.asarray(omega, dtype=float) / airspeed
     if component == "u":
         return sigma**2 * 2.0 * length / (math.pi * airspeed) / (1.0 + x * x)
@@ -170,14 +226,43 @@ def dryden_psd(component: str, sigma: float, length: float, airspeed: float,
 
 
 def one_minus_cosine_gust(t: float, start: float, duration: float, amplitude: float) -> float:
-    """(A/2)(1 − cos(2π (t − t₀)/D)) on [t₀, t₀ + D], 0 elsewhere (m/s)."""
+    """(A/2)(1 − cos(2π (t − t₀)/D)) on [t₀, t₀ + D], 0 elsewhere (m/s).
+
+    Parameters
+    ----------
+    t : float
+        Time (s).
+    start : float
+        Gust start t₀ (s).
+    duration : float
+        Gust length D (s), > 0.
+    amplitude : float
+        Peak A, reached at t₀ + D/2 (m/s).
+    """
     if start <= t <= start + duration:
         return 0.5 * amplitude * (1.0 - math.cos(2.0 * math.pi * (t - start) / duration))
     return 0.0
 
 
 def drag_force(airspeed_vector, air_density: float, drag_area, linear_drag):
-    """F_i = c_i v_a,i + ½ ρ (C_D A)_i |v_a| v_a,i (N) for the airspeed v_a = w − v (m/s)."""
+    """F_i = c_i v_a,i + ½ ρ (C_D A)_i |v_a| v_a,i (N) for the airspeed v_a = w − v (m/s).
+
+    Parameters
+    ----------
+    airspeed_vector : sequence of 3 floats
+        Air velocity relative to the vehicle, v_a = w − v, inertial axes (m/s).
+    air_density : float
+        ρ (kg/m³).
+    drag_area : sequence of 3 floats
+        (C_D A)_i per inertial axis (m²).
+    linear_drag : sequence of 3 floats
+        c_i per inertial axis (N·s/m).
+
+    Returns
+    -------
+    tuple of 3 floats
+        The drag force on the vehicle along the inertial axes (N).
+    """
     ax, ay, az = airspeed_vector
     speed = math.sqrt(ax * ax + ay * ay + az * az)
     half_rho = 0.5 * air_density
@@ -254,6 +339,14 @@ class WindModel:
     def sample(self, t: float, velocity) -> dict:
         """Wind (m/s) and drag force (N) at t_k for the vehicle velocity (m/s); advances.
 
+        Parameters
+        ----------
+        t : float
+            The sample time t_k (s); it sets the gust, the turbulence is the filters'
+            current output whatever t is.
+        velocity : sequence of 3 floats
+            The vehicle's velocity at t_k in the inertial frame (m/s).
+
         Returns
         -------
         dict
@@ -279,12 +372,20 @@ class WindModel:
                 "random": self._random.generator.state}
 
     def set_state(self, state: dict) -> None:
+        """Restore a state returned by :meth:`get_state`.
+
+        Parameters
+        ----------
+        state : dict
+            ``states`` (the state vectors of the u, v and w filters, as lists) and
+            ``random`` (the PCG64 bit generator's state).
+        """
         self.states = [np.array(x, dtype=float) for x in state["states"]]
         self._random.generator.state = state["random"]
 
 
 def _psd_square_root(S: np.ndarray) -> np.ndarray:
-    """Symmetric square root of a positive-semidefinite S (S = R Rᵀ), by eigendecomposition:
+    """A square root R of a positive-semidefinite S (S = R Rᵀ, R = V Λ^½ from S = V Λ Vᵀ):
     robust for the nearly singular noise covariance of a short step, and zero for σ = 0."""
     values, vectors = np.linalg.eigh(S)
     return vectors * np.sqrt(np.clip(values, 0.0, None))
