@@ -67,12 +67,32 @@ class Plan:
 
     @property
     def columns(self) -> list[str]:
+        """The table's columns: the fixed ones (sample, key, seed, status, reason,
+        wall_time_s, worker), the uncertain parameters, then the chosen metrics."""
         return [*FIXED_COLUMNS, *(p.name for p in self.campaign.parameters),
                 *self.campaign.metrics]
 
 
 def prepare(campaign: Campaign) -> Plan:
-    """Read the FMUs and the scenario into memory and draw the samples."""
+    """Read the FMUs and the scenario into memory and draw the samples.
+
+    A way-point file an instance refers to (``waypoints_file``) is read too and travels
+    as text under ``data/<hash>.csv``, the name the scenario data then refers to.
+
+    Parameters
+    ----------
+    campaign : Campaign
+        A validated campaign (:func:`quadcosim.campaigns.spec.load_campaign`).
+
+    Returns
+    -------
+    Plan
+
+    Raises
+    ------
+    UserError
+        A way-point file cannot be read (naming the scenario and the instance's field).
+    """
     from quadcosim.orchestrator.parse import parse_toml
 
     data = parse_toml(campaign.scenario_path).data
@@ -99,7 +119,18 @@ def prepare(campaign: Campaign) -> Plan:
 # --------------------------------------------------------------------------- the table
 
 def table_row(plan: Plan, sample: Sample, result: dict) -> dict:
-    """One table row (column → value) from a worker's result."""
+    """One table row (column → value) from a worker's result.
+
+    Parameters
+    ----------
+    plan : Plan
+        The campaign's plan (its seed and chosen metrics).
+    sample : Sample
+        The sample the result is for (its index, key and parameter values).
+    result : dict
+        What :func:`quadcosim.campaigns.worker.run_sample` returned; a metric it lacks
+        (a failed sample) is NaN.
+    """
     row = {"sample": sample.index, "key": sample.key, "seed": plan.campaign.seed,
            "status": result["status"], "reason": result.get("reason", ""),
            "wall_time_s": float(result.get("wall_time_s", math.nan)),

@@ -30,6 +30,18 @@ def _format(value) -> str:
 
 
 def csv_line(columns: list[str], row: dict) -> str:
+    """One CSV line (with its newline) of ``row``'s values in the order of ``columns``.
+
+    Floats are written by ``repr`` (they read back to the same binary value), a missing
+    value or None as an empty field.
+
+    Parameters
+    ----------
+    columns : list of str
+        Column names.
+    row : dict
+        Column name → value.
+    """
     buffer = io.StringIO()
     csv.writer(buffer, lineterminator="\n").writerow([_format(row.get(c)) for c in columns])
     return buffer.getvalue()
@@ -92,7 +104,18 @@ def read_samples(path: Path) -> tuple[list[str], list[dict]]:
 
 
 class TableAppender:
-    """Appends rows to the CSV table; each row is one write, flushed and fsynced."""
+    """Appends rows to the CSV table; each row is one write, flushed and fsynced.
+
+    A missing table is created with the header line (atomically); an existing one is
+    appended to after cutting a torn last line. The file stays open until :meth:`close`.
+
+    Parameters
+    ----------
+    path : Path
+        ``samples.csv``.
+    columns : list of str
+        Column names, in order; an existing table is assumed to have them.
+    """
 
     def __init__(self, path: Path, columns: list[str]):
         self.path, self.columns = Path(path), columns
@@ -110,15 +133,32 @@ class TableAppender:
                 f.truncate(data.rfind(b"\n") + 1)
 
     def append(self, row: dict) -> None:
+        """Write one row (:func:`csv_line`) and fsync it before returning.
+
+        Parameters
+        ----------
+        row : dict
+            Column name → value; missing columns are empty.
+        """
         self.file.write(csv_line(self.columns, row))
         self.file.flush()
         os.fsync(self.file.fileno())
 
     def close(self) -> None:
+        """Close the table file."""
         self.file.close()
 
 
 def append_jsonl(path: Path, obj: dict) -> None:
+    """Append ``obj`` as one JSON line to ``path`` (created if missing), fsynced.
+
+    Parameters
+    ----------
+    path : Path
+        ``trajectories.jsonl``.
+    obj : dict
+        JSON-serialisable; NaN is written as ``NaN``.
+    """
     line = json.dumps(obj, allow_nan=True) + "\n"
     with open(path, "a", encoding="utf-8") as f:
         f.write(line)

@@ -29,7 +29,21 @@ def _clean(value):
 
 
 def rerun_command(plan, row: dict) -> str:
-    """``quadcosim run SCENARIO --set ...`` that reproduces one sample as a single run."""
+    """``quadcosim run SCENARIO --set ...`` that reproduces one sample as a single run.
+
+    Parameters
+    ----------
+    plan : Plan
+        The campaign's plan (``quadcosim.campaigns.execute.Plan``).
+    row : dict
+        The sample's table row (its index, key and parameter values).
+
+    Returns
+    -------
+    str
+        A shell-quoted command line: the campaign's overrides, the sample's, and ``--out
+        results/<campaign>-sample-<index>``.
+    """
     from .spec import Sample
 
     campaign = plan.campaign
@@ -45,7 +59,19 @@ def rerun_command(plan, row: dict) -> str:
 
 
 def metric_statistics(values: np.ndarray) -> dict:
-    """p5, p50, p95, min, max, mean of the finite values, and how many were not finite."""
+    """p5, p50, p95, min, max, mean of the finite values, and how many were not finite.
+
+    Parameters
+    ----------
+    values : array
+        One metric over the successful samples (the metric's unit).
+
+    Returns
+    -------
+    dict
+        ``n`` and ``non_finite`` (counts); ``p5``, ``p50``, ``p95``, ``min``, ``max`` and
+        ``mean`` only if some value is finite.
+    """
     finite = values[np.isfinite(values)]
     stats = {"n": int(finite.size), "non_finite": int(values.size - finite.size)}
     if finite.size:
@@ -56,7 +82,24 @@ def metric_statistics(values: np.ndarray) -> dict:
 
 
 def summarise(plan, result) -> dict:
-    """What ``campaign.json`` holds."""
+    """What ``campaign.json`` holds.
+
+    Parameters
+    ----------
+    plan : Plan
+        The campaign's plan.
+    result : CampaignResult
+        The finished (or resumed) campaign's rows and run statistics.
+
+    Returns
+    -------
+    dict
+        JSON-ready (NaN and infinities as None): the campaign's definition, counts of
+        finished, ok and failed samples, failure reasons, the failed samples and the
+        ``WORST_PER_METRIC`` worst of each metric with a command that reruns them,
+        :func:`metric_statistics` per metric, this call's statistics (``run``) and the
+        history of calls (``runs``).
+    """
     campaign = plan.campaign
     rows = result.rows
     ok = [r for r in rows if r["status"] == "ok"]
@@ -114,7 +157,24 @@ def _json_ready(obj):
 
 
 def write_report(plan, result, plots: bool = True) -> tuple[dict, list[str]]:
-    """Write ``campaign.json`` (and the plots); return the summary and the file names."""
+    """Write ``campaign.json`` (and the plots); return the summary and the file names.
+
+    Parameters
+    ----------
+    plan : Plan
+        The campaign's plan.
+    result : CampaignResult
+        The campaign's rows and run statistics; files go into its ``out_dir``.
+    plots : bool
+        Also write the PNG plots (:func:`write_plots`).
+
+    Returns
+    -------
+    summary : dict
+        :func:`summarise`'s dict plus ``files``, the campaign folder's files.
+    files : list of str
+        Names of the files this call wrote (the plots, then ``campaign.json``).
+    """
     summary = summarise(plan, result)
     files = []
     if plots:
@@ -127,7 +187,22 @@ def write_report(plan, result, plots: bool = True) -> tuple[dict, list[str]]:
 # --------------------------------------------------------------------------- plots
 
 def write_plots(plan, result) -> list[str]:
-    """Histograms and ECDFs, metric vs parameter scatter, trajectory envelope."""
+    """Histograms and ECDFs, metric vs parameter scatter, trajectory envelope.
+
+    Parameters
+    ----------
+    plan : Plan
+        The campaign's plan (its metrics and uncertain parameters).
+    result : CampaignResult
+        The campaign's rows; the trajectories are read from ``trajectories.jsonl`` in its
+        ``out_dir``, where the plots are written.
+
+    Returns
+    -------
+    list of str
+        Names of the PNG files written: ``metrics.png``, ``metrics_vs_parameters.png`` and,
+        with trajectories, ``trajectory_envelope.png``; none without a successful sample.
+    """
     import matplotlib
 
     matplotlib.use("Agg")

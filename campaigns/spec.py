@@ -88,6 +88,8 @@ class UncertainParameter:
         return self.mean + self.std * norm.ppf(u)
 
     def describe(self) -> dict:
+        """JSON-ready description: name, distribution, nominal value and the distribution's
+        own parameters (low and high, or mean and std; SI units of the parameter)."""
         out = {"name": self.name, "distribution": self.distribution, "nominal": self.nominal}
         if self.distribution == "uniform":
             out.update(low=self.low, high=self.high)
@@ -146,6 +148,11 @@ class Campaign:
         Output folder from the file.
     source : str
         Where the campaign came from (file name or ``command line``), for messages.
+    scenario : Scenario
+        The loaded base scenario (``quadcosim.orchestrator.Scenario``), overrides applied.
+    events : list of dict
+        The base scenario's ``events`` array as written (file order, after ``extends`` and
+        the overrides), which :func:`sample_overrides` rewrites for sampled event fields.
     """
 
     name: str
@@ -174,7 +181,17 @@ class Campaign:
 # --------------------------------------------------------------------------- sampling
 
 def sample_key(index: int, values: dict, seed: int) -> str:
-    """Identity of a sample: SHA-256 (16 hex digits) of index, exact values and seed."""
+    """Identity of a sample: SHA-256 (16 hex digits) of index, exact values and seed.
+
+    Parameters
+    ----------
+    index : int
+        0-based position in the sampling plan.
+    values : dict of str to float
+        Parameter name → sampled value; hashed exactly (``float.hex``), in name order.
+    seed : int
+        Seed of the sampling plan.
+    """
     text = json.dumps({"index": index, "seed": seed,
                        "values": {k: float(v).hex() for k, v in sorted(values.items())}},
                       sort_keys=True)
@@ -227,6 +244,19 @@ def sample_overrides(values: dict, events: list[dict]) -> list[str]:
 
     Instance parameters become ``inst.var=value``; sampled event fields rewrite the whole
     ``events`` array (``events=[{...}, ...]``), the only way ``--set`` can change an event.
+
+    Parameters
+    ----------
+    values : dict of str to float
+        Parameter name (``inst.var`` or ``events[i].field``) → sampled value (SI units).
+    events : list of dict
+        The base scenario's ``events`` array (:attr:`Campaign.events`).
+
+    Returns
+    -------
+    list of str
+        The instance overrides in the order of ``values``, then the ``events`` override if
+        an event field is sampled.
     """
     overrides, new_events = [], None
     for name, value in values.items():
@@ -247,7 +277,20 @@ def sample_overrides(values: dict, events: list[dict]) -> list[str]:
 def disturbance_labels(events: list, stop_time: float = math.inf) -> list[str]:
     """Labels ``phi``, ``psi``, ``phi#2`` … of the disturbance steps that the tracking
     metrics measure (``set`` events on ``plant.dist_tau_*`` before ``stop_time`` (s)), in
-    time order."""
+    time order.
+
+    Parameters
+    ----------
+    events : sequence of Event
+        A resolved scenario's events (``quadcosim.orchestrator.structure.Event``).
+    stop_time : float
+        Events at or after it are not counted (s).
+
+    Returns
+    -------
+    list of str
+        The axis of each step; its second and later steps get ``#2``, ``#3`` …
+    """
     steps = sorted((e for e in events if e.action == "set" and e.variable[0] == "plant"
                     and e.variable[1] in _DIST_AXIS and e.time < stop_time),
                    key=lambda e: e.time)
@@ -260,7 +303,19 @@ def disturbance_labels(events: list, stop_time: float = math.inf) -> list[str]:
 
 
 def metric_catalogue(scenario) -> list[str]:
-    """Every flattened metric name a run of ``scenario`` (a loaded Scenario) can give."""
+    """Every flattened metric name a run of ``scenario`` (a loaded Scenario) can give.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The base scenario; its moment-disturbance events add the ``disturbance.<label>.*``
+        names (:func:`disturbance_labels`).
+
+    Returns
+    -------
+    list of str
+        ``position.*``, ``attitude.*``, ``effort.*`` and ``disturbance.<label>.*`` names.
+    """
     names = [f"position.{k}" for k in POSITION_KEYS]
     names += [f"attitude.{k}" for k in ATTITUDE_KEYS]
     names += [f"effort.{k}" for k in EFFORT_KEYS]
@@ -270,7 +325,19 @@ def metric_catalogue(scenario) -> list[str]:
 
 
 def default_metrics(scenario) -> list[str]:
-    """The headline metrics: position RMSE and maximum, attitude peaks, settling, effort."""
+    """The headline metrics: position RMSE and maximum, attitude peaks, settling, effort.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The base scenario; each of its moment-disturbance steps adds its peak (deg) and
+        2 % settling time (s).
+
+    Returns
+    -------
+    list of str
+        Flattened metric names, a subset of :func:`metric_catalogue`.
+    """
     names = ["position.rmse_3d_m", "position.max_3d_m", "attitude.peak_error_deg"]
     for label in disturbance_labels(scenario.events, scenario.stop_time):
         names += [f"disturbance.{label}.peak_deg", f"disturbance.{label}.settling_time_2pct_s"]
@@ -279,7 +346,21 @@ def default_metrics(scenario) -> list[str]:
 
 
 def flatten_metrics(metrics: dict) -> dict[str, float]:
-    """``tracking_metrics`` output as flat ``group.key`` → float (see :func:`metric_catalogue`)."""
+    """``tracking_metrics`` output as flat ``group.key`` → float (see :func:`metric_catalogue`).
+
+    Parameters
+    ----------
+    metrics : dict
+        The dict of ``quadcosim.models.metrics.tracking_metrics``.
+
+    Returns
+    -------
+    dict of str to float
+        The numbers of the ``position``, ``attitude`` and ``effort`` groups, each
+        disturbance response as ``disturbance.<label>.<key>``, and the derived
+        ``attitude.peak_error_rad`` / ``_deg`` (the largest response peak; NaN without
+        disturbance steps).
+    """
     flat: dict[str, float] = {}
     for group in ("position", "attitude", "effort"):
         for key, value in metrics.get(group, {}).items():
@@ -312,7 +393,26 @@ def _number(value, where: str, positive: bool = False) -> float:
 
 
 def parse_distribution_option(text: str) -> tuple[str, dict]:
-    """``NAME=KIND(key=value, ...)`` of ``--param`` → (name, spec table)."""
+    """``NAME=KIND(key=value, ...)`` of ``--param`` → (name, spec table).
+
+    Parameters
+    ----------
+    text : str
+        The option's value, e.g. ``plant.Ixx=uniform(relative=0.2)``.
+
+    Returns
+    -------
+    name : str
+        The parameter name (``plant.Ixx``).
+    spec : dict
+        ``{"distribution": KIND, key: float, ...}``, as a campaign file's table; checked
+        later by :func:`load_campaign`.
+
+    Raises
+    ------
+    UserError
+        The text is not of that form or a value is not a number.
+    """
     name, sep, rest = text.partition("=")
     match = _CLI_DISTRIBUTION.match(rest) if sep else None
     if not name.strip() or match is None:

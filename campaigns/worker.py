@@ -42,6 +42,13 @@ _ROUND_DECIMALS = 9
 
 
 def sha256(data: bytes) -> str:
+    """The SHA-256 of ``data`` as 64 lower-case hex digits (the FMUs' names in the cache).
+
+    Parameters
+    ----------
+    data : bytes
+        File content.
+    """
     return hashlib.sha256(data).hexdigest()
 
 
@@ -57,7 +64,24 @@ def _cache_root(local_directory: str | None = None) -> Path:
 
 
 def cache_fmus(bundle: dict[str, bytes], local_directory: str | None = None) -> Path:
-    """Write the FMUs of ``bundle`` (SHA-256 → bytes) into the cache; return the cache folder."""
+    """Write the FMUs of ``bundle`` (SHA-256 → bytes) into the cache; return the cache folder.
+
+    An FMU already cached with the right size is not rewritten; a new one is checked
+    against its digest and written atomically as ``<digest>.fmu``.
+
+    Parameters
+    ----------
+    bundle : dict of str to bytes
+        SHA-256 hex digest → FMU file content.
+    local_directory : str, optional
+        Folder the cache folder ``quadcosim-fmus`` is made in; by default the Dask
+        worker's local directory, or the system's temporary folder outside a worker.
+
+    Raises
+    ------
+    ValueError
+        An FMU's bytes do not match their digest.
+    """
     root = _cache_root(local_directory)
     for digest, data in bundle.items():
         target = root / f"{digest}.fmu"

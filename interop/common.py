@@ -41,7 +41,15 @@ class SSPWarning(UserWarning):
 
 
 def q(prefix: str, tag: str) -> str:
-    """Clark notation ``{namespace}tag`` of ``prefix:tag``."""
+    """Clark notation ``{namespace}tag`` of ``prefix:tag``.
+
+    Parameters
+    ----------
+    prefix : str
+        A key of :data:`NS` (``ssd``, ``ssc``, ``ssv``, ``ssm`` or ``qc``).
+    tag : str
+        Local element or attribute name, e.g. ``Component``.
+    """
     return f"{{{NS[prefix]}}}{tag}"
 
 
@@ -76,12 +84,29 @@ def schema_errors(root, kind: str) -> list[str]:
 
 
 def format_real(value: float) -> str:
-    """A float as xs:double text that reads back to the same binary value (repr)."""
+    """A float as xs:double text that reads back to the same binary value (repr).
+
+    Parameters
+    ----------
+    value : float
+        The number, in whatever unit the attribute declares (converted by ``float``).
+    """
     return repr(float(value))
 
 
 def require_lxml(what: str) -> None:
-    """lxml is FMPy's own dependency; say so clearly if it is missing anyway."""
+    """lxml is FMPy's own dependency; say so clearly if it is missing anyway.
+
+    Parameters
+    ----------
+    what : str
+        The task that needs lxml, for the message (e.g. ``"export-ssp"``).
+
+    Raises
+    ------
+    UserError
+        lxml cannot be imported.
+    """
     try:
         import lxml  # noqa: F401
     except ImportError:

@@ -95,6 +95,7 @@ class Execution:
 
     @property
     def done(self) -> bool:
+        """True once all the scenario's base steps have been taken (t_k is the stop time)."""
         return self.k >= self.scenario.n_steps
 
     def initialize(self) -> None:

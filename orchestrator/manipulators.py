@@ -94,6 +94,7 @@ class Manipulation:
 
     @property
     def active(self) -> bool:
+        """True if anything changes the variable: an override, a non-zero bias or a ramp."""
         return self.override is not None or self.bias != 0.0 or bool(self.ramps)
 
     def ramping(self, t: float) -> bool:

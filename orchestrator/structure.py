@@ -123,6 +123,7 @@ class Instance:
 
     @property
     def variables(self) -> Mapping[str, ModelVariable]:
+        """The FMU's model variables by name (the same for every instance of the FMU)."""
         return self.fmu.variables
 
     def value(self, name: str) -> Value | None:

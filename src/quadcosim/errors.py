@@ -102,7 +102,9 @@ class Interrupted(QuadcosimError):
         self.result = None
 
     @property
-    def exit_code(self) -> int:  # the shell's convention: 128 + the signal number
+    def exit_code(self) -> int:
+        """The command's exit code, the shell's convention 128 + the signal number (130 for
+        SIGINT, 143 for SIGTERM)."""
         return 128 + int(self.signal_number)
 
 

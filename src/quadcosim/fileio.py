@@ -11,7 +11,20 @@ from .errors import UserError
 
 
 def write_bytes_atomic(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file and an atomic rename."""
+    """Write ``data`` to ``path`` through a temporary file and an atomic rename.
+
+    The temporary file is in the same folder (created if missing), flushed to disk before
+    the rename and removed if anything fails, so ``path`` holds either its old content or
+    all of ``data``; the new file gets the permissions of an ordinary new file (0666 less
+    the umask).
+
+    Parameters
+    ----------
+    path : Path
+        Destination file.
+    data : bytes
+        The whole new content.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -31,10 +44,29 @@ def write_bytes_atomic(path: Path, data: bytes) -> None:
 
 
 def write_text_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` as UTF-8, atomically (:func:`write_bytes_atomic`).
+
+    Parameters
+    ----------
+    path : Path
+        Destination file.
+    text : str
+        The whole new content.
+    """
     write_bytes_atomic(path, text.encode("utf-8"))
 
 
 def write_json_atomic(path: Path, obj) -> None:
+    """Write ``obj`` to ``path`` as JSON indented by 2, with a final newline, atomically.
+
+    Parameters
+    ----------
+    path : Path
+        Destination file.
+    obj : JSON-serialisable object
+        The data; NaN and infinities are written as ``NaN`` and ``Infinity`` (Python's
+        JSON extension, which ``json.loads`` reads back).
+    """
     write_text_atomic(path, json.dumps(obj, indent=2, allow_nan=True) + "\n")
 
 

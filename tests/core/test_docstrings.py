@@ -7,15 +7,16 @@ and class defined in it whose name has no leading underscore; a name imported fr
 is checked where it is defined. Dataclass fields count as described when they are listed
 under "Attributes".
 
-Not imported here (``SKIP``): the command-line glue, whose interface is the ``--help`` text
-argparse builds from the ``help=`` strings (``tests/core/test_cli.py`` runs it):
+Not checked here (``SKIP``): the command-line glue, whose interface is the ``--help`` text
+argparse builds from the ``help=`` strings (``tests/core/test_cli.py`` runs the commands):
 
 * ``quadcosim.cli`` and ``quadcosim.__main__``, the ``quadcosim`` command itself
   (``__main__`` runs the command on import);
-* the sub-command modules ``add_arguments(parser)`` / ``main(args)`` of ``quadcosim build``,
-  ``validate``, ``run``, ``export-ssp``, ``report`` and ``sweep``: ``quadcosim.fmus.cli``,
-  ``quadcosim.fmus.validate_cli``, ``quadcosim.paper.cli``, ``quadcosim.paper.ssp_cli``,
-  ``quadcosim.analysis.cli`` and ``quadcosim.campaigns.cli``.
+* the sub-command modules ``quadcosim.cli.SUBCOMMANDS`` names, each an
+  ``add_arguments(parser)`` / ``main(args)`` pair: today ``quadcosim.fmus.cli`` (build),
+  ``quadcosim.fmus.validate_cli`` (validate), ``quadcosim.paper.cli`` (run),
+  ``quadcosim.paper.inprocess`` (inprocess), ``quadcosim.analysis.cli`` (report),
+  ``quadcosim.campaigns.cli`` (sweep) and ``quadcosim.paper.ssp_cli`` (export-ssp).
 """
 
 from __future__ import annotations
@@ -27,6 +28,8 @@ from pathlib import Path
 
 import pytest
 
+from quadcosim.cli import SUBCOMMANDS
+
 REPO = Path(__file__).resolve().parents[2]
 #: Source folder -> the import package it is installed as (pyproject.toml's package-dir).
 PACKAGES = {"models": "quadcosim.models", "fmus": "quadcosim.fmus",
@@ -34,9 +37,8 @@ PACKAGES = {"models": "quadcosim.models", "fmus": "quadcosim.fmus",
             "paper": "quadcosim.paper", "analysis": "quadcosim.analysis",
             "campaigns": "quadcosim.campaigns", "src/quadcosim": "quadcosim"}
 #: Command-line glue documented by its --help (see the module docstring).
-SKIP = {"quadcosim.cli", "quadcosim.__main__", "quadcosim.fmus.cli",
-        "quadcosim.fmus.validate_cli", "quadcosim.paper.cli", "quadcosim.paper.ssp_cli",
-        "quadcosim.analysis.cli", "quadcosim.campaigns.cli"}
+SKIP = {"quadcosim.cli", "quadcosim.__main__",
+        *(module for module, _ in SUBCOMMANDS.values())}
 # NOT_YET: temporary exclusion, to be emptied when the speed branch merges (these modules are
 # being rewritten for speed there and documented with the rewrite). A package name excludes
 # every module in it.
