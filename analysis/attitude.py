@@ -52,12 +52,36 @@ def _C(eta, deta, inertia) -> np.ndarray:
 
 
 def nominal_inertia(params: HinfParameters) -> tuple[float, float, float]:
-    """(Ixx, Iyy, Izz) the controller assumes (kg·m²)."""
+    """(Ixx, Iyy, Izz) the controller assumes (kg·m²).
+
+    Parameters
+    ----------
+    params : HinfParameters
+        Controller tuning, whose nominal inertia is returned.
+    """
     return (params.Ixx, params.Iyy, params.Izz)
 
 
 def rho_for_gamma(params: HinfParameters, gamma: float) -> float:
-    """ρ = ω₁ ω_u² / √(γ² − ω_u²): the scale T₁ = ρ I for which the nominal loop attains γ."""
+    """ρ = ω₁ ω_u² / √(γ² − ω_u²): the scale T₁ = ρ I for which the nominal loop attains γ.
+
+    Parameters
+    ----------
+    params : HinfParameters
+        Controller tuning (the weights ω₁ and ω_u of eq. 41).
+    gamma : float
+        Design attenuation level γ (dimensionless), > ω_u.
+
+    Returns
+    -------
+    float
+        ρ > 0, the positive scalar of T₁ = ρ I in eq. 35.
+
+    Raises
+    ------
+    ValueError
+        γ ≤ ω_u (eq. 32 requires γ > √σ_max(R) = ω_u).
+    """
     if not gamma > params.wu:
         raise ValueError(f"attenuation level gamma = {gamma} must exceed w_u = {params.wu} "
                          "(eq. 32: gamma > sqrt(sigma_max(R)))")
@@ -66,7 +90,25 @@ def rho_for_gamma(params: HinfParameters, gamma: float) -> float:
 
 def analytic_poles(params: HinfParameters, eta=(0.0, 0.0, 0.0),
                    deta=(0.0, 0.0, 0.0)) -> np.ndarray:
-    """Roots of (sI + X)(s²I + k_d s I + k_i I), X = M⁻¹(C + I/ω_u²), matched model (1/s)."""
+    """Roots of (sI + X)(s²I + k_d s I + k_i I), X = M⁻¹(C + I/ω_u²), matched model (1/s).
+
+    The closed-form poles of the linear error loop with the gains of eq. 41 (see the module
+    notes), the reference for :func:`closed_loop_matrices`' eigenvalues.
+
+    Parameters
+    ----------
+    params : HinfParameters
+        Controller tuning; its nominal inertia is also the plant's.
+    eta : 3 floats
+        Operating attitude (φ, θ, ψ) (rad).
+    deta : 3 floats
+        Operating Euler-angle rates (rad/s).
+
+    Returns
+    -------
+    array of 9 complex
+        The three eigenvalues of −X, then each root of s² + k_d s + k_i three times.
+    """
     inertia = nominal_inertia(params)
     X = np.linalg.solve(_M(eta, inertia), _C(eta, deta, inertia) + np.eye(3) / params.wu**2)
     quadratic = np.roots([1.0, params.kd, params.ki])
@@ -74,7 +116,23 @@ def analytic_poles(params: HinfParameters, eta=(0.0, 0.0, 0.0),
 
 
 def max_relative_root_distance(actual, expected) -> float:
-    """max |a − e|/|e| over the best one-to-one matching of two multisets of roots."""
+    """max |a − e|/|e| over the best one-to-one matching of two multisets of roots.
+
+    The matching minimises the sum of the distances |a − e| (the Hungarian algorithm of
+    ``scipy.optimize.linear_sum_assignment``).
+
+    Parameters
+    ----------
+    actual : array of complex
+        Roots found numerically (e.g. eigenvalues), in any order (1/s).
+    expected : array of complex
+        Reference roots, as many, none zero (1/s).
+
+    Returns
+    -------
+    float
+        The largest relative distance of a matched pair (dimensionless).
+    """
     from scipy.optimize import linear_sum_assignment
 
     actual, expected = np.asarray(actual), np.asarray(expected)
@@ -112,7 +170,23 @@ def closed_loop_matrices(params: HinfParameters, eta=(0.0, 0.0, 0.0), deta=(0.0,
 
 
 def performance_output(params: HinfParameters, rho: float) -> np.ndarray:
-    """C_z (12 × 9) with z = C_z x: z = W [x̂; u], x̂ = −(ė, e, ∫e), u = −R⁻¹ T x̂."""
+    """C_z (12 × 9) with z = C_z x: z = W [x̂; u], x̂ = −(ė, e, ∫e), u = −R⁻¹ T x̂.
+
+    The cost variable of eq. 29 with h(x̂) = x̂ and the weights of eq. 41, u the additional
+    effort of eq. 39 with S = 0.
+
+    Parameters
+    ----------
+    params : HinfParameters
+        Controller tuning (ω₁, ω₂, ω₃, ω_u, and k_d, k_i of eq. 41).
+    rho : float
+        Scale ρ of T₁ = ρ I (:func:`rho_for_gamma`).
+
+    Returns
+    -------
+    array of shape (12, 9)
+        Rows z (ω₁ x̂₁, ω₂ x̂₂, ω₃ x̂₃, ω_u u), columns the loop state x = (∫e, e, ė).
+    """
     I3, Z = np.eye(3), np.zeros((3, 3))
     # columns: ∫e, e, ė
     x_hat = -np.block([[Z, Z, I3], [Z, I3, Z], [I3, Z, Z]])
@@ -126,7 +200,26 @@ def disturbance_to_z(params: HinfParameters, gamma: float = DEFAULT_GAMMA, eta=(
                      deta=(0.0, 0.0, 0.0),
                      plant_inertia: tuple[float, float, float] | None = None
                      ) -> control.StateSpace:
-    """Continuous StateSpace from the H∞ disturbance ω = ρ τ_d (eq. 36) to z (eq. 29)."""
+    """Continuous StateSpace from the H∞ disturbance ω = ρ τ_d (eq. 36) to z (eq. 29).
+
+    Parameters
+    ----------
+    params : HinfParameters
+        Controller tuning and nominal inertia.
+    gamma : float
+        Design attenuation level γ (dimensionless), which fixes ρ (:func:`rho_for_gamma`).
+    eta, deta : 3 floats
+        Operating attitude (rad) and Euler-angle rates (rad/s).
+    plant_inertia : 3 floats, optional
+        True (Ixx, Iyy, Izz) of the plant (kg·m²); the nominal inertia if omitted (a
+        mismatch only at rest, see :func:`closed_loop_matrices`).
+
+    Returns
+    -------
+    control.StateSpace
+        9 states (∫e, e, ė), 3 inputs ω, 12 outputs z; its H∞ norm is the L2 gain of
+        eq. 30, γ for the nominal loop at rest.
+    """
     rho = rho_for_gamma(params, gamma)
     A, B = closed_loop_matrices(params, eta, deta, plant_inertia)
     return control.ss(A, B / rho, performance_output(params, rho), np.zeros((12, 3)))
@@ -135,14 +228,42 @@ def disturbance_to_z(params: HinfParameters, gamma: float = DEFAULT_GAMMA, eta=(
 def torque_to_angle_error(params: HinfParameters, eta=(0.0, 0.0, 0.0), deta=(0.0, 0.0, 0.0),
                           plant_inertia: tuple[float, float, float] | None = None
                           ) -> control.StateSpace:
-    """Continuous StateSpace from τ_d (N·m) to the angle error e (rad): a γ-free measure."""
+    """Continuous StateSpace from τ_d (N·m) to the angle error e (rad): a γ-free measure.
+
+    Parameters
+    ----------
+    params : HinfParameters
+        Controller tuning and nominal inertia.
+    eta, deta : 3 floats
+        Operating attitude (rad) and Euler-angle rates (rad/s).
+    plant_inertia : 3 floats, optional
+        True (Ixx, Iyy, Izz) of the plant (kg·m²); the nominal inertia if omitted.
+
+    Returns
+    -------
+    control.StateSpace
+        9 states (∫e, e, ė), 3 inputs τ_d (N·m), 3 outputs e (rad).
+    """
     A, B = closed_loop_matrices(params, eta, deta, plant_inertia)
     C = np.hstack([np.zeros((3, 3)), np.eye(3), np.zeros((3, 3))])
     return control.ss(A, B, C, np.zeros((3, 3)))
 
 
 def hinf_norm(sys: control.StateSpace) -> tuple[float, float]:
-    """(‖sys‖∞, peak frequency in rad/s) with slycot's AB13DD; inf if unstable."""
+    """(‖sys‖∞, peak frequency in rad/s) with slycot's AB13DD; inf if unstable.
+
+    Parameters
+    ----------
+    sys : control.StateSpace
+        A continuous-time system.
+
+    Returns
+    -------
+    norm : float
+        ‖sys‖∞ (output units per input unit), ``inf`` if a pole has real part ≥ 0.
+    frequency : float
+        Frequency of the peak (rad/s), NaN for an unstable system.
+    """
     poles = np.linalg.eigvals(sys.A)
     if np.any(poles.real >= 0):
         return math.inf, math.nan
@@ -160,6 +281,22 @@ def sampled_loop_matrix(params: HinfParameters, step: float, eta=(0.0, 0.0, 0.0)
     advances its integral by forward Euler, I_{k+1} = I_k + h e_k, as
     :class:`quadcosim.models.hinf.HinfAttitudeController` does; the plant η̈ = M_p⁻¹ τ is
     discretised exactly for the held input. Reference constant (deviations about it).
+
+    Parameters
+    ----------
+    params : HinfParameters
+        Controller tuning and nominal inertia.
+    step : float
+        Sample step h of the controller (s).
+    eta : 3 floats
+        Attitude at rest (rad) at which M is frozen.
+    plant_inertia : 3 floats, optional
+        True (Ixx, Iyy, Izz) of the plant (kg·m²); the nominal inertia if omitted.
+
+    Returns
+    -------
+    array of shape (9, 9)
+        x_{k+1} = Φ x_k for x = (∫e, η, η̇) in (rad·s, rad, rad/s).
     """
     nominal = nominal_inertia(params)
     plant_inertia = nominal if plant_inertia is None else tuple(plant_inertia)
@@ -177,7 +314,17 @@ def sampled_loop_matrix(params: HinfParameters, step: float, eta=(0.0, 0.0, 0.0)
 
 
 def sampled_spectral_radius(params: HinfParameters, step: float, **kwargs) -> float:
-    """Spectral radius of :func:`sampled_loop_matrix` (< 1 ⇔ the sampled loop is stable)."""
+    """Spectral radius of :func:`sampled_loop_matrix` (< 1 ⇔ the sampled loop is stable).
+
+    Parameters
+    ----------
+    params : HinfParameters
+        Controller tuning and nominal inertia.
+    step : float
+        Sample step h (s).
+    **kwargs
+        ``eta`` and ``plant_inertia``, passed on to :func:`sampled_loop_matrix`.
+    """
     return float(np.max(np.abs(np.linalg.eigvals(sampled_loop_matrix(params, step, **kwargs)))))
 
 
@@ -187,6 +334,22 @@ def largest_stable_step(params: HinfParameters, low: float = 1e-5, high: float =
 
     A geometric scan from ``low`` finds the first unstable step, then bisection narrows the
     edge to ``tol`` (s). Raises ValueError if ``low`` is already unstable.
+
+    Parameters
+    ----------
+    params : HinfParameters
+        Controller tuning and nominal inertia.
+    low, high : float
+        Range of the scan (s): 200 steps spaced geometrically from ``low`` to ``high``.
+    tol : float
+        Width of the final bracket (s).
+    **kwargs
+        ``eta`` and ``plant_inertia``, passed on to :func:`sampled_loop_matrix`.
+
+    Returns
+    -------
+    float
+        The largest step found stable (s), ``inf`` if the loop is stable on the whole scan.
     """
     if sampled_spectral_radius(params, low, **kwargs) >= 1.0:
         raise ValueError(f"the sampled attitude loop is unstable already at h = {low} s")
@@ -232,6 +395,9 @@ class AttitudeCase:
     hinf_angle: float
 
     def to_json(self) -> dict:
+        """JSON-ready: the label, the plant inertia (kg·m²), the poles sorted by real part
+        with the slowest and fastest real parts (1/s), and the two H∞ norms with the peak
+        frequency (rad/s)."""
         order = np.argsort(self.poles.real)
         return {"label": self.label, "plant_inertia_kg_m2": list(self.plant_inertia),
                 "poles": [{"re": float(p.real), "im": float(p.imag)} for p in self.poles[order]],
@@ -244,7 +410,26 @@ class AttitudeCase:
 
 def attitude_case(params: HinfParameters, label: str, inertia_scale: float = 1.0,
                   gamma: float = DEFAULT_GAMMA, eta=(0.0, 0.0, 0.0)) -> AttitudeCase:
-    """Poles and norms at rest at attitude ``eta`` with the plant inertia scaled."""
+    """Poles and norms at rest at attitude ``eta`` with the plant inertia scaled.
+
+    Parameters
+    ----------
+    params : HinfParameters
+        Controller tuning and nominal inertia.
+    label : str
+        Name of the case in the report.
+    inertia_scale : float
+        Factor on every moment of inertia of the plant (1.2 for +20 %); the controller
+        keeps the nominal inertia.
+    gamma : float
+        Design attenuation level γ (dimensionless).
+    eta : 3 floats
+        Attitude (rad).
+
+    Returns
+    -------
+    AttitudeCase
+    """
     inertia = tuple(inertia_scale * v for v in nominal_inertia(params))
     A, _ = closed_loop_matrices(params, eta, plant_inertia=inertia)
     hz, wz = hinf_norm(disturbance_to_z(params, gamma, eta, plant_inertia=inertia))
@@ -257,6 +442,26 @@ def attitude_along_run(time: np.ndarray, columns: dict, params: HinfParameters,
     """Frozen-time slowest pole, fastest pole and ‖T_zω‖∞ along a recorded run (matched model).
 
     Uses ``plant.phi/theta/psi`` and ``plant.dphi/dtheta/dpsi`` every ``every`` seconds.
+
+    Parameters
+    ----------
+    time : array of shape (n,)
+        Recorded instants (s), increasing from 0.
+    columns : dict
+        ``instance.variable`` → array of shape (n,) (angles in rad, rates in rad/s).
+    params : HinfParameters
+        Controller tuning and nominal inertia (also the plant's here).
+    gamma : float
+        Design attenuation level γ (dimensionless).
+    every : float
+        Spacing of the analysed instants (s); each is the first recorded sample at or
+        after a multiple of it.
+
+    Returns
+    -------
+    dict of arrays
+        ``time`` (s), ``slowest`` and ``fastest`` pole real parts (1/s), ``hinf_z``
+        (dimensionless).
     """
     index = np.unique(np.searchsorted(time, np.arange(0.0, time[-1] + 1e-12, every) - 1e-12))
     index = index[index < len(time)]

@@ -55,7 +55,13 @@ class OperatingPoint:
 
 
 def hover_point(params: ESSPCParameters = ESSPCParameters()) -> OperatingPoint:
-    """Level hover of the controller's nominal vehicle: U1 = m g, all angles zero."""
+    """Level hover of the controller's nominal vehicle: U1 = m g, all angles zero.
+
+    Parameters
+    ----------
+    params : ESSPCParameters
+        Supplies the nominal mass m (kg) and gravity g (m/s²); the paper's by default.
+    """
     return OperatingPoint(U1=params.m * params.g)
 
 
@@ -85,7 +91,22 @@ def error_model(loop: str, params: ESSPCParameters, point: OperatingPoint,
 
 
 def horizon_and_weights(loop: str, params: ESSPCParameters):
-    """(N2, Nu, stacked Q, stacked R) of ``loop``."""
+    """(N2, Nu, stacked Q, stacked R) of ``loop``.
+
+    Parameters
+    ----------
+    loop : {"height", "xy"}
+        The loop; any other value is taken as ``"xy"``.
+    params : ESSPCParameters
+        Horizons (samples) and diagonal weights of eq. 24.
+
+    Returns
+    -------
+    N2, Nu : int
+        Prediction and control horizons (samples).
+    Q, R : arrays
+        Block-diagonal stacked weights (:func:`quadcosim.models.esspc.stacked_weights`).
+    """
     if loop == "height":
         N2, Nu = params.N2_z, params.Nu_z
         Q, R = stacked_weights(params.Qz, [params.Rz], N2, Nu)
@@ -97,25 +118,65 @@ def horizon_and_weights(loop: str, params: ESSPCParameters):
 
 def receding_horizon_gain(plant: control.StateSpace, loop: str,
                           params: ESSPCParameters) -> np.ndarray:
-    """K (shape inputs × states) with ũ(k) = −K x̃(k), the unconstrained law of eq. 26/27."""
+    """K (shape inputs × states) with ũ(k) = −K x̃(k), the unconstrained law of eq. 26/27.
+
+    Parameters
+    ----------
+    plant : control.StateSpace
+        The loop's discrete error model (:func:`error_model`).
+    loop : {"height", "xy"}
+        Which horizons and weights apply.
+    params : ESSPCParameters
+        Horizons and weights.
+    """
     N2, Nu, Q, R = horizon_and_weights(loop, params)
     P, H = prediction_matrices(plant.A, plant.B, N2, Nu)
     return first_move_gain(P, H, Q, R, plant.B.shape[1])
 
 
 def closed_loop(plant: control.StateSpace, K: np.ndarray) -> control.StateSpace:
-    """x̃(k+1) = (A − B K) x̃(k), with the input as an additive disturbance at the plant input."""
+    """x̃(k+1) = (A − B K) x̃(k), with the input as an additive disturbance at the plant input.
+
+    Parameters
+    ----------
+    plant : control.StateSpace
+        Discrete error model (A, B, C = I, D = 0).
+    K : array of shape (inputs, states)
+        State-feedback gain (:func:`receding_horizon_gain`).
+
+    Returns
+    -------
+    control.StateSpace
+        A − B K with the plant's B, C, D and sample time.
+    """
     return control.ss(plant.A - plant.B @ K, plant.B, plant.C, plant.D, dt=plant.dt)
 
 
 def spectral_radius(matrix: np.ndarray) -> float:
-    """Largest eigenvalue modulus of a square matrix (dimensionless)."""
+    """Largest eigenvalue modulus of a square matrix (dimensionless).
+
+    Parameters
+    ----------
+    matrix : array of shape (n, n)
+        E.g. a closed-loop transition matrix A − B K.
+    """
     return float(np.max(np.abs(np.linalg.eigvals(matrix))))
 
 
 def closed_loop_spectral_radius(loop: str, params: ESSPCParameters, point: OperatingPoint,
                                 sample_time: float | None = None) -> float:
-    """Spectral radius of A − B K for ``loop`` at ``point`` (< 1 ⇔ stable)."""
+    """Spectral radius of A − B K for ``loop`` at ``point`` (< 1 ⇔ stable).
+
+    Parameters
+    ----------
+    loop : {"height", "xy"}
+    params : ESSPCParameters
+        Nominal mass and tuning.
+    point : OperatingPoint
+        Frozen parameters (U1 in N, angles in rad).
+    sample_time : float, optional
+        Overrides ``params.sample_time`` (s).
+    """
     plant = error_model(loop, params, point, sample_time)
     K = receding_horizon_gain(plant, loop, params)
     return spectral_radius(plant.A - plant.B @ K)
@@ -123,7 +184,18 @@ def closed_loop_spectral_radius(loop: str, params: ESSPCParameters, point: Opera
 
 def dominant_rate(loop: str, params: ESSPCParameters, point: OperatingPoint,
                   sample_time: float) -> float:
-    """Continuous rate ln ρ / T (1/s) of the dominant closed-loop pole; negative = decaying."""
+    """Continuous rate ln ρ / T (1/s) of the dominant closed-loop pole; negative = decaying.
+
+    Parameters
+    ----------
+    loop : {"height", "xy"}
+    params : ESSPCParameters
+        Nominal mass and tuning (its own sample time is not used).
+    point : OperatingPoint
+        Frozen parameters.
+    sample_time : float
+        Sample time T of the error model and of the rate (s).
+    """
     return math.log(closed_loop_spectral_radius(loop, params, point, sample_time)) / sample_time
 
 
@@ -142,6 +214,19 @@ def stable_gain_interval(radius, k_max: float = 1e4) -> tuple[float, float]:
     geometric scan and bisection; ``radius(k)`` is the closed loop's spectral radius with the
     gain k inserted in the loop. k_low = 0 means any reduction is tolerated; k_high = inf means
     no upper limit up to ``k_max``.
+
+    Parameters
+    ----------
+    radius : callable float -> float
+        k ↦ spectral radius of the closed loop with the gain k; assumed < 1 at k = 1.
+    k_max : float
+        Largest gain scanned (dimensionless); the lower scan goes down to 10⁻⁶.
+
+    Returns
+    -------
+    k_low, k_high : float
+        The stable gains nearest to the instability edges below and above 1 (each after 60
+        bisections of the bracketing scan interval).
     """
     def edge(stable_k: float, unstable_k: float) -> float:
         for _ in range(60):
@@ -176,6 +261,17 @@ def gain_margin_interval(plant: control.StateSpace, K: np.ndarray, channel: int,
     are double integrators: the phase is −180° at z = 1 (a spurious crossover with an
     infinite loop gain) and the real crossover of the discrete loop can sit exactly at the
     Nyquist frequency (z = −1), which it may miss.
+
+    Parameters
+    ----------
+    plant : control.StateSpace
+        Discrete error model.
+    K : array of shape (inputs, states)
+        State-feedback gain.
+    channel : int
+        Index of the input channel whose gain is varied.
+    k_max : float
+        Largest gain scanned (dimensionless).
     """
     def radius(k: float) -> float:
         scale = np.ones(K.shape[0])
@@ -265,6 +361,9 @@ class LoopAnalysis:
         return math.log(self.spectral_radius) / self.plant.dt
 
     def to_json(self) -> dict:
+        """JSON-ready: the operating point, T (s), K, controllability, each pole with its
+        modulus, rate (1/s), natural frequency (rad/s) and damping, the spectral radius and
+        dominant rate, the margins, the sensitivity peak and the step information."""
         wn, zeta = self.natural_frequency, self.damping
         return {
             "operating_point": vars(self.point),
@@ -287,7 +386,22 @@ class LoopAnalysis:
 
 
 def analyse_loop(loop: str, params: ESSPCParameters, point: OperatingPoint) -> LoopAnalysis:
-    """Full linear analysis of one E-SSPC loop at a frozen operating point."""
+    """Full linear analysis of one E-SSPC loop at a frozen operating point.
+
+    Parameters
+    ----------
+    loop : {"height", "xy"}
+    params : ESSPCParameters
+        Nominal mass, sample time and tuning.
+    point : OperatingPoint
+        Frozen parameters (U1 in N, angles in rad).
+
+    Returns
+    -------
+    LoopAnalysis
+        Gain, poles, controllability, loop-at-a-time margins, sensitivity peak and the
+        response to a unit step of the reference position.
+    """
     plant = error_model(loop, params, point)
     K = receding_horizon_gain(plant, loop, params)
     closed = closed_loop(plant, K)
@@ -411,6 +525,8 @@ class EnvelopeResult:
     radius_worst: np.ndarray
 
     def worst(self) -> dict:
+        """The grid point of largest spectral radius: the radius, its thrust ``U1_N`` (N),
+        tilt ``tilt_rad`` (rad) and the ``loop`` that sets it."""
         i, j = np.unravel_index(int(np.argmax(self.radius_worst)), self.radius_worst.shape)
         return {"spectral_radius": float(self.radius_worst[i, j]),
                 "U1_N": float(self.thrust[j]), "tilt_rad": float(self.tilt[i]),
@@ -419,7 +535,17 @@ class EnvelopeResult:
 
 def envelope_grid(params: ESSPCParameters, thrust: np.ndarray,
                   tilt: np.ndarray) -> EnvelopeResult:
-    """Spectral radius of both loops over thrust (N) × tilt (rad)."""
+    """Spectral radius of both loops over thrust (N) × tilt (rad).
+
+    Parameters
+    ----------
+    params : ESSPCParameters
+        Nominal mass, sample time and tuning.
+    thrust : array
+        Values of U1 for the x–y loop (N), > 0.
+    tilt : array
+        Roll angles for the height loop, with zero pitch (rad).
+    """
     rz = np.array([closed_loop_spectral_radius("height", params, OperatingPoint(1.0, a))
                    for a in tilt])
     rxy = np.array([closed_loop_spectral_radius("xy", params, OperatingPoint(u))
@@ -430,6 +556,22 @@ def envelope_grid(params: ESSPCParameters, thrust: np.ndarray,
 
 def sample_time_sweep(params: ESSPCParameters, point: OperatingPoint,
                       sample_times: np.ndarray) -> dict:
-    """Dominant continuous rate ln ρ / T (1/s) of both loops for each sample time T (s)."""
+    """Dominant continuous rate ln ρ / T (1/s) of both loops for each sample time T (s).
+
+    Parameters
+    ----------
+    params : ESSPCParameters
+        Nominal mass and tuning (horizons in samples, so the horizons in seconds scale
+        with T).
+    point : OperatingPoint
+        Frozen parameters.
+    sample_times : array
+        The sample times T (s).
+
+    Returns
+    -------
+    dict of str to array
+        Loop name (``height``, ``xy``) → rate for each T (1/s).
+    """
     return {loop: np.array([dominant_rate(loop, params, point, T) for T in sample_times])
             for loop in LOOPS}

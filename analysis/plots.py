@@ -34,7 +34,14 @@ def _png(fig) -> bytes:
 
 
 def esspc_pole_zero(loops: dict) -> bytes:
-    """z-plane: open-loop poles, zeros of L(z) and closed-loop poles, full and zoomed."""
+    """z-plane: open-loop poles, zeros of L(z) and closed-loop poles, full and zoomed.
+
+    Parameters
+    ----------
+    loops : dict of str to LoopAnalysis
+        ``height`` and ``xy`` → :func:`quadcosim.analysis.esspc_loops.analyse_loop`'s
+        result; one column of the figure per loop (the x channel of the x–y loop).
+    """
     fig, axes = plt.subplots(2, 2, figsize=(9, 8))
     circle = np.exp(1j * np.linspace(0, 2 * math.pi, 400))
     for column, (name, analysis) in enumerate(loops.items()):
@@ -73,7 +80,14 @@ def esspc_pole_zero(loops: dict) -> bytes:
 
 
 def esspc_bode(loops: dict) -> bytes:
-    """Bode plot of L(z) broken at the plant input (loop-at-a-time) and |S| for both loops."""
+    """Bode plot of L(z) broken at the plant input (loop-at-a-time) and |S| for both loops.
+
+    Parameters
+    ----------
+    loops : dict of str to LoopAnalysis
+        Loop name → its analysis; the first input channel of each is drawn (the other
+        closed), from 0.01 rad/s to the Nyquist frequency π/T.
+    """
     fig, axes = plt.subplots(3, 1, figsize=(8, 8.5), sharex=True)
     for name, analysis in loops.items():
         L = analysis.loop_transfer
@@ -116,7 +130,14 @@ def esspc_bode(loops: dict) -> bytes:
 
 
 def esspc_steps(loops: dict) -> bytes:
-    """Position response to a unit reference-position step (error feedback only)."""
+    """Position response to a unit reference-position step (error feedback only).
+
+    Parameters
+    ----------
+    loops : dict of str to LoopAnalysis
+        Loop name → its analysis, whose ``step`` holds the response (s, m) and its
+        ``step_info``.
+    """
     fig, ax = plt.subplots(figsize=(8, 3.6))
     for name, analysis in loops.items():
         step = analysis.step
@@ -134,7 +155,17 @@ def esspc_steps(loops: dict) -> bytes:
 
 
 def spectral_radius_along_run(frozen, attitude_run: dict | None = None) -> bytes:
-    """Spectral radius of both E-SSPC loops along the run, with its parameters below."""
+    """Spectral radius of both E-SSPC loops along the run, with its parameters below.
+
+    Parameters
+    ----------
+    frozen : FrozenTimeResult
+        :func:`quadcosim.analysis.esspc_loops.frozen_time_along_run`'s result (U1 in N,
+        angles in rad, drawn in degrees).
+    attitude_run : dict, optional
+        :func:`quadcosim.analysis.attitude.attitude_along_run`'s result with ``hinf_z``
+        already divided by γ; adds a third panel.
+    """
     rows = 3 if attitude_run is not None else 2
     fig, axes = plt.subplots(rows, 1, figsize=(8, 2.6 * rows + 0.6), sharex=True)
     for name in ("height", "xy"):
@@ -166,7 +197,16 @@ def spectral_radius_along_run(frozen, attitude_run: dict | None = None) -> bytes
 
 
 def envelope(result, visited: dict | None = None) -> bytes:
-    """Spectral radius of the height loop over tilt and of the x–y loop over thrust."""
+    """Spectral radius of the height loop over tilt and of the x–y loop over thrust.
+
+    Parameters
+    ----------
+    result : EnvelopeResult
+        :func:`quadcosim.analysis.esspc_loops.envelope_grid`'s result (tilt in rad, drawn
+        in degrees; thrust in N).
+    visited : dict, optional
+        ``tilt_deg_max`` (deg), ``U1_min`` and ``U1_max`` (N) of the recorded run, shaded.
+    """
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.6))
     axes[0].plot(np.degrees(result.tilt), result.radius_height, color=LOOP_COLOURS["height"])
     axes[0].set_xlabel("tilt, arccos(cos φ cos θ) (deg)")
@@ -189,7 +229,21 @@ def envelope(result, visited: dict | None = None) -> bytes:
 def sample_time_sweep(sample_times, rates: dict, default_T: float, table: dict,
                       tracking_rmse: dict) -> bytes:
     """Decay rate −ln ρ / T of the dominant pole against T, with the paper-notes table, and
-    the scenario's tracking RMSE re-run at several T (the criterion that picked T)."""
+    the scenario's tracking RMSE re-run at several T (the criterion that picked T).
+
+    Parameters
+    ----------
+    sample_times : array
+        The swept sample times T (s).
+    rates : dict of str to array
+        Loop name → dominant rate ln ρ / T at each T (1/s, negative when decaying).
+    default_T : float
+        The scenario's sample time (s), marked.
+    table : dict
+        ``T`` (s) and per loop the decay rates (1/s) of the docs/paper-notes.md table.
+    tracking_rmse : dict of float to float
+        T (s) → 3-D position RMSE of the in-process run at that T (m).
+    """
     fig, axes = plt.subplots(2, 1, figsize=(8, 6.4), sharex=True,
                              gridspec_kw={"height_ratios": [1.6, 1]})
     ax = axes[0]
@@ -218,7 +272,15 @@ def sample_time_sweep(sample_times, rates: dict, default_T: float, table: dict,
 
 
 def attitude_poles(cases: list, analytic: np.ndarray) -> bytes:
-    """s-plane poles of the attitude loop, nominal and ±20 % inertia, against the analytic roots."""
+    """s-plane poles of the attitude loop, nominal and ±20 % inertia, against the analytic roots.
+
+    Parameters
+    ----------
+    cases : list of AttitudeCase
+        The cases drawn (poles in 1/s); the colour follows the label.
+    analytic : array of complex
+        :func:`quadcosim.analysis.attitude.analytic_poles` of the nominal loop (1/s).
+    """
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.8), gridspec_kw={"width_ratios": [1.4, 1]})
     for ax, (lo, hi) in zip(axes, ((-700, -150), (-12, 0))):
         mask = (analytic.real >= lo) & (analytic.real <= hi)
@@ -242,7 +304,20 @@ def attitude_poles(cases: list, analytic: np.ndarray) -> bytes:
 def attitude_sigma(systems: dict, gamma: float, angle_systems: dict,
                    systems_peaks: dict | None = None) -> bytes:
     """Largest singular value of ω → z (against γ, ``systems_peaks``: label -> H∞ norm) and
-    of τ_d → e."""
+    of τ_d → e.
+
+    Parameters
+    ----------
+    systems : dict of str to control.StateSpace
+        Case label → ω → z (:func:`quadcosim.analysis.attitude.disturbance_to_z`).
+    gamma : float
+        Design attenuation level γ (dimensionless), drawn as a line.
+    angle_systems : dict of str to control.StateSpace
+        Case label → τ_d (N·m) → e (rad)
+        (:func:`quadcosim.analysis.attitude.torque_to_angle_error`).
+    systems_peaks : dict of str to float, optional
+        Case label → its ‖T_zω‖∞, written in the legend.
+    """
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.8))
     w = np.geomspace(1e-2, 1e4, 500)
     for label, sys in systems.items():
@@ -266,7 +341,19 @@ def attitude_sigma(systems: dict, gamma: float, angle_systems: dict,
 
 
 def attitude_sampled(steps, radii: dict, largest: dict, run_step: float) -> bytes:
-    """Spectral radius of the sampled attitude loop against the step, with the limits."""
+    """Spectral radius of the sampled attitude loop against the step, with the limits.
+
+    Parameters
+    ----------
+    steps : array
+        Sample steps h (s), drawn in ms.
+    radii : dict of str to array
+        Case label → spectral radius at each step.
+    largest : dict of str to float
+        Case label → largest stable step (s).
+    run_step : float
+        The run's attitude step (s), marked.
+    """
     fig, ax = plt.subplots(figsize=(8, 3.8))
     for label, values in radii.items():
         colour = CASE_COLOURS.get(label)

@@ -74,7 +74,16 @@ class ReportOptions:
 
 @dataclass
 class Report:
-    """Numbers (``data``, JSON-ready) and figures (file name -> PNG bytes)."""
+    """Numbers (``data``, JSON-ready) and figures (file name -> PNG bytes).
+
+    Attributes
+    ----------
+    data : dict
+        Every number of the report (``report.json``): the E-SSPC and attitude analyses,
+        the multi-rate comparison and the verdicts.
+    figures : dict of str to bytes
+        File name (``esspc_bode.png`` …) → PNG content.
+    """
 
     data: dict
     figures: dict
@@ -86,7 +95,22 @@ def _verdict(name: str, passed: bool, criterion: str, value: str) -> dict:
 
 
 def build_report(options: ReportOptions = ReportOptions()) -> Report:
-    """Run the closed loop of the scenario, analyse both levels, draw the figures."""
+    """Run the closed loop of the scenario, analyse both levels, draw the figures.
+
+    The in-process closed loop is run once as given and once per sample time of
+    :data:`RMSE_SAMPLE_TIMES`; the E-SSPC loops are analysed at the operating point, along
+    the run, over the envelope and against T, the H∞ loop for the nominal and ±20 % inertia,
+    continuous and sampled.
+
+    Parameters
+    ----------
+    options : ReportOptions
+        What to analyse (the paper's scenario by default).
+
+    Returns
+    -------
+    Report
+    """
     config = options.config
     esspc, hinf = config.esspc, config.hinf
     point = options.point or es.hover_point(esspc)
@@ -377,6 +401,14 @@ def _sections(report: Report) -> list:
 
 
 def render_markdown(report: Report) -> str:
+    """The report as Markdown: headings, paragraphs, pipe tables, and the figures as
+    images referring to their PNG files beside it.
+
+    Parameters
+    ----------
+    report : Report
+        The numbers and figures of :func:`build_report`.
+    """
     lines = []
     for kind, payload in _sections(report):
         if kind == "h1":
@@ -398,6 +430,13 @@ def render_markdown(report: Report) -> str:
 
 
 def render_html(report: Report) -> str:
+    """The report as one self-contained HTML page (figures embedded as base64 PNG).
+
+    Parameters
+    ----------
+    report : Report
+        The numbers and figures of :func:`build_report`.
+    """
     style = ("body{font-family:sans-serif;max-width:1000px;margin:2em auto;color:#222}"
              "table{border-collapse:collapse;margin:1em 0;font-size:0.85em}"
              "td,th{border:1px solid #ccc;padding:3px 6px;vertical-align:top}"
@@ -430,7 +469,24 @@ def render_html(report: Report) -> str:
 
 
 def write_report(report: Report, out_dir: Path, fmt: str = "md") -> list[Path]:
-    """Write the figures, report.md or report.html and report.json into ``out_dir``."""
+    """Write the figures, report.md or report.html and report.json into ``out_dir``.
+
+    Every file is written atomically; the folder is created if missing.
+
+    Parameters
+    ----------
+    report : Report
+        The numbers and figures of :func:`build_report`.
+    out_dir : Path
+        Destination folder.
+    fmt : {"md", "html"}
+        ``html`` writes ``report.html``; any other value ``report.md``.
+
+    Returns
+    -------
+    list of Path
+        The files written: the figures, the rendered report, then ``report.json``.
+    """
     out_dir = Path(out_dir)
     written = []
     for name, png in report.figures.items():

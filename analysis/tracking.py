@@ -108,7 +108,22 @@ def commanded_rotor_thrusts(time, columns, arm_length: float, limits: RotorLimit
                             every: int = 1) -> np.ndarray:
     """Rotor thrusts (N, shape (n, 4)) that the commanded U1 and moments need, through the
     '+' mixer of :class:`quadcosim.models.plant.RotorMixer` at the recorded attitude, every
-    ``every``-th row (the generalised moments mapped to body moments, τ_b = W⁻ᵀ τ_η)."""
+    ``every``-th row (the generalised moments mapped to body moments, τ_b = W⁻ᵀ τ_η).
+
+    Parameters
+    ----------
+    time : array of shape (n,)
+        Recorded instants (s); only its length is used.
+    columns : mapping
+        Recorded columns: ``mpc.U1`` (N), ``plant.phi``, ``plant.theta`` (rad) and
+        ``hinf.tau_phi`` … ``tau_psi`` (N·m, generalised moments).
+    arm_length : float
+        Arm length l of the plant (m).
+    limits : RotorLimits
+        Supplies the yaw coefficient k (m) of the mixer; the thrusts are not limited.
+    every : int
+        Row stride.
+    """
     mixer = RotorMixer(arm_length, limits)
     rows = range(0, len(time), every)
     return np.array([mixer.thrusts_for(
@@ -174,7 +189,23 @@ def run_figures(time, columns, metrics: dict | None, arm_length: float,
 
 
 def run_case(relative: str) -> dict:
-    """Co-simulate scenarios/``relative`` in memory and measure it (:func:`run_figures`)."""
+    """Co-simulate scenarios/``relative`` in memory and measure it (:func:`run_figures`).
+
+    A run that fails (:class:`quadcosim.errors.SimulationError`) is measured up to the
+    failure, without tracking metrics. The rotor limits are the plant's own in rotor mode,
+    the defaults of :class:`RotorLimits` otherwise.
+
+    Parameters
+    ----------
+    relative : str
+        Scenario file relative to ``scenarios/``, e.g. ``tracking/circle-paper.toml``.
+
+    Returns
+    -------
+    dict
+        ``scenario`` (``relative``), ``figures`` (:func:`run_figures`), and the recorded
+        ``time`` (s) and ``columns``.
+    """
     from quadcosim.errors import SimulationError
     from quadcosim.paper.project import load
     from quadcosim.paper.run import run
@@ -202,7 +233,22 @@ def run_case(relative: str) -> dict:
 
 def design_study(variants=DESIGN_VARIANTS) -> list[dict]:
     """In-process runs of the ``variants`` (label, E-SSPC, H∞) on :data:`DESIGN_PATHS` with the
-    paper's moment steps, and the linear figures of each variant."""
+    paper's moment steps, and the linear figures of each variant.
+
+    Parameters
+    ----------
+    variants : sequence of (str, ESSPCParameters, HinfParameters)
+        Label and tuning of each variant.
+
+    Returns
+    -------
+    list of dict
+        Per variant: ``variant`` (label), ``paths`` (path name → [3-D RMSE, max] in m),
+        ``xy`` (the x–y loop's dominant rate (1/s), gain margin (dB), phase margin (deg),
+        sensitivity peak and peak position deviation after a 1 N·m moment step (m), from
+        :mod:`quadcosim.analysis.enhanced`) and ``feedforward_error_1_2``, |E(ω)| of the
+        feed-forward at ω = 1.2 rad/s (dimensionless).
+    """
     rows = []
     for label, esspc, hinf in variants:
         row = {"variant": label, "paths": {}}
@@ -237,7 +283,14 @@ def _result_cells(f: dict) -> list[str]:
 
 
 def tracking_table(rows: list[tuple[str, dict, dict]]) -> str:
-    """Markdown table: each path in paper mode and in enhanced mode."""
+    """Markdown table: each path in paper mode and in enhanced mode.
+
+    Parameters
+    ----------
+    rows : list of (str, dict, dict)
+        Path label, then the :func:`run_figures` dicts of its paper-mode and enhanced-mode
+        runs.
+    """
     head = ("| path | mode | RMSE 3-D [10, 40] s (m) | max (m) | attitude error peaks after "
             "the steps, ψ φ θ (deg) | max tilt (deg) | U1 max (N) | max \\|τ\\| φ θ ψ (N·m) "
             "| rotor thrusts the commands need (N) | a rotor limit hit (0–4 N) |")
@@ -258,7 +311,13 @@ def tracking_table(rows: list[tuple[str, dict, dict]]) -> str:
 
 
 def limits_table(rows: list[tuple[str, str, dict]]) -> str:
-    """Markdown table of the actuator-limit scenarios."""
+    """Markdown table of the actuator-limit scenarios.
+
+    Parameters
+    ----------
+    rows : list of (str, str, dict)
+        Scenario file, what it shows, and its :func:`run_figures` dict.
+    """
     lines = ["| scenario | what | RMSE 3-D [10, 40] s (m) | max (m) | max tilt (deg) | "
              "U1 max (N) | rotor thrusts commanded (N) | commanded outside the rotors' "
              "0–4 N |", "|---|---|---|---|---|---|---|---|"]
@@ -271,7 +330,13 @@ def limits_table(rows: list[tuple[str, str, dict]]) -> str:
 
 
 def design_table(rows: list[dict]) -> str:
-    """Markdown table of the design study."""
+    """Markdown table of the design study.
+
+    Parameters
+    ----------
+    rows : list of dict
+        :func:`design_study`'s rows.
+    """
     lines = ["| variant | helix RMSE / max (m) | figure-eight RMSE / max (m) | circle RMSE / "
              "max (m) | \\|E(1.2 rad/s)\\| | x–y loop: ln ρ/T (1/s), GM (dB), PM (°), Ms | "
              "x–y peak after a 1 N·m step (m) |", "|---|---|---|---|---|---|---|"]
@@ -288,7 +353,14 @@ def design_table(rows: list[dict]) -> str:
 
 
 def analysis_table(data: dict[str, dict]) -> str:
-    """Markdown table of the linear analysis of the loops as closed, one row per mode/loop."""
+    """Markdown table of the linear analysis of the loops as closed, one row per mode/loop.
+
+    Parameters
+    ----------
+    data : dict of str to dict
+        Mode (``paper``, ``enhanced``) → :func:`quadcosim.analysis.enhanced.analyse`'s
+        result (its ``loops`` and ``verdicts``).
+    """
     lines = ["| mode | loop | poles \\|z\\| (largest) | ln ρ/T (1/s) | GM (dB) (lower) | PM (°) | "
              "ω_c (rad/s) | Ms | offset per 1 m/s² (m) | verdict |",
              "|---|---|---|---|---|---|---|---|---|---|"]
@@ -309,7 +381,14 @@ def analysis_table(data: dict[str, dict]) -> str:
 
 
 def campaign_table(campaign: dict) -> str:
-    """Markdown table of a campaign's percentiles (``campaign.json`` of quadcosim sweep)."""
+    """Markdown table of a campaign's percentiles (``campaign.json`` of quadcosim sweep).
+
+    Parameters
+    ----------
+    campaign : dict
+        The parsed ``campaign.json``: sample counts, sampling method, seed and per metric
+        its p5, p50, p95, min, max and mean (the metric's unit).
+    """
     stats = campaign["metrics"]
     lines = [f"{campaign['ok']} of {campaign['samples']} samples successful, "
              f"{campaign['failed']} failed ({campaign['sampling']}, seed {campaign['seed']}).",
@@ -323,7 +402,16 @@ def campaign_table(campaign: dict) -> str:
 
 
 def render(text: str, blocks: dict[str, str]) -> str:
-    """``text`` with every generated block named in ``blocks`` replaced (others kept)."""
+    """``text`` with every generated block named in ``blocks`` replaced (others kept).
+
+    Parameters
+    ----------
+    text : str
+        A Markdown document with ``<!-- BEGIN GENERATED name -->`` …
+        ``<!-- END GENERATED name -->`` blocks.
+    blocks : dict of str to str
+        Block name → its new content (placed between the two markers).
+    """
     def replace(match):
         name = match.group(2)
         if name not in blocks:
@@ -350,7 +438,19 @@ def _error(run, trajectory_of):
 
 
 def figures(runs: dict[str, dict]) -> dict[str, bytes]:
-    """The PNG figures of docs/tracking.md from the co-simulated runs (scenario → run)."""
+    """The PNG figures of docs/tracking.md from the co-simulated runs (scenario → run).
+
+    Parameters
+    ----------
+    runs : dict of str to dict
+        Scenario file relative to ``scenarios/`` → :func:`run_case`'s result, for every
+        scenario of :data:`TRACKING_CASES` and :data:`LIMIT_CASES`.
+
+    Returns
+    -------
+    dict of str to bytes
+        File name in docs/tracking/ (``figure-eight.png`` …) → PNG content.
+    """
     import io
 
     import matplotlib
@@ -489,7 +589,24 @@ def figures(runs: dict[str, dict]) -> dict[str, bytes]:
 
 def generate(campaign: Path | None = None, workers: int = 2) -> tuple[dict[str, str],
                                                                        dict[str, bytes]]:
-    """Every generated block of docs/tracking.md and every figure, from fresh runs."""
+    """Every generated block of docs/tracking.md and every figure, from fresh runs.
+
+    Parameters
+    ----------
+    campaign : Path, optional
+        A ``campaign.json`` of ``quadcosim sweep`` for the ``campaign`` block; without it
+        the block is not returned (and :func:`render` keeps the document's).
+    workers : int
+        Processes that co-simulate the scenarios in parallel.
+
+    Returns
+    -------
+    blocks : dict of str to str
+        Block name → Markdown (``tracking``, ``limits``, ``design``, ``analysis`` and
+        perhaps ``campaign``).
+    figures : dict of str to bytes
+        File name → PNG content (:func:`figures`).
+    """
     from quadcosim.paper.project import build_fmus
 
     build_fmus()  # once, before the worker processes use the FMUs
@@ -512,6 +629,18 @@ def generate(campaign: Path | None = None, workers: int = 2) -> tuple[dict[str, 
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``python -m quadcosim.analysis.tracking``: rewrite docs/tracking.md and its figures.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Command-line arguments (``--campaign JSON``); ``sys.argv[1:]`` if omitted.
+
+    Returns
+    -------
+    int
+        0 (the exit code).
+    """
     from quadcosim.fileio import write_bytes_atomic, write_text_atomic
 
     parser = argparse.ArgumentParser(prog="python -m quadcosim.analysis.tracking",

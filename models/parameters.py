@@ -253,12 +253,13 @@ class HinfParameters:
 
     @property
     def kd(self) -> float:
-        """Scalar damping gain √(ω₂² + 2ω₁ω₃)/ω₁ of eq. 41 (rad/s)."""
+        """Scalar damping gain k_d = √(ω₂² + 2ω₁ω₃)/ω₁ of eq. 41 (1/s); with k_i, the roots
+        of s² + k_d s + k_i are poles of the linearised attitude loop."""
         return math.sqrt(self.w2**2 + 2.0 * self.w1 * self.w3) / self.w1
 
     @property
     def ki(self) -> float:
-        """Scalar stiffness gain ω₃/ω₁ of eq. 41 (rad²/s²)."""
+        """Scalar stiffness gain k_i = ω₃/ω₁ of eq. 41 (1/s²)."""
         return self.w3 / self.w1
 
 
