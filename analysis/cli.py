@@ -40,7 +40,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def resolve_scenario(name: str) -> str:
-    """The built-in scenario named ``name``, or a UserError that says why not."""
+    """The built-in scenario named ``name``, or a UserError that says why not.
+
+    Parameters
+    ----------
+    name : str
+        The scenario argument: a built-in name (``paper``) or a path.
+    """
     if name in BUILTIN_SCENARIOS:
         return name
     path = Path(name)

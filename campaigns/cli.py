@@ -117,7 +117,13 @@ def main(args: argparse.Namespace) -> int:
 
 
 def format_summary(summary: dict) -> str:
-    """A short text table of the campaign's metric percentiles and failures."""
+    """A short text table of the campaign's metric percentiles and failures.
+
+    Parameters
+    ----------
+    summary : dict
+        What ``campaign.json`` holds (:func:`quadcosim.campaigns.report.summarise`).
+    """
     lines = [f"campaign {summary['campaign']}: {summary['ok']} ok, {summary['failed']} failed "
              f"of {summary['samples']} ({summary['sampling']}, seed {summary['seed']})"]
     run = summary["run"]

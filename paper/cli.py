@@ -31,7 +31,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def print_report(result) -> None:
-    """The tracking table and the run statistics of a RunResult, on stdout."""
+    """The tracking table and the run statistics of a RunResult, on stdout.
+
+    Parameters
+    ----------
+    result : RunResult
+        A finished run (``quadcosim.orchestrator.RunResult``): its summary's metrics and
+        timing statistics (s), and the files written.
+    """
     from quadcosim.models.metrics import tracking_table
 
     summary, stats = result.summary, result.summary["run"]

@@ -5,7 +5,9 @@ described in it (numpydoc style, as python-control's ``docstrings_test.py`` chec
 The public names of a module are its ``__all__`` when it has one, otherwise every function
 and class defined in it whose name has no leading underscore; a name imported from elsewhere
 is checked where it is defined. Dataclass fields count as described when they are listed
-under "Attributes".
+under "Attributes". Of a class, the public methods (also class and static methods) need a
+docstring, and one that describes their parameters when they take any; public properties
+need a docstring.
 
 Not checked here (``SKIP``): the command-line glue, whose interface is the ``--help`` text
 argparse builds from the ``help=`` strings (``tests/core/test_cli.py`` runs the commands):
@@ -46,17 +48,22 @@ NOT_YET = {"quadcosim.models.plant", "quadcosim.models.hinf", "quadcosim.models.
            "quadcosim.models.closed_loop", "quadcosim.fmus"}
 
 
-def _excluded(module_name: str) -> bool:
-    return module_name in SKIP or any(module_name == name or module_name.startswith(name + ".")
-                                      for name in NOT_YET)
+def _in(module_name: str, entry: str) -> bool:
+    """``module_name`` is the module ``entry`` or a module of the package ``entry``."""
+    return module_name == entry or module_name.startswith(entry + ".")
 
 
-def _modules():
+def _all_modules():
+    """Every module of :data:`PACKAGES` except the command-line glue of :data:`SKIP`."""
     for folder, package in PACKAGES.items():
         for path in sorted((REPO / folder).glob("*.py")):
             module_name = package if path.stem == "__init__" else f"{package}.{path.stem}"
-            if not _excluded(module_name):
+            if module_name not in SKIP:
                 yield module_name
+
+
+def _modules():
+    return [m for m in _all_modules() if not any(_in(m, entry) for entry in NOT_YET)]
 
 
 def _documented(doc: str, name: str) -> bool:
@@ -127,7 +134,14 @@ def _problems(module_name: str) -> list[str]:
     return problems
 
 
-@pytest.mark.parametrize("module_name", list(_modules()))
+@pytest.mark.parametrize("module_name", _modules())
 def test_public_api_is_documented(module_name):
     problems = _problems(module_name)
     assert not problems, "\n".join(problems)
+
+
+def test_not_yet_lists_only_what_still_needs_it():
+    modules = list(_all_modules())
+    stale = [entry for entry in sorted(NOT_YET)
+             if not any(_problems(m) for m in modules if _in(m, entry))]
+    assert not stale, f"{', '.join(stale)}: fully documented now, remove from NOT_YET"
