@@ -6,8 +6,8 @@ The public names of a module are its ``__all__`` when it has one, otherwise ever
 and class defined in it whose name has no leading underscore; a name imported from elsewhere
 is checked where it is defined. Dataclass fields count as described when they are listed
 under "Attributes". Of a class, the public methods (also class and static methods) need a
-docstring, and one that describes their parameters when they take any; public properties
-need a docstring.
+docstring, and one that describes their parameters when they take more than one; public
+properties need a docstring.
 
 Not checked here (``SKIP``): the command-line glue, whose interface is the ``--help`` text
 argparse builds from the ``help=`` strings (``tests/core/test_cli.py`` runs the commands):
