@@ -100,8 +100,6 @@ def check_output_folder(out_dir: Path, option: str = "--out") -> None:
     _writable_parent(out_dir, option)
 
 
-
-
 def check_output_file(path: Path, option: str) -> None:
     """Raise a UserError now if ``path`` cannot be written later (nothing is written).
 
