@@ -346,3 +346,36 @@ assert not [m for m in loaded if m.split(".")[1] in
                           timeout=120)
     assert done.returncode == 0, done.stderr
     assert "quadcosim.orchestrator.execution" in done.stdout
+
+
+@pytest.mark.parametrize("fmt", ["csv", "parquet"])
+def test_an_interrupted_run_keeps_every_recorded_row_readable(tmp_path, fmt):
+    """A SIGINT delivered mid-run (here by the run itself, as the step at t = 0.5 s begins)
+    stops it at the next step boundary, t = 0.51 s: exit status Interrupted, every row recorded
+    until then (t = 0 … 0.5 s) in the partial table (CSV and Parquet alike),
+    summary.partial.json incomplete with the time reached."""
+    import json
+    import os
+    import signal
+
+    from quadcosim.errors import Interrupted
+    from quadcosim.orchestrator.tables import read_table
+
+    class SendSigint(Manipulator):
+        def step_commencing(self, k, t):
+            if k == 50:
+                os.kill(os.getpid(), signal.SIGINT)
+
+    text = loop_text(events=f'    [record]\n    format = "{fmt}"\n')
+    out = tmp_path / "out"
+    with pytest.raises(Interrupted, match=r"interrupted \(SIGINT\) at t = 0.51 s") as info:
+        run(mock_scenario(tmp_path, text), out=out, slave_factory=MockSlaves(),
+            manipulators=[SendSigint()])
+    assert info.value.exit_code == 130
+    time, columns = read_table(out / f"results.{fmt}.partial")
+    np.testing.assert_allclose(time, np.arange(51) * H, atol=1e-12)
+    np.testing.assert_array_equal(columns["int.x"], euler_loop()[:51])
+    summary = json.loads((out / "summary.partial.json").read_text())
+    assert summary["status"] == "incomplete"
+    assert summary["interrupted_at_s"] == pytest.approx(0.51)
+    assert not (out / f"results.{fmt}").exists()
