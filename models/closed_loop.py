@@ -18,12 +18,14 @@ Recording: row k holds t_k, the plant state at t_k and the controller outputs ap
 
 from __future__ import annotations
 
+import ctypes
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import kernels
 from .esspc import ESSPCController
-from .hinf import HinfAttitudeController
 from .parameters import (
     DISTURBANCE_CHANNELS,
     ROTOR_EFFICIENCY_CHANNELS,
@@ -37,7 +39,7 @@ from .parameters import (
     RotorLimits,
     paper_disturbances,
 )
-from .plant import QuadrotorPlant, RotorMixer
+from .plant import RotorMixer
 from .trajectories import Helix, Trajectory
 from .wind import WindModel, WindParameters
 
@@ -109,8 +111,21 @@ def steps_per_sample(sample_time: float, step: float, name: str = "sample_time")
     return ratio
 
 
-def simulate(config: ClosedLoopConfig = ClosedLoopConfig()) -> ClosedLoopResult:
-    """Run the closed loop of ``config`` and return the recorded table."""
+def simulate(config: ClosedLoopConfig = ClosedLoopConfig(),
+             compiled: bool | None = None) -> ClosedLoopResult:
+    """Run the closed loop of ``config`` and return the recorded table.
+
+    Parameters
+    ----------
+    config : ClosedLoopConfig
+        The run.
+    compiled : bool or None
+        Step the plant and the H∞ controller with the C kernels (True), in pure Python
+        (False), or as :func:`.kernels.use_compiled` decides (None: the kernels when they are
+        built, unless ``QUADCOSIM_KERNELS=python``). Both give the same bits. Compiled and
+        without wind, the steps between two E-SSPC samples or disturbance steps run in one C
+        call (:func:`.kernels.closed_loop_run`); the Python loop below is its reference.
+    """
     h = config.step
     mpc_every = steps_per_sample(config.esspc.sample_time, h)
     n_steps = steps_per_sample(config.stop_time, h, "stop_time")
@@ -124,28 +139,55 @@ def simulate(config: ClosedLoopConfig = ClosedLoopConfig()) -> ClosedLoopResult:
         if config.wind is not None and d.channel in DISTURBANCE_CHANNELS[:3]:
             raise ParameterError(f"a {d.channel} step cannot be combined with the wind, whose "
                                  "drag force drives the plant's disturbance forces")
-    plant = QuadrotorPlant(config.plant, config.initial_state, config.plant_internal_step,
-                           config.rotor_limits)
+    compiled = kernels.use_compiled(compiled)
+    plant = kernels.quadrotor_plant(config.plant, config.initial_state,
+                                    config.plant_internal_step, config.rotor_limits,
+                                    compiled=compiled)
     mpc = ESSPCController(config.esspc, config.trajectory)
-    hinf = HinfAttitudeController(config.hinf, h)
+    hinf = kernels.hinf_controller(config.hinf, h, compiled=compiled)
+    if compiled and config.wind is None and kernels.substeps_usable(h, plant.internal_step):
+        data = _run_compiled(config, plant, mpc, hinf, mpc_every, n_steps)
+    else:
+        data = _run_python(config, plant, mpc, hinf, mpc_every, n_steps)
+    names = (["plant." + n for n in STATE_NAMES] + ["mpc." + n for n in MPC_OUTPUTS]
+             + ["hinf." + n for n in HINF_OUTPUTS]
+             + ["plant." + n for n in DISTURBANCE_CHANNELS]
+             + (["wind." + n for n in WIND_OUTPUTS] if config.wind is not None else []))
+    if not np.all(np.isfinite(data)):
+        bad = int(np.argmax(~np.all(np.isfinite(data), axis=1)))
+        raise FloatingPointError(f"closed loop diverged at t = {data[bad, 0]:.4f} s")
+    return ClosedLoopResult(data[:, 0], {name: data[:, i + 1] for i, name in enumerate(names)})
+
+
+def _initial_disturbances() -> dict[str, float]:
+    return {**dict.fromkeys(DISTURBANCE_CHANNELS, 0.0),
+            **dict.fromkeys(ROTOR_EFFICIENCY_CHANNELS, 1.0)}
+
+
+def _apply(event: DisturbanceStep, disturbance: dict, plant, config: ClosedLoopConfig) -> None:
+    """One disturbance step; a rotor fault replaces the mixer, as the plant FMU does when its
+    tunable efficiencies change."""
+    disturbance[event.channel] = event.value
+    if event.channel in ROTOR_EFFICIENCY_CHANNELS:
+        plant.mixer = RotorMixer(config.plant.l, config.rotor_limits,
+                                 tuple(disturbance[c] for c in ROTOR_EFFICIENCY_CHANNELS))
+
+
+def _run_python(config, plant, mpc, hinf, mpc_every: int, n_steps: int) -> np.ndarray:
+    """The loop of the module docstring, one base step at a time: the reference."""
+    h = config.step
     wind = WindModel(config.wind, h) if config.wind is not None else None
     events = sorted(config.disturbances, key=lambda d: d.time)
-    disturbance = {**dict.fromkeys(DISTURBANCE_CHANNELS, 0.0),
-                   **dict.fromkeys(ROTOR_EFFICIENCY_CHANNELS, 1.0)}
+    disturbance = _initial_disturbances()
     next_event = 0
     rows = []
     out = None
     airflow = None
     for k in range(n_steps + 1):
         t = k * h
-        faults = False
         while next_event < len(events) and events[next_event].time <= t + 1e-9 * h:
-            disturbance[events[next_event].channel] = events[next_event].value
-            faults |= events[next_event].channel in ROTOR_EFFICIENCY_CHANNELS
+            _apply(events[next_event], disturbance, plant, config)
             next_event += 1
-        if faults:  # as the plant FMU does when its tunable efficiencies change
-            plant.mixer = RotorMixer(config.plant.l, config.rotor_limits,
-                                     tuple(disturbance[c] for c in ROTOR_EFFICIENCY_CHANNELS))
         s = plant.state
         if k < n_steps:
             if k % mpc_every == 0:  # at the sample instant jT (as the E-SSPC FMU does)
@@ -163,15 +205,53 @@ def simulate(config: ClosedLoopConfig = ClosedLoopConfig()) -> ClosedLoopResult:
             plant.step(h, out.U1, tau, force,
                        (disturbance["dist_tau_phi"], disturbance["dist_tau_theta"],
                         disturbance["dist_tau_psi"]))
-    names = (["plant." + n for n in STATE_NAMES] + ["mpc." + n for n in MPC_OUTPUTS]
-             + ["hinf." + n for n in HINF_OUTPUTS]
-             + ["plant." + n for n in DISTURBANCE_CHANNELS]
-             + (["wind." + n for n in WIND_OUTPUTS] if wind is not None else []))
-    data = np.array(rows)
-    if not np.all(np.isfinite(data)):
-        bad = int(np.argmax(~np.all(np.isfinite(data), axis=1)))
-        raise FloatingPointError(f"closed loop diverged at t = {data[bad, 0]:.4f} s")
-    return ClosedLoopResult(data[:, 0], {name: data[:, i + 1] for i, name in enumerate(names)})
+    return np.array(rows)
+
+
+def _first_step(time: float, h: float, lo: int, n_steps: int) -> int:
+    """The first k in [lo, n_steps] at which the Python loop applies an event at ``time``
+    (its test ``time <= k·h + 1e-9·h``, evaluated the same way), n_steps + 1 if none."""
+    if math.isnan(time) or time == math.inf:
+        return n_steps + 1
+    k = lo if time == -math.inf else max(lo, min(n_steps + 1, math.floor(time / h) - 1))
+    while k > lo and time <= (k - 1) * h + 1e-9 * h:
+        k -= 1
+    while k <= n_steps and not time <= k * h + 1e-9 * h:
+        k += 1
+    return k
+
+
+def _run_compiled(config, plant, mpc, hinf, mpc_every: int, n_steps: int) -> np.ndarray:
+    """The same loop with the steps between two E-SSPC samples or events in C."""
+    h = config.step
+    events = sorted(config.disturbances, key=lambda d: d.time)
+    at, k = [], 0
+    for event in events:
+        k = _first_step(event.time, h, k, n_steps)
+        at.append(k)
+    breaks = sorted({*range(0, n_steps, mpc_every), *(k for k in at if k < n_steps), n_steps})
+    disturbance = _initial_disturbances()
+    rows = np.empty((n_steps + 1, kernels.LOOP_ROW))
+    held = (ctypes.c_double * 7)()
+    held_disturbance = (ctypes.c_double * 6)()
+    tau = (ctypes.c_double * 3)()
+    next_event = 0
+    for start, end in zip(breaks, breaks[1:] + [n_steps + 1]):
+        while next_event < len(events) and at[next_event] == start:
+            _apply(events[next_event], disturbance, plant, config)
+            next_event += 1
+        held_disturbance[:] = tuple(disturbance[c] for c in DISTURBANCE_CHANNELS)
+        if start == n_steps:  # the last row repeats the held outputs
+            rows[start] = (start * h, *plant.state, *held, *tau, *hinf.last_reference[0],
+                           *held_disturbance)
+            break
+        if start % mpc_every == 0:
+            out = mpc.compute((start // mpc_every) * config.esspc.sample_time, plant.state)
+            held[:] = (out.U1, out.phi_ref, out.theta_ref, out.psi_ref, out.x_ref, out.y_ref,
+                       out.z_ref)
+        kernels.closed_loop_run(plant, hinf, held, held_disturbance, start, end - start, h,
+                                rows[start:end], tau)
+    return rows
 
 
 def paper_variants() -> dict[str, ClosedLoopConfig]:

@@ -204,3 +204,29 @@ class HinfAttitudeController:
         for i in range(3):
             self.eta_d[i], self.deta_d[i] = f.advance(self.eta_d[i], self.deta_d[i], ref[i])
         return tau
+
+    def io_stepper(self, values, inputs: int, outputs: int):
+        """A function ``advance() -> bool`` that computes one sample on a flat float buffer.
+
+        ``advance()`` reads ref (3), η (3), η̇ (3) from ``values[inputs:inputs + 9]``, calls
+        :meth:`compute`, and writes τ (3), η_d (3, the filtered reference the moment tracks)
+        and ∫e up to the sample (3) to ``values[outputs:outputs + 9]``. It returns False,
+        writing nothing, when a moment is not finite.
+
+        Parameters
+        ----------
+        values : ctypes array of c_double
+            The buffer (the FMU's variable values, indexed by value reference).
+        inputs, outputs : int
+            Offsets of the inputs and the outputs in it.
+        """
+        def advance() -> bool:
+            r1, r2, r3, p, q, r, dp, dq, dr = values[inputs:inputs + 9]
+            integral = self.integral  # ∫e up to now: compute() binds a new list
+            tau = self.compute((r1, r2, r3), (p, q, r), (dp, dq, dr))
+            if not all(map(math.isfinite, tau)):
+                return False
+            values[outputs:outputs + 9] = (*tau, *self.last_reference[0], *integral)
+            return True
+
+        return advance

@@ -216,6 +216,35 @@ class QuadrotorPlant:
         self.time += h
         return s
 
+    def io_stepper(self, values, inputs: int, outputs: int, thrusts: int):
+        """A function ``advance(h) -> bool`` that steps the plant on a flat float buffer.
+
+        ``advance(h)`` reads the 10 inputs U1, τ_η (3), dist_force (3), dist_torque (3) from
+        ``values[inputs:inputs + 10]``, calls :meth:`step`, and writes the 12 states to
+        ``values[outputs:outputs + 12]`` and, in rotor mode, the applied rotor thrusts to
+        ``values[thrusts:thrusts + 4]``. It returns False, writing nothing, when the state
+        became non-finite.
+
+        Parameters
+        ----------
+        values : ctypes array of c_double
+            The buffer (the FMU's variable values, indexed by value reference).
+        inputs, outputs, thrusts : int
+            Offsets of the inputs, the states and the thrusts in it.
+        """
+        def advance(h: float) -> bool:
+            U1, t1, t2, t3, fx, fy, fz, d1, d2, d3 = values[inputs:inputs + 10]
+            state = self.step(h, U1, (t1, t2, t3), (fx, fy, fz), (d1, d2, d3))
+            if not all(v - v == 0.0 for v in state):  # 0 for finite v, NaN otherwise
+                return False
+            values[outputs:outputs + 12] = state
+            allocation = self.last_allocation
+            if allocation is not None:
+                values[thrusts:thrusts + 4] = allocation.thrusts
+            return True
+
+        return advance
+
     # -- convenience --------------------------------------------------------------------
     def outputs(self) -> dict[str, float]:
         """The state by name (DESIGN.md §2 output names)."""

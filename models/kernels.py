@@ -1,0 +1,381 @@
+"""Compiled twins of the plant and the H∞ controller: the C kernels, loaded with ctypes.
+
+``models/native/quadrotor_kernels.c`` is the arithmetic of :mod:`.plant` (with
+:mod:`.rigid_body`) and :mod:`.hinf`, operation for operation, compiled with
+``-O2 -ffp-contract=off`` and libm's sin and cos: it gives the same bits as the Python models,
+which stay the readable reference (tested over whole runs, docs/performance.md).
+:class:`CompiledPlant` and :class:`CompiledHinf` are those models with their state in the
+kernels' structures and their steps in C; everything else (construction, checks, the API) is
+the Python classes'.
+
+Where the library comes from: ``pip install`` builds it as ``_kernels<EXT_SUFFIX>`` beside
+this file (a setuptools extension of pyproject.toml, plain C without the Python API), and
+the FMU build compiles the same source into each FMU's copy of ``models/``. Without it —
+not built, no C compiler at install — the models fall back to Python, with the same results,
+only slower. ``QUADCOSIM_KERNELS=python`` in the environment asks for the pure-Python models
+everywhere (in-process and inside the FMUs), ``QUADCOSIM_KERNELS=compiled`` requires the
+kernels (a ParameterError when they cannot be loaded).
+
+This module needs the standard library only (ctypes); models/ stays importable with numpy
+alone.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import os
+import sysconfig
+from functools import cache
+from pathlib import Path
+
+from .hinf import HinfAttitudeController
+from .parameters import ParameterError
+from .plant import QuadrotorPlant, RotorAllocation, RotorMixer
+
+#: The environment variable that chooses the implementation: ``python``, ``compiled`` or
+#: ``auto`` (the default: compiled when the library is there).
+ENVIRONMENT_VARIABLE = "QUADCOSIM_KERNELS"
+#: The library's file, beside this module (the same name in an FMU's bundle).
+LIBRARY = Path(__file__).with_name("_kernels" + (sysconfig.get_config_var("EXT_SUFFIX")
+                                                  or ".so"))
+#: The C source it is compiled from (fmus/build.py compiles it for the FMUs).
+SOURCE = Path(__file__).with_name("native") / "quadrotor_kernels.c"
+#: Must equal QC_ABI_VERSION of the source: the structures below mirror the C ones.
+ABI_VERSION = 1
+#: Columns of one in-process row without wind (qc_closed_loop_run's ROW).
+LOOP_ROW = 32
+
+class PlantStruct(ctypes.Structure):
+    """ctypes mirror of ``qc_plant`` (quadrotor_kernels.c)."""
+
+    _fields_ = [(n, ctypes.c_double) for n in
+                ("m", "g", "Ixx", "Iyy", "Izz", "internal_step", "l", "yaw_coefficient",
+                 "thrust_min", "thrust_max")] + [
+        ("efficiency", ctypes.c_double * 4), ("state", ctypes.c_double * 12),
+        ("time", ctypes.c_double), ("thrusts", ctypes.c_double * 4),
+        ("applied_U1", ctypes.c_double), ("body_torque", ctypes.c_double * 3),
+        ("rotor_mode", ctypes.c_int), ("saturated", ctypes.c_int)]
+
+
+class HinfStruct(ctypes.Structure):
+    """ctypes mirror of ``qc_hinf`` (quadrotor_kernels.c)."""
+
+    _fields_ = [(n, ctypes.c_double) for n in
+                ("Ixx", "Iyy", "Izz", "kd", "ki", "r_inv", "step", "omega2", "damping")] + [
+        ("phi", ctypes.c_double * 4), ("gamma", ctypes.c_double * 2),
+        ("tau_max", ctypes.c_double * 3)] + [
+        (n, ctypes.c_double * 3) for n in ("eta_d", "deta_d", "integral", "last_eta_d",
+                                           "last_deta_d", "last_dd")] + [
+        (n, ctypes.c_int) for n in ("torque_limits", "anti_windup", "initialised", "unused")]
+
+
+def _declare(lib: ctypes.CDLL) -> None:
+    # every pointer as c_void_p, passed as an int address: the cheapest ctypes conversion
+    pointer, double, long = ctypes.c_void_p, ctypes.c_double, ctypes.c_long
+    signatures = {
+        "qc_abi_version": (ctypes.c_int, []),
+        "qc_plant_size": (ctypes.c_size_t, []),
+        "qc_hinf_size": (ctypes.c_size_t, []),
+        "qc_plant_step": (ctypes.c_int, [pointer, double, pointer]),
+        "qc_plant_step_io": (ctypes.c_int, [pointer, double, pointer, pointer, pointer]),
+        "qc_hinf_compute": (None, [pointer, pointer, pointer]),
+        "qc_hinf_compute_io": (ctypes.c_int, [pointer, pointer, pointer]),
+        "qc_closed_loop_run": (ctypes.c_int, [pointer, pointer, pointer, pointer, long, long,
+                                              double, pointer, pointer]),
+    }
+    for name, (restype, argtypes) in signatures.items():
+        function = getattr(lib, name)
+        function.restype, function.argtypes = restype, argtypes
+
+
+@cache
+def _load() -> tuple[ctypes.CDLL | None, str]:
+    if not LIBRARY.is_file():
+        return None, f"{LIBRARY} is missing (reinstall quadcosim with a C compiler present)"
+    try:
+        lib = ctypes.CDLL(str(LIBRARY))
+        _declare(lib)
+    except (OSError, AttributeError) as exc:
+        return None, f"{LIBRARY} cannot be loaded: {exc}"
+    found = (lib.qc_abi_version(), lib.qc_plant_size(), lib.qc_hinf_size())
+    wanted = (ABI_VERSION, ctypes.sizeof(PlantStruct), ctypes.sizeof(HinfStruct))
+    if found != wanted:
+        return None, (f"{LIBRARY} was built from another version of {SOURCE.name} "
+                      f"(ABI, structure sizes {found}, expected {wanted}): reinstall quadcosim")
+    return lib, f"compiled kernels from {LIBRARY}"
+
+
+def library() -> ctypes.CDLL | None:
+    """The loaded kernel library, or None when it is absent or unusable (:func:`status`)."""
+    return _load()[0]
+
+
+def status() -> str:
+    """Which library is used, or why there is none (one line)."""
+    return _load()[1]
+
+
+def use_compiled(compiled: bool | None = None) -> bool:
+    """Whether a model is built on the kernels.
+
+    Parameters
+    ----------
+    compiled : bool or None
+        True requires the kernels, False asks for pure Python; None follows
+        ``QUADCOSIM_KERNELS`` (``python``, ``compiled``, ``auto``), by default the kernels
+        when the library is there.
+
+    Raises
+    ------
+    ParameterError
+        The kernels are required but cannot be loaded, or the variable has another value.
+    """
+    if compiled is None:
+        choice = os.environ.get(ENVIRONMENT_VARIABLE, "auto").strip().lower() or "auto"
+        if choice not in ("auto", "python", "compiled"):
+            raise ParameterError(f"environment variable {ENVIRONMENT_VARIABLE} must be "
+                                 f"'auto', 'python' or 'compiled', got {choice!r}")
+        if choice == "python":
+            return False
+        if choice == "auto":
+            return library() is not None
+    elif not compiled:
+        return False
+    if library() is None:
+        raise ParameterError(f"the compiled kernels are required but unavailable: {status()}")
+    return True
+
+
+def quadrotor_plant(*args, compiled: bool | None = None, **kwargs) -> QuadrotorPlant:
+    """A :class:`~.plant.QuadrotorPlant`, on the kernels as :func:`use_compiled` decides.
+
+    Parameters
+    ----------
+    *args, **kwargs
+        QuadrotorPlant's parameters.
+    compiled : bool or None
+        See :func:`use_compiled`.
+    """
+    cls = CompiledPlant if use_compiled(compiled) else QuadrotorPlant
+    return cls(*args, **kwargs)
+
+
+def hinf_controller(*args, compiled: bool | None = None, **kwargs) -> HinfAttitudeController:
+    """A :class:`~.hinf.HinfAttitudeController`, on the kernels as :func:`use_compiled`
+    decides.
+
+    Parameters
+    ----------
+    *args, **kwargs
+        HinfAttitudeController's parameters.
+    compiled : bool or None
+        See :func:`use_compiled`.
+    """
+    cls = CompiledHinf if use_compiled(compiled) else HinfAttitudeController
+    return cls(*args, **kwargs)
+
+
+class CompiledPlant(QuadrotorPlant):
+    """:class:`~.plant.QuadrotorPlant` with its state and RK4 step in ``qc_plant`` (same
+    parameters, same bits). ``state``, ``time``, ``mixer`` and ``last_allocation`` read and
+    write the structure."""
+
+    def __init__(self, *args, **kwargs):
+        self._lib = library()
+        self._c = PlantStruct()
+        self._state = self._c.state  # a view of the structure's array, made once
+        self._allocated = False
+        self._inputs = (ctypes.c_double * 10)()
+        super().__init__(*args, **kwargs)
+        c, p = self._c, self.params
+        c.m, c.g, c.Ixx, c.Iyy, c.Izz = p.m, p.g, p.Ixx, p.Iyy, p.Izz
+        c.internal_step = self.internal_step
+        self._step = self._lib.qc_plant_step
+        self._address = ctypes.addressof(c)
+        self._inputs_address = ctypes.addressof(self._inputs)
+
+    @property
+    def state(self) -> tuple[float, ...]:
+        return tuple(self._state[:])
+
+    @state.setter
+    def state(self, value) -> None:
+        self._state[:] = tuple(value)
+
+    @property
+    def time(self) -> float:
+        return self._c.time
+
+    @time.setter
+    def time(self, value: float) -> None:
+        self._c.time = value
+
+    @property
+    def mixer(self) -> RotorMixer | None:
+        return self._mixer
+
+    @mixer.setter
+    def mixer(self, mixer: RotorMixer | None) -> None:
+        self._mixer = mixer
+        c = self._c
+        c.rotor_mode = mixer is not None
+        if mixer is not None:
+            c.l, c.yaw_coefficient = mixer.arm_length, mixer.limits.yaw_coefficient
+            c.thrust_min, c.thrust_max = mixer.limits.thrust_min, mixer.limits.thrust_max
+            c.efficiency[:] = mixer.efficiency
+
+    @property
+    def last_allocation(self) -> RotorAllocation | None:
+        if not self._allocated:
+            return None
+        c = self._c
+        return RotorAllocation(tuple(c.thrusts[:]), bool(c.saturated), c.applied_U1,
+                               tuple(c.body_torque[:]))
+
+    @last_allocation.setter
+    def last_allocation(self, value: RotorAllocation | None) -> None:
+        self._allocated = value is not None
+        if value is not None:
+            c = self._c
+            c.thrusts[:], c.saturated, c.applied_U1 = value.thrusts, value.saturated, value.U1
+            c.body_torque[:] = value.body_torque
+
+    def step(self, h, U1, tau, dist_force=(0.0, 0.0, 0.0), dist_torque=(0.0, 0.0, 0.0)):
+        """Same as :meth:`QuadrotorPlant.step <.plant.QuadrotorPlant.step>`, in C."""
+        self._inputs[:] = (U1, *tau, *dist_force, *dist_torque)
+        if self._step(self._address, h, self._inputs_address):
+            # an unusual h (NaN, absurd sub-step counts): Python raises or runs what it does
+            return super().step(h, U1, tau, dist_force, dist_torque)
+        self._allocated = self._allocated or self._c.rotor_mode
+        return tuple(self._state[:])
+
+    def io_stepper(self, values, inputs: int, outputs: int, thrusts: int):
+        """Same as :meth:`QuadrotorPlant.io_stepper <.plant.QuadrotorPlant.io_stepper>`, one C
+        call on the buffer's memory."""
+        python = super().io_stepper(values, inputs, outputs, thrusts)
+        step, ref, base = self._lib.qc_plant_step_io, self._address, ctypes.addressof(values)
+        size = ctypes.sizeof(ctypes.c_double)
+        at_in, at_out, at_thrusts = (base + size * inputs, base + size * outputs,
+                                     base + size * thrusts)
+        rotor_mode = bool(self._c.rotor_mode)
+
+        def advance(h: float) -> bool:
+            status = step(ref, h, at_in, at_out, at_thrusts)
+            if status < 0:
+                return python(h)
+            self._allocated = rotor_mode or self._allocated
+            return status == 0
+
+        return advance
+
+
+class CompiledHinf(HinfAttitudeController):
+    """:class:`~.hinf.HinfAttitudeController` with its state and law in ``qc_hinf`` (same
+    parameters, same bits). ``initialised``, ``eta_d``, ``deta_d``, ``integral`` and
+    ``last_reference`` read and write the structure (the lists they return are copies)."""
+
+    def __init__(self, params, step):
+        self._lib = library()
+        self._c = HinfStruct()
+        self._in = (ctypes.c_double * 9)()
+        self._tau = (ctypes.c_double * 3)()
+        super().__init__(params, step)
+        c, p, f = self._c, self.params, self.filter
+        c.Ixx, c.Iyy, c.Izz = p.Ixx, p.Iyy, p.Izz
+        # the constants as the Python law computes them (hinf.control_torque, ReferenceFilter)
+        c.kd, c.ki, c.r_inv, c.step = p.kd, p.ki, 1.0 / p.wu**2, self.step
+        c.omega2, c.damping = f.omega**2, 2.0 * f.zeta * f.omega
+        (a, b), (cc, d) = f._phi
+        c.phi[:] = (a, b, cc, d)
+        c.gamma[:] = f._gamma
+        c.torque_limits, c.anti_windup = bool(p.torque_limits), bool(p.anti_windup)
+        c.tau_max[:] = tuple(p.tau_max)
+        self._compute = self._lib.qc_hinf_compute
+        self._address = ctypes.addressof(c)
+        self._in_address, self._tau_address = (ctypes.addressof(self._in),
+                                                ctypes.addressof(self._tau))
+
+    def _vector(name):  # noqa: N805 - a property factory, used in the class body only
+        return property(lambda self: getattr(self._c, name)[:],
+                        lambda self, value: getattr(self._c, name).__setitem__(
+                            slice(0, 3), tuple(value)))
+
+    eta_d = _vector("eta_d")
+    deta_d = _vector("deta_d")
+    integral = _vector("integral")
+    del _vector
+
+    @property
+    def initialised(self) -> bool:
+        return bool(self._c.initialised)
+
+    @initialised.setter
+    def initialised(self, value: bool) -> None:
+        self._c.initialised = bool(value)
+
+    @property
+    def last_reference(self) -> tuple:
+        c = self._c
+        return (tuple(c.last_eta_d[:]), tuple(c.last_deta_d[:]), tuple(c.last_dd[:]))
+
+    @last_reference.setter
+    def last_reference(self, value) -> None:
+        c = self._c
+        c.last_eta_d[:], c.last_deta_d[:], c.last_dd[:] = (tuple(v) for v in value)
+
+    def compute(self, ref, eta, deta):
+        """Same as :meth:`HinfAttitudeController.compute <.hinf.HinfAttitudeController.compute>`,
+        in C."""
+        self._in[:] = (*ref, *eta, *deta)
+        self._compute(self._address, self._in_address, self._tau_address)
+        return tuple(self._tau[:])
+
+    def io_stepper(self, values, inputs: int, outputs: int):
+        """Same as :meth:`HinfAttitudeController.io_stepper
+        <.hinf.HinfAttitudeController.io_stepper>`, one C call on the buffer's memory."""
+        compute, ref, base = (self._lib.qc_hinf_compute_io, self._address,
+                              ctypes.addressof(values))
+        size = ctypes.sizeof(ctypes.c_double)
+        at_in, at_out = base + size * inputs, base + size * outputs
+        return lambda: compute(ref, at_in, at_out) == 0
+
+
+def substeps_usable(h: float, internal_step: float) -> bool:
+    """Whether ``qc_plant_step`` takes the step h itself (it hands NaN and absurd sub-step
+    counts back to Python, which raises or runs what it does)."""
+    steps = math.ceil(h / internal_step - 1e-9) if math.isfinite(h / internal_step) else None
+    return steps is not None and steps <= 1e15
+
+
+def closed_loop_run(plant: CompiledPlant, hinf: CompiledHinf, mpc, disturbance, k0: int, n: int,
+                    h: float, rows, tau) -> None:
+    """Base steps k0 … k0 + n − 1 of the in-process loop (models/closed_loop.py) in C.
+
+    Parameters
+    ----------
+    plant, hinf : CompiledPlant, CompiledHinf
+        The loop's models (advanced).
+    mpc : ctypes array of 7 floats
+        The E-SSPC's held outputs (U1, φ_ref, θ_ref, ψ_ref, x_ref, y_ref, z_ref).
+    disturbance : ctypes array of 6 floats
+        The held disturbance forces (N) and moments (N·m).
+    k0, n : int
+        First step and number of steps.
+    h : float
+        Base step (s); :func:`substeps_usable` for the plant's internal step.
+    rows : ndarray, C-contiguous float64 of shape (≥ n, LOOP_ROW)
+        Where the rows of the steps go.
+    tau : ctypes array of 3 floats
+        Receives the moments of the last step (N·m).
+    """
+    status = library().qc_closed_loop_run(plant._address, hinf._address, ctypes.addressof(mpc),
+                                          ctypes.addressof(disturbance), k0, n, h,
+                                          rows.ctypes.data, ctypes.addressof(tau))
+    if status:  # pragma: no cover - excluded by substeps_usable
+        raise RuntimeError(f"qc_closed_loop_run returned {status}")
+
+
+__all__ = ["ABI_VERSION", "CompiledHinf", "CompiledPlant", "ENVIRONMENT_VARIABLE", "LIBRARY",
+           "LOOP_ROW", "SOURCE", "closed_loop_run", "hinf_controller", "library",
+           "quadrotor_plant", "status", "substeps_usable", "use_compiled"]
