@@ -21,12 +21,24 @@ sampled-data controller the vendor annotation that names its sample-period param
       <SampledData periodParameter="sample_time"/>
     </Tool></VendorAnnotations>
 
-Values live in one list indexed by value reference, so ``fmi2GetReal``/``fmi2SetReal`` cost a
-list comprehension and adapters read their inputs and write their outputs as slices.
+Values live in one store per type, indexed by value reference: the Real values in a C array
+of doubles (a ctypes array, so that adapters read their inputs and write their outputs as
+slices and the C kernels work on it in place), the others in a list. The status shim serves
+``fmi2GetReal``/``fmi2SetReal`` of Real variables from that array itself, without entering
+Python: once per instance it asks, through ``fmi2GetString`` of the reserved value reference
+:data:`SHARED_VALUES_VR`, for the array's address and a flag per value reference (Real; Real
+input) and the initialisation-mode word. It serves a get when every value reference is Real
+and the instance is not in initialisation mode (where calculated values are computed on
+demand), a set when every value reference is a Real input and every value finite; anything
+else — wrong types, non-finite values, parameters (fixed or tunable), outputs — goes through
+:meth:`QuadcosimSlave._get`/``_set`` here, which check it and log the error, as before. There
+is one store of every value, so the FMU state (``fmi2GetFMUstate`` …) is the array's content
+and cannot drift from what the shim serves.
 """
 
 from __future__ import annotations
 
+import ctypes
 import math
 from dataclasses import dataclass
 from xml.etree.ElementTree import Element, SubElement, fromstring
@@ -42,6 +54,12 @@ VERSION = "0.1.0"
 # The vendor annotation of a sampled-data controller (docs/fmus.md)
 VENDOR_TOOL = "quadcosim"
 SAMPLED_DATA_ELEMENT = "SampledData"
+#: The value reference at which the status shim asks for the shared values (once per
+#: instance, right after instantiation or reset; fmus/shim/fmi2_status_shim.c), the answer's
+#: first word and format version, and the flags of each value reference in it.
+SHARED_VALUES_VR = 0x7FFFFFFF
+SHARED_VALUES_TAG, SHARED_VALUES_VERSION = "quadcosim-shared-values", 1
+SHARED_REAL, SHARED_REAL_INPUT = 1, 2
 
 # unit name -> SI base-unit exponents (FMI 2.0 BaseUnit attributes)
 UNITS = {
@@ -165,7 +183,14 @@ class QuadcosimSlave(Fmi2Slave):
         super().__init__(**kwargs)
         self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=self.DEFAULT_STOP,
                                                     step_size=self.DEFAULT_STEP)
-        self._values: list = []
+        n = len(self.VARIABLES)
+        # One store per value: Reals in _reals, the other types in _values (None where Real)
+        self._reals = (ctypes.c_double * max(n, 1))()
+        self._values: list = [None] * n
+        self._shared_flags = (ctypes.c_ubyte * max(n, 1))()
+        self._initialising = (ctypes.c_int * 1)()  # read by the shim: 1 in initialisation mode
+        self._shared_offered = False
+        self._is_real: list[bool] = []
         self._vr: dict[str, int] = {}
         self._variables_by_vr: list[Variable] = []
         self._vrs_by_type = {t: set() for t in _TYPES}
@@ -183,15 +208,20 @@ class QuadcosimSlave(Fmi2Slave):
 
     # -- variables --------------------------------------------------------------------
     def _register(self, var: Variable) -> None:
-        vr = len(self._values)
-        self._values.append(_ZERO[var.type] if var.start is None else var.start)
+        vr = len(self._variables_by_vr)
+        real = var.type == "Real"
+        store = self._reals if real else self._values
+        store[vr] = _ZERO[var.type] if var.start is None else var.start
+        if real:
+            self._shared_flags[vr] = SHARED_REAL | (SHARED_REAL_INPUT if var.causality == "input"
+                                                    else 0)
+        self._is_real.append(real)
         self._vr[var.name] = vr
         self._variables_by_vr.append(var)
         self._vrs_by_type[var.type].add(vr)
         kwargs = dict(causality=_CAUSALITY[var.causality],
                       variability=_VARIABILITY[var.variability], description=var.description,
-                      getter=lambda: self._values[vr],
-                      setter=lambda value: self._values.__setitem__(vr, value))
+                      getter=lambda: store[vr], setter=lambda value: store.__setitem__(vr, value))
         if var.causality in ("parameter", "input"):
             kwargs["start"] = var.start
         if var.causality == "parameter":
@@ -202,10 +232,12 @@ class QuadcosimSlave(Fmi2Slave):
 
     def value(self, name: str):
         """Current value of a variable by name."""
-        return self._values[self._vr[name]]
+        vr = self._vr[name]
+        return self._reals[vr] if self._is_real[vr] else self._values[vr]
 
     def set_value(self, name: str, value) -> None:
-        self._values[self._vr[name]] = value
+        vr = self._vr[name]
+        (self._reals if self._is_real[vr] else self._values)[vr] = value
 
     def vr(self, name: str) -> int:
         return self._vr[name]
@@ -218,14 +250,14 @@ class QuadcosimSlave(Fmi2Slave):
             # initial="calculated" values asked for in initialisation mode: compute them from
             # the parameters and inputs set so far (exitInitializationMode does it again)
             self._guard(self._compute_initial_values)
-        values = self._values
+        values = self._reals if kind == "Real" else self._values
         return [values[vr] for vr in vrs]
 
     def _set(self, vrs, new_values, kind):
         if not self._vrs_by_type[kind].issuperset(vrs):
             self._wrong_type("Set", vrs, kind)
             return
-        values = self._values
+        values = self._reals if kind == "Real" else self._values
         for vr, value in zip(vrs, new_values):
             var = self._variables_by_vr[vr]
             if kind == "Real" and not math.isfinite(value):
@@ -256,7 +288,18 @@ class QuadcosimSlave(Fmi2Slave):
         return self._get(vrs, "Boolean")
 
     def get_string(self, vrs):
+        if not self._shared_offered and list(vrs) == [SHARED_VALUES_VR]:
+            self._shared_offered = True  # asked once, by the shim: later it is a bad reference
+            return [self._shared_values()]
         return self._get(vrs, "String")
+
+    def _shared_values(self) -> str:
+        """What the shim parses (fmi2_status_shim.c, share_values): tag, version, number of
+        value references, addresses of the Real values, of their flags and of the
+        initialisation-mode word (hex)."""
+        return (f"{SHARED_VALUES_TAG} {SHARED_VALUES_VERSION} {len(self._variables_by_vr)} "
+                f"{ctypes.addressof(self._reals):x} {ctypes.addressof(self._shared_flags):x} "
+                f"{ctypes.addressof(self._initialising):x}")
 
     def set_real(self, vrs, values):
         self._set(vrs, values, "Real")
@@ -293,9 +336,11 @@ class QuadcosimSlave(Fmi2Slave):
 
     def enter_initialization_mode(self):
         self.in_initialisation_mode = True
+        self._initialising[0] = 1
 
     def exit_initialization_mode(self):
         self.in_initialisation_mode = False
+        self._initialising[0] = 0
         if self.failure is not None:
             self._error(f"cannot initialise: {self.failure}")
             return
@@ -333,11 +378,19 @@ class QuadcosimSlave(Fmi2Slave):
     # -- FMU state --------------------------------------------------------------------
     def _get_fmu_state(self):
         model = self._model_state() if self.initialised else None
-        return {"values": list(self._values), "time": self.time, "start_time": self.start_time,
+        reals, others = self._reals, self._values
+        values = [reals[vr] if real else others[vr] for vr, real in enumerate(self._is_real)]
+        return {"values": values, "time": self.time, "start_time": self.start_time,
                 "initialised": self.initialised, "failure": self.failure, "model": model}
 
     def _set_fmu_state(self, state):
-        self._values = list(state["values"])
+        # in place: the shim holds the address of the Real values
+        reals, others = self._reals, self._values
+        for vr, (real, value) in enumerate(zip(self._is_real, state["values"])):
+            if real:
+                reals[vr] = value
+            else:
+                others[vr] = value
         self.time, self.start_time = state["time"], state["start_time"]
         self.failure = state["failure"]
         self.initialised = state["initialised"]

@@ -19,11 +19,16 @@ The slave script has the hash in its name for the same reason.
 
 The FMU binary is the status shim of ``fmus/shim/`` (compiled here with the system C compiler
 against the build interpreter's ``Python.h``) in front of pythonfmu's export library, so that
-errors the slaves log are returned as fmi2Error, and so that a host without Python loads the
-FMU: the shim then brings up the build's interpreter, which ``resources/quadcosim_python.txt``
-describes (see ``fmus/shim/python_runtime.c`` and docs/hosts.md). ``documentation/index.html``
-is generated from the model description (``fmus/docs.py``). Only linux64 binaries are
-shipped: the shim is built on this platform.
+errors the slaves log are returned as fmi2Error, so that it serves fmi2GetReal/fmi2SetReal of
+Real variables from the slave's values without entering Python (``fmus/base.py``), and so that
+a host without Python loads the FMU: the shim then brings up the build's interpreter, which
+``resources/quadcosim_python.txt`` describes (see ``fmus/shim/python_runtime.c`` and
+docs/hosts.md). The models' C kernels (``models/native/quadrotor_kernels.c``) are compiled here
+too, with the flags that keep them bit-identical to the Python models
+(:data:`quadcosim.models.kernels.COMPILE_FLAGS`), into the bundle's ``models/`` where
+``models/kernels.py`` loads them: the FMU carries them, whatever the host.
+``documentation/index.html`` is generated from the model description (``fmus/docs.py``).
+Only linux64 binaries are shipped: the shim and the kernels are built on this platform.
 """
 
 from __future__ import annotations
@@ -126,12 +131,16 @@ def _models_dir() -> Path:
     return Path(models.__file__).resolve().parent
 
 
+def _kernel_source() -> Path:
+    return _models_dir() / "native" / "quadrotor_kernels.c"
+
+
 def source_files() -> list[Path]:
     """Every file whose content goes into the FMUs."""
     files = sorted(_models_dir().glob("*.py")) + [FMUS_DIR / f for f in ADAPTER_FILES]
     documentation = sorted((FMUS_DIR / "documentation").glob("*.html"))
-    return files + [*SHIM_SOURCES, SHIM_HEADER, PYTHON_PROBE, FMUS_DIR / "docs.py",
-                    *documentation]
+    return files + [_kernel_source(), *SHIM_SOURCES, SHIM_HEADER, PYTHON_PROBE,
+                    FMUS_DIR / "docs.py", *documentation]
 
 
 @cache
@@ -187,32 +196,55 @@ def _fmi_headers() -> Path:
     return Path(fmpy.__file__).resolve().parent / "c-code"
 
 
-def _compile_shim(work: Path) -> Path:
+def _compiler() -> str:
     compiler = shutil.which("cc") or shutil.which("gcc")
     if compiler is None:
         raise UserError("building the FMUs needs a C compiler for the status shim "
-                        f"({SHIM_SOURCES[0]}): install gcc")
+                        f"({SHIM_SOURCES[0]}) and the models' kernels ({_kernel_source()}): "
+                        "install gcc")
+    return compiler
+
+
+def _compile(command: list[str], folder: Path) -> None:
+    done = subprocess.run(command, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise UserError(f"{folder}: C compilation failed: {done.stderr.strip()}")
+
+
+def _compile_shim(work: Path) -> Path:
+    compiler = _compiler()
     python_include = Path(sysconfig.get_paths()["include"])
     if not (python_include / "Python.h").is_file():
         raise UserError(f"building the FMUs needs the C headers of this Python "
                         f"({python_include}/Python.h) for {SHIM_SOURCES[1].name}: install "
                         f"the python{sys.version_info[0]}.{sys.version_info[1]}-dev package")
     out = work / "shim.so"
-    cmd = [compiler, "-O2", "-shared", "-fPIC", "-Wall", f"-I{_fmi_headers()}",
-           f"-I{python_include}", "-o", str(out), *map(str, SHIM_SOURCES), "-ldl", "-pthread"]
-    done = subprocess.run(cmd, capture_output=True, text=True)
-    if done.returncode != 0:
-        raise UserError(f"{SHIM_DIR}: C compilation failed: {done.stderr.strip()}")
+    _compile([compiler, "-O2", "-shared", "-fPIC", "-Wall", f"-I{_fmi_headers()}",
+              f"-I{python_include}", "-o", str(out), *map(str, SHIM_SOURCES), "-ldl",
+              "-pthread"], SHIM_DIR)
     return out
 
 
-def _bundle(work: Path, package: str) -> list[str]:
-    """Copy models/ and the adapters into ``work/<package>`` with relative imports intact;
-    return the names of its modules."""
+def _compile_kernels(work: Path) -> Path:
+    """The models' kernel library, as ``pip install`` builds it (plain C, no Python API)."""
+    from ..models.kernels import COMPILE_FLAGS
+
+    out = work / "kernels.so"
+    _compile([_compiler(), "-shared", "-fPIC", "-Wall", *COMPILE_FLAGS, "-o", str(out),
+              str(_kernel_source()), "-lm"], _kernel_source().parent)
+    return out
+
+
+def _bundle(work: Path, package: str, kernels: Path) -> list[str]:
+    """Copy models/ (with its kernel library) and the adapters into ``work/<package>`` with
+    relative imports intact; return the names of its modules."""
+    from ..models.kernels import LIBRARY
+
     root = work / package
     (root / "models").mkdir(parents=True)
     (root / "fmus").mkdir()
     (root / "__init__.py").write_text(f'"""quadcosim code bundled in an FMU ({package})."""\n')
+    shutil.copy2(kernels, root / "models" / LIBRARY.name)
     modules = []
     for path in sorted(_models_dir().glob("*.py")):
         shutil.copy2(path, root / "models" / path.name)
@@ -226,11 +258,12 @@ def _bundle(work: Path, package: str) -> list[str]:
     return modules
 
 
-def _build_one(name: str, module: str, work: Path, shim: Path, digest: str) -> bytes:
+def _build_one(name: str, module: str, work: Path, shim: Path, kernels: Path,
+               digest: str) -> bytes:
     from pythonfmu.builder import FmuBuilder
 
     package = bundle_package(name, digest)
-    modules = _bundle(work, package)
+    modules = _bundle(work, package, kernels)
     script = work / f"{module}_{digest}.py"
     script.write_text(SCRIPT_TEMPLATE.format(name=name, package=package, module=module,
                                              modules=tuple(modules)))
@@ -313,9 +346,10 @@ def build_all(out_dir: Path = DEFAULT_OUT, force: bool = False,
         return paths
     with tempfile.TemporaryDirectory(prefix="quadcosim_build_") as tmp:
         work = Path(tmp)
-        shim = _compile_shim(work)
+        shim, kernels = _compile_shim(work), _compile_kernels(work)
         for name, path in stale.items():
-            write_bytes_atomic(path, _build_one(name, FMUS[name], work / name, shim, digest))
+            write_bytes_atomic(path, _build_one(name, FMUS[name], work / name, shim, kernels,
+                                                digest))
             if log:
                 log(f"built {path} ({digest})")
     return paths

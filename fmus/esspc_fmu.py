@@ -168,11 +168,11 @@ class ESSPCController(SampledDataSlave):
         # What the controller would output at t0 from the inputs set during initialisation,
         # without advancing its state (the paper's law has none; the observer has).
         saved = self.model.get_state()
-        self._write(self.model.compute(self.start_time, self._values[self._in:self._in + 12]))
+        self._write(self.model.compute(self.start_time, self._reals[self._in:self._in + 12]))
         self.model.set_state(saved)
 
     def _sample(self, t: float) -> None:
-        self._write(self.model.compute(t, self._values[self._in:self._in + 12]))
+        self._write(self.model.compute(t, self._reals[self._in:self._in + 12]))
 
     def _write(self, out) -> None:
         values = (out.U1, out.phi_ref, out.theta_ref, out.psi_ref, out.x_ref, out.y_ref,
@@ -180,7 +180,7 @@ class ESSPCController(SampledDataSlave):
         if not all(map(math.isfinite, values)):
             self._error("the E-SSPC produced a non-finite command")
             return
-        self._values[self._out:self._out + 10] = values
+        self._reals[self._out:self._out + 10] = values
 
     def _model_state(self):
         return {"next_sample": self.next_sample, "controller": self.model.get_state()}

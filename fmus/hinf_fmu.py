@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-import math
-
 from ..models.hinf import HinfAttitudeController as HinfModel
+from ..models.kernels import hinf_controller
 from ..models.parameters import HinfParameters
 from .base import SampledDataSlave, Variable, held_outputs, real_inputs
 
@@ -69,7 +68,8 @@ CALCULATED = (
 
 
 def build_model(values) -> HinfModel:
-    """The H∞ controller model of this FMU from the values of its parameters.
+    """The H∞ controller model of this FMU from the values of its parameters (on the C kernels
+    when they are there, :func:`quadcosim.models.kernels.use_compiled`).
 
     Parameters
     ----------
@@ -88,7 +88,7 @@ def build_model(values) -> HinfModel:
         ref_filter_zeta=v("ref_filter_zeta"), torque_limits=bool(v("torque_limits")),
         tau_max=(v("tau_max_phi"), v("tau_max_theta"), v("tau_max_psi")),
         anti_windup=bool(v("anti_windup")))
-    return HinfModel(params, v("sample_time"))
+    return hinf_controller(params, v("sample_time"))
 
 
 class HinfAttitudeController(SampledDataSlave):
@@ -103,8 +103,7 @@ class HinfAttitudeController(SampledDataSlave):
     def _setup(self) -> None:
         self._setup_sampling()
         self.model = build_model({var.name: self.value(var.name) for var in PARAMETERS})
-        self._in = self.vr("phi_ref")
-        self._out = self.vr("tau_phi")
+        self._advance = self.model.io_stepper(self._reals, self.vr("phi_ref"), self.vr("tau_phi"))
 
     def _compute_calculated_parameters(self) -> None:
         self.set_value("kd", self.model.params.kd)
@@ -117,15 +116,8 @@ class HinfAttitudeController(SampledDataSlave):
         self.model.set_state(saved)
 
     def _sample(self, t: float) -> None:
-        i = self._in
-        r1, r2, r3, p, q, r, dp, dq, dr = self._values[i:i + 9]
-        integral = self.model.integral  # ∫e up to t, the value the moment uses
-        tau = self.model.compute((r1, r2, r3), (p, q, r), (dp, dq, dr))
-        if not all(map(math.isfinite, tau)):
+        if not self._advance():
             self._error(f"the attitude controller produced a non-finite moment at t = {t} s")
-            return
-        eta_d = self.model.last_reference[0]
-        self._values[self._out:self._out + 9] = (*tau, *eta_d, *integral)
 
     def _model_state(self):
         return {"next_sample": self.next_sample, "controller": self.model.get_state()}

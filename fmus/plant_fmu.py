@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from ..models.kernels import quadrotor_plant
 from ..models.parameters import InitialState, QuadrotorParameters, RotorLimits
 from ..models.plant import QuadrotorPlant as PlantModel
 from ..models.plant import RotorMixer
@@ -78,7 +79,8 @@ def _efficiency(value) -> tuple[float, float, float, float]:
 
 
 def build_model(values) -> PlantModel:
-    """The plant model of this FMU from the values of its parameters.
+    """The plant model of this FMU from the values of its parameters (on the C kernels when
+    they are there, :func:`quadcosim.models.kernels.use_compiled`).
 
     Parameters
     ----------
@@ -98,7 +100,7 @@ def build_model(values) -> PlantModel:
     init = InitialState(**{n: v(n + "0") for n, _, _ in STATE})
     limits = (RotorLimits(thrust_min=v("thrust_min"), thrust_max=v("thrust_max"),
                           yaw_coefficient=v("yaw_coefficient")) if v("rotor_mode") else None)
-    return PlantModel(params, init, v("internal_step"), limits, _efficiency(v))
+    return quadrotor_plant(params, init, v("internal_step"), limits, _efficiency(v))
 
 
 class QuadrotorPlant(QuadcosimSlave):
@@ -115,9 +117,10 @@ class QuadrotorPlant(QuadcosimSlave):
 
     def _setup(self) -> None:
         self.model = build_model({var.name: self.value(var.name) for var in PARAMETERS})
-        self._in = self.vr("U1")
         self._out = self.vr("x")
         self._rotor_out = self.vr("rotor_thrust_1")
+        self._advance = self.model.io_stepper(self._reals, self.vr("U1"), self._out,
+                                              self._rotor_out)
 
     def _tunable_changed(self, name: str) -> None:
         if self.model.mixer is not None:
@@ -128,19 +131,12 @@ class QuadrotorPlant(QuadcosimSlave):
         self.set_value("hover_thrust", self.model.params.m * self.model.params.g)
 
     def _initial_outputs(self) -> None:
-        self._values[self._out:self._out + 12] = self.model.state
-        self._values[self._rotor_out:self._rotor_out + 4] = (0.0, 0.0, 0.0, 0.0)
+        self._reals[self._out:self._out + 12] = self.model.state
+        self._reals[self._rotor_out:self._rotor_out + 4] = (0.0, 0.0, 0.0, 0.0)
 
     def _step(self, t: float, h: float) -> None:
-        i = self._in
-        U1, t1, t2, t3, fx, fy, fz, d1, d2, d3 = self._values[i:i + 10]
-        state = self.model.step(h, U1, (t1, t2, t3), (fx, fy, fz), (d1, d2, d3))
-        if not all(map(_finite, state)):
+        if not self._advance(h):
             self._error(f"the plant state became non-finite at t = {t + h} s")
-            return
-        self._values[self._out:self._out + 12] = state
-        if self.model.last_allocation is not None:
-            self._values[self._rotor_out:self._rotor_out + 4] = self.model.last_allocation.thrusts
 
     def _model_state(self):
         return {"state": list(self.model.state), "time": self.model.time}
@@ -148,7 +144,3 @@ class QuadrotorPlant(QuadcosimSlave):
     def _restore_model_state(self, state) -> None:
         self.model.state = tuple(state["state"])
         self.model.time = state["time"]
-
-
-def _finite(value: float) -> bool:
-    return value - value == 0.0

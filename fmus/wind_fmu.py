@@ -111,12 +111,12 @@ class WindDisturbance(SampledDataSlave):
         self.model.set_state(saved)
 
     def _sample(self, t: float) -> None:
-        air = self.model.sample(t, self._values[self._in:self._in + 3])
+        air = self.model.sample(t, self._reals[self._in:self._in + 3])
         values = (*air["force"], *air["wind"])
         if not all(map(math.isfinite, values)):
             self._error(f"the wind model produced a non-finite value at t = {t} s")
             return
-        self._values[self._out:self._out + 6] = values
+        self._reals[self._out:self._out + 6] = values
 
     def _model_state(self):
         return {"next_sample": self.next_sample, "wind": self.model.get_state()}

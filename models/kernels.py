@@ -41,6 +41,11 @@ LIBRARY = Path(__file__).with_name("_kernels" + (sysconfig.get_config_var("EXT_S
                                                   or ".so"))
 #: The C source it is compiled from (fmus/build.py compiles it for the FMUs).
 SOURCE = Path(__file__).with_name("native") / "quadrotor_kernels.c"
+#: How the library is compiled (pyproject.toml's extra-compile-args, fmus/build.py): the
+#: floats of the Python models need no contraction into fused multiply-adds, no fast-math,
+#: and libm's sin and cos called as Python calls them (never merged into sincos).
+COMPILE_FLAGS = ("-O2", "-ffp-contract=off", "-fno-fast-math", "-fno-builtin-sin",
+                 "-fno-builtin-cos")
 #: Must equal QC_ABI_VERSION of the source: the structures below mirror the C ones.
 ABI_VERSION = 1
 #: Columns of one in-process row without wind (qc_closed_loop_run's ROW).
@@ -376,6 +381,6 @@ def closed_loop_run(plant: CompiledPlant, hinf: CompiledHinf, mpc, disturbance, 
         raise RuntimeError(f"qc_closed_loop_run returned {status}")
 
 
-__all__ = ["ABI_VERSION", "CompiledHinf", "CompiledPlant", "ENVIRONMENT_VARIABLE", "LIBRARY",
-           "LOOP_ROW", "SOURCE", "closed_loop_run", "hinf_controller", "library",
+__all__ = ["ABI_VERSION", "COMPILE_FLAGS", "CompiledHinf", "CompiledPlant", "ENVIRONMENT_VARIABLE",
+           "LIBRARY", "LOOP_ROW", "SOURCE", "closed_loop_run", "hinf_controller", "library",
            "quadrotor_plant", "status", "substeps_usable", "use_compiled"]

@@ -17,11 +17,23 @@
  * Before pythonfmu's library is loaded, ensure_python() (python_runtime.c) makes sure that a
  * Python interpreter runs in the process: the host's, or the one recorded at build time, so
  * that hosts without Python (C/C++ masters, command-line tools) load the FMU unmodified.
+ *
+ * Shared values: pythonfmu answers fmi2GetReal/fmi2SetReal by building Python lists under the
+ * GIL. The quadcosim slave keeps its Real values in a C array of doubles (fmus/base.py); right
+ * after each instantiation (and reset) the shim asks for its address, with fmi2GetString of the
+ * reserved value reference SHARED_VALUES_VR, which the slave answers once. From then on the
+ * shim serves a get whose value references are all Real, outside initialisation mode, and a set
+ * whose value references are all Real inputs and whose values are all finite, from that array
+ * directly; every other call (wrong types, non-finite values, parameters, outputs, calculated
+ * values in initialisation mode) goes to the slave, which checks it and logs what is wrong, as
+ * before. After a call returned fmi2Fatal (pythonfmu may then have released the slave, and its
+ * array) the shim no longer touches the array.
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
 #include <pthread.h>
 #include <stdarg.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -34,6 +46,13 @@
 #endif
 
 #define MAX_CATEGORIES 32
+
+/* The slave's side of this is fmus/base.py (SHARED_VALUES_*, SHARED_REAL*). */
+#define SHARED_VALUES_VR 0x7FFFFFFFu
+#define SHARED_VALUES_TAG "quadcosim-shared-values"
+#define SHARED_VALUES_VERSION 1
+#define SHARED_REAL 1u
+#define SHARED_REAL_INPUT 2u
 
 typedef struct {
     fmi2GetTypesPlatformTYPE *GetTypesPlatform;
@@ -74,6 +93,11 @@ typedef struct {
     int logging_on;
     size_t n_categories;
     char *categories[MAX_CATEGORIES];
+    /* the slave's shared values (NULL: every get and set goes to the slave) */
+    double *reals;                      /* Real values by value reference */
+    const unsigned char *flags;         /* SHARED_REAL | SHARED_REAL_INPUT by value reference */
+    const volatile int *initialising;   /* nonzero in initialisation mode */
+    size_t n_values;
 } Shim;
 
 /* The file system path of the FMU's resources/ folder from the resource location URI
@@ -170,7 +194,32 @@ static void shim_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Statu
 
 static fmi2Status result(Shim *s, fmi2Status status) {
     /* a Python exception in the inner library is fmi2Fatal; our slaves log their errors */
-    return status > s->worst ? status : s->worst;
+    fmi2Status worst = status > s->worst ? status : s->worst;
+    if (worst >= fmi2Fatal) s->reals = NULL;  /* the slave may be gone */
+    return worst;
+}
+
+/* Ask the slave for its shared values (see the header); without an answer in the expected
+ * form nothing is shared. */
+static void share_values(Shim *s) {
+    fmi2ValueReference vr = SHARED_VALUES_VR;
+    fmi2String text = NULL;
+    unsigned version;
+    size_t n;
+    unsigned long long reals, flags, initialising;
+    int end = 0;
+    s->reals = NULL;
+    s->worst = fmi2OK;
+    if (s->fn.GetString(s->inner, &vr, 1, &text) != fmi2OK || s->worst != fmi2OK || !text)
+        return;
+    if (sscanf(text, SHARED_VALUES_TAG " %u %zu %llx %llx %llx%n", &version, &n, &reals, &flags,
+               &initialising, &end) != 5 || text[end] != '\0' ||
+        version != SHARED_VALUES_VERSION || !reals || !flags || !initialising)
+        return;
+    s->n_values = n;
+    s->flags = (const unsigned char *)(uintptr_t)flags;
+    s->initialising = (const volatile int *)(uintptr_t)initialising;
+    s->reals = (double *)(uintptr_t)reals;
 }
 
 #define BEGIN(c) Shim *s = (Shim *)(c); if (s == NULL) return fmi2Error; s->worst = fmi2OK
@@ -225,6 +274,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         free(s);
         return NULL;
     }
+    share_values(s);
     return s;
 }
 
@@ -263,7 +313,15 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
 FORWARD0(EnterInitializationMode)
 FORWARD0(ExitInitializationMode)
 FORWARD0(Terminate)
-FORWARD0(Reset)
+
+/* pythonfmu's reset makes a new slave object, with new values: ask again */
+fmi2Status fmi2Reset(fmi2Component c) {
+    BEGIN(c);
+    s->reals = NULL;
+    fmi2Status status = result(s, s->fn.Reset(s->inner));
+    if (status < fmi2Error) share_values(s);
+    return status;
+}
 
 #define FORWARD_GET(NAME, T)                                                             \
     fmi2Status fmi2##NAME(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,    \
@@ -271,11 +329,44 @@ FORWARD0(Reset)
         BEGIN(c);                                                                        \
         return result(s, s->fn.NAME(s->inner, vr, nvr, value));                          \
     }
-FORWARD_GET(GetReal, fmi2Real)
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                       fmi2Real value[]) {
+    BEGIN(c);
+    if (s->reals && !*s->initialising) {
+        size_t i = 0;
+        for (; i < nvr; i++) {
+            fmi2ValueReference r = vr[i];
+            if (r >= s->n_values || !(s->flags[r] & SHARED_REAL)) break;
+            value[i] = s->reals[r];
+        }
+        if (i == nvr) return fmi2OK;  /* else the slave writes every value and the error */
+    }
+    return result(s, s->fn.GetReal(s->inner, vr, nvr, value));
+}
+
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                       const fmi2Real value[]) {
+    BEGIN(c);
+    if (s->reals) {
+        size_t i = 0;
+        for (; i < nvr; i++) {
+            fmi2ValueReference r = vr[i];
+            /* v - v is 0 for a finite v, NaN for NaN and the infinities */
+            if (r >= s->n_values || !(s->flags[r] & SHARED_REAL_INPUT) ||
+                !(value[i] - value[i] == 0.0))
+                break;
+        }
+        if (i == nvr) {  /* all valid: the slave would store them all, and nothing else */
+            for (i = 0; i < nvr; i++) s->reals[vr[i]] = value[i];
+            return fmi2OK;
+        }
+    }
+    return result(s, s->fn.SetReal(s->inner, vr, nvr, value));
+}
+
 FORWARD_GET(GetInteger, fmi2Integer)
 FORWARD_GET(GetBoolean, fmi2Boolean)
 FORWARD_GET(GetString, fmi2String)
-FORWARD_GET(SetReal, const fmi2Real)
 FORWARD_GET(SetInteger, const fmi2Integer)
 FORWARD_GET(SetBoolean, const fmi2Boolean)
 FORWARD_GET(SetString, const fmi2String)
