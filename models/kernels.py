@@ -95,11 +95,13 @@ def _declare(lib: ctypes.CDLL) -> None:
 
 
 @cache
-def _load() -> tuple[ctypes.CDLL | None, str]:
+def _load() -> tuple[ctypes.PyDLL | None, str]:
     if not LIBRARY.is_file():
         return None, f"{LIBRARY} is missing (reinstall quadcosim with a C compiler present)"
     try:
-        lib = ctypes.CDLL(str(LIBRARY))
+        # PyDLL: called with the GIL held; the kernels are short and never call back, and
+        # releasing and retaking the GIL around each call (CDLL) costs more than they do
+        lib = ctypes.PyDLL(str(LIBRARY))
         _declare(lib)
     except (OSError, AttributeError) as exc:
         return None, f"{LIBRARY} cannot be loaded: {exc}"
@@ -111,7 +113,7 @@ def _load() -> tuple[ctypes.CDLL | None, str]:
     return lib, f"compiled kernels from {LIBRARY}"
 
 
-def library() -> ctypes.CDLL | None:
+def library() -> ctypes.PyDLL | None:
     """The loaded kernel library, or None when it is absent or unusable (:func:`status`)."""
     return _load()[0]
 

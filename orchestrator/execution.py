@@ -83,6 +83,10 @@ class Execution:
         self._record_index = np.array([bus.index[v] for v in scenario.recording.variables],
                                       dtype=np.intp)
         self._block = np.zeros((BLOCK_ROWS, len(self.columns)))
+        # the recorded part of each block row, as views made once (the step records into one)
+        self._block_rows = [self._block[i, 1:] for i in range(BLOCK_ROWS)]
+        self._block_time = self._block[:, 0]
+        self._every = scenario.recording.every
         self._filled = 0
         self.rows = 0
         self.k = 0
@@ -122,13 +126,13 @@ class Execution:
 
     def _observe(self, k: int, t: float) -> None:
         bus = self.algorithm.bus.values
-        if k % self.scenario.recording.every == 0:
-            row = self._block[self._filled]
-            row[0] = t
-            np.take(bus, self._record_index, out=row[1:])
-            self._filled += 1
+        if k % self._every == 0:
+            filled = self._filled
+            self._block_time[filled] = t
+            bus.take(self._record_index, out=self._block_rows[filled])
+            self._filled = filled + 1
             self.rows += 1
-            if self._filled == BLOCK_ROWS:
+            if filled + 1 == BLOCK_ROWS:
                 self.flush()
         for observer in self.stepping:
             observer.step_complete(k, t, bus)
@@ -341,7 +345,9 @@ def _run_in(scenario, out_dir, observers, manipulators, progress, collect, slave
     collector = TableCollector() if collect else None
     recorder = TableRecorder(out_dir, scenario.recording.format) if out_dir else None
     standard = [o for o in (recorder, collector) if o is not None]
-    standard += [ProgressBar(progress), NonFiniteGuard()]
+    # a disabled bar is left out: every observer with step_complete costs a call per step
+    standard += [ProgressBar()] if progress else []
+    standard += [NonFiniteGuard()]
     slaves: dict[str, SlaveProtocol] = {}
     execution = None
     try:
