@@ -4,7 +4,9 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 
-$(BIN)/.installed: pyproject.toml
+# The C sources built by pip install (the models' kernels, the orchestrator's helper) are
+# prerequisites too: editing one reinstalls, so the in-process loop never runs a stale library.
+$(BIN)/.installed: pyproject.toml models/native/quadrotor_kernels.c orchestrator/_speedups.c
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
@@ -25,5 +27,7 @@ test: $(BIN)/.installed
 	$(BIN)/ruff check --output-format concise .
 	$(BIN)/python -m pytest
 
+# One command for the speed of every layer (docs/performance.md); bench_campaign.py and
+# bench_memory.py measure campaigns and memory.
 bench: $(BIN)/.installed
-	$(BIN)/python bench/bench_models.py
+	$(BIN)/python bench/bench_speed.py

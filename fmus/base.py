@@ -370,7 +370,12 @@ class QuadcosimSlave(Fmi2Slave):
         if abs(current_time - self.time) > 1e-9 * max(1.0, abs(self.time)):
             self._error(f"fmi2DoStep at t = {current_time} s, but the FMU is at t = {self.time} s")
             return True
-        self._guard(self._step, current_time, step_size)
+        try:  # _guard, written out: this runs at every step
+            self._step(current_time, step_size)
+        except ParameterError as exc:
+            self._error(str(exc))
+        except Exception as exc:  # never let an exception reach pythonfmu (fmi2Fatal)
+            self._error(f"{type(exc).__name__}: {exc}")
         if self.failure is None:
             self.time = current_time + step_size
         return True
@@ -501,16 +506,20 @@ class SampledDataSlave(QuadcosimSlave):
             raise ParameterError(f"parameter '{period}' must be a finite number > 0, "
                                  f"got {self.sample_time}")
         self.next_sample = 0  # index k of the next sample instant t0 + kT
+        self._dividing_step = None  # the last communication step found to divide T
 
     def _step(self, t: float, h: float) -> None:
         T = self.sample_time
-        ratio = T / h
-        if abs(ratio - round(ratio)) > 1e-6 * ratio or round(ratio) < 1:
-            self._error(f"communication step {h} s does not divide "
-                        f"{self.SAMPLE_PERIOD_PARAMETER} = {T} s")
-            return
+        if h != self._dividing_step:
+            ratio = T / h
+            if abs(ratio - round(ratio)) > 1e-6 * ratio or round(ratio) < 1:
+                self._error(f"communication step {h} s does not divide "
+                            f"{self.SAMPLE_PERIOD_PARAMETER} = {T} s")
+                return
+            self._dividing_step = h
         k = (t - self.start_time) / T
-        if abs(k - round(k)) * T < 1e-6 * h and round(k) == self.next_sample:
+        nearest = round(k)
+        if abs(k - nearest) * T < 1e-6 * h and nearest == self.next_sample:
             # the sample instant t0 + kT, whatever the communication step that reached it
             self._sample(self.start_time + self.next_sample * T)
             self.next_sample += 1

@@ -35,9 +35,11 @@ from __future__ import annotations
 
 import hashlib
 import importlib.metadata
+import importlib.util
 import io
 import json
 import os
+import py_compile
 import shutil
 import subprocess
 import sys
@@ -282,8 +284,8 @@ def _build_one(name: str, module: str, work: Path, shim: Path, kernels: Path,
 
 def _repackage(fmu: Path, name: str, shim: Path, digest: str) -> bytes:
     """Put in the status shim and pythonfmu's library (linux64 only: the platform the shim is
-    built for), the build interpreter's description and the documentation, record the build
-    info."""
+    built for), the bytecode of the bundled modules, the build interpreter's description and
+    the documentation, record the build info."""
     from .docs import fmu_documentation
 
     out = io.BytesIO()
@@ -293,7 +295,11 @@ def _repackage(fmu: Path, name: str, shim: Path, digest: str) -> bytes:
                 continue
             if "__pycache__" in item.filename:
                 continue
-            dst.writestr(item, src.read(item))
+            data = src.read(item)
+            dst.writestr(item, data)
+            if item.filename.startswith("resources/") and item.filename.endswith(".py"):
+                dst.writestr(importlib.util.cache_from_source(item.filename),
+                             _checked_hash_pyc(data, item.filename))
         dst.write(_pythonfmu_library(), "binaries/linux64/pythonfmu-export.so")
         dst.write(shim, f"binaries/linux64/{name}.so")
         dst.writestr(PYTHON_RECORD, python_environment())
@@ -305,6 +311,19 @@ def _repackage(fmu: Path, name: str, shim: Path, digest: str) -> bytes:
                 "sources": [p.name for p in source_files()]}
         dst.writestr(BUILD_INFO, json.dumps(info, indent=2) + "\n")
     return out.getvalue()
+
+
+def _checked_hash_pyc(source: bytes, name: str) -> bytes:
+    """The bytecode of a bundled module as a checked-hash .pyc (PEP 552): valid for exactly
+    this source whatever the file times an extraction gives, so that an FMU's modules are not
+    compiled again in every process that extracts it (an interpreter of another version
+    ignores the file and compiles the source)."""
+    with tempfile.TemporaryDirectory(prefix="quadcosim_pyc_") as tmp:
+        path, pyc = Path(tmp) / "module.py", Path(tmp) / "module.pyc"
+        path.write_bytes(source)
+        py_compile.compile(str(path), cfile=str(pyc), dfile=name, doraise=True,
+                           invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH)
+        return pyc.read_bytes()
 
 
 def _version() -> str:

@@ -222,7 +222,12 @@ static void share_values(Shim *s) {
     s->reals = (double *)(uintptr_t)reals;
 }
 
-#define BEGIN(c) Shim *s = (Shim *)(c); if (s == NULL) return fmi2Error; s->worst = fmi2OK
+/* keep_thread_state: one Python thread state per host thread (python_runtime.h) */
+#define BEGIN(c)                         \
+    Shim *s = (Shim *)(c);               \
+    if (s == NULL) return fmi2Error;     \
+    keep_thread_state();                 \
+    s->worst = fmi2OK
 
 /* pythonfmu 0.7 keeps a static shared_ptr<PyState> (the helper that would initialise Python
  * in a thread of its own) and releases it twice at process exit: its C++ static destructor
@@ -257,6 +262,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     const char *failure = resource_dir(fmuResourceLocation, resources, sizeof resources);
     if (failure == NULL) failure = ensure_python(resources, problem, sizeof problem);
     if (failure == NULL) failure = load_inner(s, resources, problem, sizeof problem);
+    if (failure == NULL) keep_thread_state();
     if (failure) {
         if (functions && functions->logger)
             log_text(functions, instanceName, fmi2Fatal, "logStatusFatal", failure);
@@ -281,6 +287,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
 void fmi2FreeInstance(fmi2Component c) {
     Shim *s = (Shim *)c;
     if (s == NULL) return;
+    keep_thread_state();
     s->fn.FreeInstance(s->inner);
     for (size_t i = 0; i < s->n_categories; i++) free(s->categories[i]);
     free(s);

@@ -332,6 +332,37 @@ static const char *bring_up(const char *resources, char *problem, size_t size) {
     return failure;
 }
 
+/* ------------------------------------------------------------ one thread state per thread */
+
+typedef struct {
+    void *(*this_thread_state)(void);     /* PyGILState_GetThisThreadState */
+    int (*ensure)(void);                  /* PyGILState_Ensure */
+    void *(*save_thread)(void);           /* PyEval_SaveThread */
+} ThreadApi;
+
+static ThreadApi thread_api;  /* resolved once Python runs (NULL members: do nothing) */
+static __thread int thread_state_kept;
+
+static void resolve_thread_api(void) {
+    ThreadApi api;
+    api.this_thread_state = (void *(*)(void))dlsym(RTLD_DEFAULT, "PyGILState_GetThisThreadState");
+    api.ensure = (int (*)(void))dlsym(RTLD_DEFAULT, "PyGILState_Ensure");
+    api.save_thread = (void *(*)(void))dlsym(RTLD_DEFAULT, "PyEval_SaveThread");
+    if (api.this_thread_state && api.ensure && api.save_thread) thread_api = api;
+}
+
+void keep_thread_state(void) {
+    if (thread_state_kept) return;
+    thread_state_kept = 1;
+    if (!thread_api.ensure || thread_api.this_thread_state()) return;  /* a Python thread */
+    /* A thread Python does not know (a host's worker): give it a thread state that stays, and
+     * release the GIL again. pythonfmu's PyGILState_Ensure/Release around each call then find
+     * it (counter 1 -> 2 -> 1) instead of creating and destroying one per call. The state is
+     * the thread's until the process ends (the interpreter's finalisation frees it). */
+    thread_api.ensure();
+    thread_api.save_thread();
+}
+
 const char *ensure_python(const char *resources, char *problem, size_t size) {
     const char *failure = NULL;
     pthread_mutex_lock(&lock);
@@ -341,6 +372,7 @@ const char *ensure_python(const char *resources, char *problem, size_t size) {
     } else if (!ready) {
         failure = bring_up(resources, problem, size);
         ready = failure == NULL;
+        if (ready) resolve_thread_api();
     }
     pthread_mutex_unlock(&lock);
     return failure;

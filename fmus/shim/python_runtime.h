@@ -21,4 +21,8 @@
  * the interpreter, once up, stays up until the process ends. */
 const char *ensure_python(const char *resources, char *problem, size_t size);
 
+/* Called before each call into pythonfmu: a thread that Python does not know gets one thread
+ * state for good, instead of one created and destroyed by pythonfmu in every call. */
+void keep_thread_state(void);
+
 #endif
