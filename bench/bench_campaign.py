@@ -12,6 +12,7 @@ machine with N free cores the ideal ratio of 2 workers to 1 is 2.
 from __future__ import annotations
 
 import argparse
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -42,6 +43,7 @@ def main() -> None:
     parser.add_argument("--stop-time", type=float, default=10.0, help="s")
     args = parser.parse_args()
     plan = prepare(bench_campaign(args.samples, args.stop_time))
+    print("load average (1, 5, 15 min) before: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
     rates = {}
     with tempfile.TemporaryDirectory() as tmp:
         for workers in (1, 2):
@@ -55,6 +57,7 @@ def main() -> None:
                   f"{result.wall_time_s:.1f} s -> {rates[workers]:.1f} samples/min "
                   f"(cluster start-up and teardown {total - result.wall_time_s:.1f} s)")
     print(f"throughput ratio 2 workers / 1 worker: {rates[2] / rates[1]:.2f}")
+    print("load average (1, 5, 15 min) after: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
 
 
 if __name__ == "__main__":

@@ -265,14 +265,17 @@ class CompiledPlant(QuadrotorPlant):
         size = ctypes.sizeof(ctypes.c_double)
         at_in, at_out, at_thrusts = (base + size * inputs, base + size * outputs,
                                      base + size * thrusts)
-        rotor_mode = bool(self._c.rotor_mode)
-
-        def advance(h: float) -> bool:
-            status = step(ref, h, at_in, at_out, at_thrusts)
-            if status < 0:
-                return python(h)
-            self._allocated = rotor_mode or self._allocated
-            return status == 0
+        if self._c.rotor_mode:
+            def advance(h: float) -> bool:
+                status = step(ref, h, at_in, at_out, at_thrusts)
+                if status < 0:
+                    return python(h)
+                self._allocated = True
+                return status == 0
+        else:  # no allocation to note: as short as the call can be
+            def advance(h: float) -> bool:
+                status = step(ref, h, at_in, at_out, at_thrusts)
+                return status == 0 if status >= 0 else python(h)
 
         return advance
 
