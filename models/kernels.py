@@ -306,7 +306,7 @@ class CompiledHinf(HinfAttitudeController):
         self._in_address, self._tau_address = (ctypes.addressof(self._in),
                                                 ctypes.addressof(self._tau))
 
-    def _vector(name):  # noqa: N805 - a property factory, used in the class body only
+    def _vector(name):  # a property factory, used in the class body only
         return property(lambda self: getattr(self._c, name)[:],
                         lambda self, value: getattr(self._c, name).__setitem__(
                             slice(0, 3), tuple(value)))
