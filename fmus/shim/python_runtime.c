@@ -358,7 +358,10 @@ void keep_thread_state(void) {
     /* A thread Python does not know (a host's worker): give it a thread state that stays, and
      * release the GIL again. pythonfmu's PyGILState_Ensure/Release around each call then find
      * it (counter 1 -> 2 -> 1) instead of creating and destroying one per call. The state is
-     * the thread's until the process ends (the interpreter's finalisation frees it). */
+     * the thread's until the process ends (the interpreter's finalisation frees it): freeing
+     * it when the thread ends would take the GIL in the thread's exit, and a host that joins
+     * its workers while holding the GIL (a Python host destroying an execution) would
+     * deadlock. */
     thread_api.ensure();
     thread_api.save_thread();
 }
