@@ -87,6 +87,7 @@ class Execution:
         self._block_rows = [self._block[i, 1:] for i in range(BLOCK_ROWS)]
         self._block_time = self._block[:, 0]
         self._every = scenario.recording.every
+        self._bus_values = bus.values  # the one array of the bus (the compiled stepper's too)
         self._filled = 0
         self.rows = 0
         self.k = 0
@@ -125,7 +126,7 @@ class Execution:
         self.k = k + 1
 
     def _observe(self, k: int, t: float) -> None:
-        bus = self.algorithm.bus.values
+        bus = self._bus_values
         if k % self._every == 0:
             filled = self._filled
             self._block_time[filled] = t
@@ -161,12 +162,12 @@ class Execution:
     def run(self) -> None:
         """Step to the stop time. SIGINT/SIGTERM stop it at a step boundary (Interrupted)."""
         n = self.scenario.n_steps
-        step, check = self.step, signals.check
+        step, check, time_at = self.step, signals.check, self.scenario.time_at
         # invalid="ignore": the non-finite guard's 0·x is NaN for x = ±inf, which it reports
         with signals.deferred(), np.errstate(invalid="ignore"):
             while self.k < n:
                 step()
-                check(self.time)
+                check(time_at(self.k))  # self.time, without the property's call
             self.finish()
         check(self.time)
 
