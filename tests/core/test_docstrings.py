@@ -45,7 +45,7 @@ SKIP = {"quadcosim.cli", "quadcosim.__main__",
 # being rewritten for speed there and documented with the rewrite). A package name excludes
 # every module in it.
 NOT_YET = {"quadcosim.models.plant", "quadcosim.models.hinf", "quadcosim.models.rigid_body",
-           "quadcosim.models.closed_loop", "quadcosim.fmus"}
+           "quadcosim.models.closed_loop", "quadcosim.models.kernels", "quadcosim.fmus"}
 
 
 def _in(module_name: str, entry: str) -> bool:
