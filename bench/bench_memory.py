@@ -4,13 +4,15 @@
 
 Runs the paper's scenario with ``--set stop_time=T`` (default recording: every 1 ms step,
 every output) in a child process per case, and reports for each: the child's peak resident
-memory (``wait4`` rusage, so exactly that process), its wall time, the table's size and the
-size per simulated hour, and how far each peak is from the smallest. Not a timed test.
+memory (``wait4`` rusage, so exactly that process), its wall time, the time spent writing
+the table, the table's size and the size per simulated hour, and how far each peak is from
+the smallest. Not a timed test.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import subprocess
 import sys
@@ -34,8 +36,10 @@ def measure(stop_time: float, fmt: str, out: Path) -> dict:
     if status != 0:
         raise SystemExit(f"run of {stop_time} s failed: {child.stderr.read().decode()}")
     table = out / f"results.{fmt}"
+    run = json.loads((out / "summary.json").read_text())["run"]
     return {"stop_time_s": stop_time, "format": fmt, "peak_rss_mb": usage.ru_maxrss / 1024,
-            "wall_s": wall, "table_mb": table.stat().st_size / 1e6}
+            "wall_s": wall, "table_mb": table.stat().st_size / 1e6,
+            "write_s": run["writer_time_s"], "loop_s": run["loop_time_s"]}
 
 
 def main() -> None:
@@ -53,7 +57,8 @@ def main() -> None:
                 rows.append(measure(stop_time, fmt, Path(tmp) / f"{fmt}-{stop_time:g}"))
                 r = rows[-1]
                 print(f"{fmt:8s} {r['stop_time_s']:8g} s simulated: peak RSS "
-                      f"{r['peak_rss_mb']:7.1f} MB, wall {r['wall_s']:7.1f} s, table "
+                      f"{r['peak_rss_mb']:7.1f} MB, wall {r['wall_s']:7.1f} s (loop "
+                      f"{r['loop_s']:.1f} s, writing the table {r['write_s']:.2f} s), table "
                       f"{r['table_mb']:8.1f} MB ({r['table_mb'] * 3600 / stop_time:8.1f} MB "
                       f"per simulated hour)", flush=True)
     for fmt in args.formats:
