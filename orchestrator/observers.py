@@ -190,10 +190,12 @@ class ProgressBar(Observer):
     ----------
     enabled : bool
         False makes it silent.
+    file : file object, optional
+        Where the bar is drawn (default stderr).
     """
 
-    def __init__(self, enabled: bool = True):
-        self.enabled = enabled
+    def __init__(self, enabled: bool = True, file=None):
+        self.enabled, self.file = enabled, file
         self.bar = None
 
     def started(self, execution: Execution) -> None:
@@ -205,7 +207,7 @@ class ProgressBar(Observer):
         self._every = max(1, sc.n_steps // 500)
         self._done = sc.start_time
         self.bar = tqdm(total=sc.stop_time - sc.start_time, desc=sc.name, unit="s sim",
-                        leave=False, mininterval=0.1, smoothing=0.05,
+                        leave=False, mininterval=0.1, smoothing=0.05, file=self.file,
                         bar_format="{desc}: {percentage:3.0f}%|{bar}| t = {n:.2f}/"
                                    "{total:.2f} s [{elapsed}<{remaining}, {rate_fmt}]")
 
