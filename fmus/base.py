@@ -111,7 +111,7 @@ class Variable:
     Attributes
     ----------
     name : str
-        FMI name (DESIGN.md §2).
+        FMI name, as listed in the interface tables of docs/fmus.md.
     causality : str
         ``input``, ``output``, ``parameter`` or ``calculatedParameter``.
     variability : str

@@ -1,10 +1,10 @@
 """In-process closed loop of plant, E-SSPC and H∞ (no FMI): the reference for co-simulation.
 
-Step semantics (DESIGN.md §1): at each base step t_k = k·h the E-SSPC (every T/h steps) and
-then the H∞ controller compute from the plant state at t_k, their outputs are held over
-[t_k, t_k + h), and the plant integrates over [t_k, t_k + h] with its inputs held. This is
-Gauss–Seidel in the order mpc → hinf → plant: a digital controller without computation
-delay.
+Step semantics (the co-simulation master's, docs/scenarios.md "Stepping"): at each base step
+t_k = k·h the E-SSPC (every T/h steps) and then the H∞ controller compute from the plant state
+at t_k, their outputs are held over [t_k, t_k + h), and the plant integrates over
+[t_k, t_k + h] with its inputs held. This is Gauss–Seidel in the order mpc → hinf → plant: a
+digital controller without computation delay.
 
 With a wind model (``ClosedLoopConfig.wind``) the wind is sampled like a controller, at every
 base step from the plant's velocity at t_k, and its drag force is the plant's disturbance force
@@ -12,8 +12,8 @@ over [t_k, t_k + h) (the wind FMU connected to the plant's ``dist_fx`` … input
 
 Recording: row k holds t_k, the plant state at t_k and the controller outputs applied over
 [t_k, t_k + h); the last row (t = stop time) repeats the held outputs. Columns are named
-``instance.variable`` with the instances ``plant``, ``mpc``, ``hinf`` and ``wind``
-(DESIGN.md §2).
+``instance.variable``, like those of the master's ``results.csv``, with the instances
+``plant``, ``mpc``, ``hinf`` and ``wind`` and the FMUs' variable names (docs/fmus.md).
 """
 
 from __future__ import annotations

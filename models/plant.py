@@ -247,7 +247,8 @@ class QuadrotorPlant:
 
     # -- convenience --------------------------------------------------------------------
     def outputs(self) -> dict[str, float]:
-        """The state by name (DESIGN.md §2 output names)."""
+        """The state as a dict from the plant FMU's output names (:data:`~.parameters.STATE_NAMES`,
+        docs/fmus.md) to their values (m, m/s, rad, rad/s)."""
         return dict(zip(STATE_NAMES, self.state))
 
     def energy(self) -> float:

@@ -17,9 +17,6 @@ REPO = Path(__file__).resolve().parents[2]
 THIS_FILE = Path(__file__).resolve().relative_to(REPO).as_posix()
 DESIGN_NOTES = re.compile(r"\bDESIGN\.md\b", re.IGNORECASE)
 SHARED_FOLDER = re.compile(r"\.\./shared\b|(?<![\w.-])shared/")
-# NOT_YET: temporary exclusion, to be emptied when the speed branch merges (these files are
-# being rewritten there; their remaining "DESIGN.md §…" references go with the rewrite).
-NOT_YET = {"models/plant.py", "models/closed_loop.py", "fmus/base.py"}
 
 
 def _tracked_files() -> list[str]:
@@ -70,12 +67,6 @@ def test_patterns_find_what_they_are_meant_to():
 def test_no_reference_outside_the_repository():
     files = _tracked_files()
     assert len(files) > 50 and "pyproject.toml" in files  # the listing is the repository's
-    found = {name: lines for name, lines in _references(files).items() if name not in NOT_YET}
+    found = _references(files)
     assert not found, "\n".join(f"{name}: {line}" for name, lines in found.items()
                                 for line in lines)
-
-
-def test_not_yet_lists_only_files_that_still_need_it():
-    found = _references(_tracked_files())
-    stale = sorted(NOT_YET - set(found))
-    assert not stale, f"no reference left in {', '.join(stale)}: remove it from NOT_YET"
