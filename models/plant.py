@@ -78,7 +78,24 @@ class RotorMixer:
         self.efficiency = tuple(float(e) for e in efficiency)
 
     def thrusts_for(self, U1: float, tx: float, ty: float, tz: float) -> tuple[float, ...]:
-        """Unlimited rotor thrusts (N) producing U1 (N) and body moments (N·m)."""
+        """Unlimited rotor thrusts (N) producing U1 (N) and body moments (N·m).
+
+        The inverse of U1 = Σ f_i, τ_x = l (f2 − f4), τ_y = l (f3 − f1),
+        τ_z = k (f1 − f2 + f3 − f4) (l the arm length, k the yaw coefficient), before limits
+        and efficiency.
+
+        Parameters
+        ----------
+        U1 : float
+            Total thrust along the body z axis (N).
+        tx, ty, tz : float
+            Body-frame roll, pitch and yaw moments τ_x, τ_y, τ_z (N·m).
+
+        Returns
+        -------
+        tuple of 4 floats
+            Thrusts f1 … f4 of rotors 1 to 4 (N), possibly outside the rotor limits.
+        """
         l, k = self.arm_length, self.limits.yaw_coefficient
         # U1 = Σf, tx = l(f2 - f4), ty = l(f3 - f1), tz = k(f1 - f2 + f3 - f4)
         return (0.25 * U1 - 0.5 * ty / l + 0.25 * tz / k,
@@ -87,6 +104,24 @@ class RotorMixer:
                 0.25 * U1 - 0.5 * tx / l - 0.25 * tz / k)
 
     def allocate(self, U1: float, tx: float, ty: float, tz: float) -> RotorAllocation:
+        """The wrench the rotors actually apply for a commanded thrust and body moments.
+
+        The thrusts of :meth:`thrusts_for` are clipped to [thrust_min, thrust_max], scaled
+        by each rotor's efficiency, and mapped back to a total thrust and a body moment.
+
+        Parameters
+        ----------
+        U1 : float
+            Commanded total thrust along the body z axis (N).
+        tx, ty, tz : float
+            Commanded body-frame roll, pitch and yaw moments τ_x, τ_y, τ_z (N·m).
+
+        Returns
+        -------
+        RotorAllocation
+            Applied rotor thrusts, whether a limit was hit, and the applied U1 and body
+            moment.
+        """
         lo, hi = self.limits.thrust_min, self.limits.thrust_max
         wanted = self.thrusts_for(U1, tx, ty, tz)
         saturated = any(f < lo or f > hi for f in wanted)
@@ -263,7 +298,21 @@ class QuadrotorPlant:
 
 def generalised_to_body(phi: float, theta: float,
                          tau: tuple[float, float, float]) -> tuple[float, float, float]:
-    """τ_body = W⁻ᵀ τ_η (the inverse of τ_η = Wᵀ τ_body); singular at θ = ±π/2."""
+    """τ_body = W⁻ᵀ τ_η (the inverse of τ_η = Wᵀ τ_body); singular at θ = ±π/2.
+
+    Parameters
+    ----------
+    phi, theta : float
+        Roll angle φ and pitch angle θ (rad) at which W(η) is taken.
+    tau : 3 floats
+        Generalised moments τ_η = (τ_φ, τ_θ, τ_ψ) (N·m, the right-hand side of eq. 16).
+
+    Returns
+    -------
+    tuple of 3 floats
+        The body-frame moment (τ_x, τ_y, τ_z) (N·m) with the same power,
+        τ_bodyᵀ ω = τ_ηᵀ η̇.
+    """
     sp, cp, st, ct = sin(phi), cos(phi), sin(theta), cos(theta)
     t1, t2, t3 = tau
     # Wᵀ = [[1, 0, 0], [0, cφ, -sφ], [-sθ, sφcθ, cφcθ]]; solve Wᵀ b = τ by substitution.

@@ -25,13 +25,40 @@ Vector3 = tuple[float, float, float]
 
 
 def euler_rate_matrix(phi: float, theta: float) -> Matrix3:
-    """W(η) with ω = W(η) η̇ (body rates from Euler-angle rates), dimensionless."""
+    """W(η) with ω = W(η) η̇ (body rates from Euler-angle rates), dimensionless.
+
+    The inverse of the matrix of eq. 4; it does not depend on the yaw angle.
+
+    Parameters
+    ----------
+    phi, theta : float
+        Roll angle φ and pitch angle θ (rad).
+
+    Returns
+    -------
+    tuple of 3 rows of 3 floats
+        W(η), rows as in the module docstring.
+    """
     sp, cp, st, ct = sin(phi), cos(phi), sin(theta), cos(theta)
     return ((1.0, 0.0, -st), (0.0, cp, sp * ct), (0.0, -sp, cp * ct))
 
 
 def inertia_matrix(phi: float, theta: float, Ixx: float, Iyy: float, Izz: float) -> Matrix3:
-    """M(η) = Wᵀ J W of eq. 10 (kg·m²); depends on roll and pitch only."""
+    """M(η) = Wᵀ J W of eq. 10 (kg·m²); depends on roll and pitch only.
+
+    Parameters
+    ----------
+    phi, theta : float
+        Roll angle φ and pitch angle θ (rad).
+    Ixx, Iyy, Izz : float
+        Principal moments of inertia about the body axes, the diagonal of J (kg·m²).
+
+    Returns
+    -------
+    tuple of 3 rows of 3 floats
+        The symmetric inertia matrix M(η) of eq. 16 (kg·m²), positive definite for
+        |θ| < π/2.
+    """
     sp, cp, st, ct = sin(phi), cos(phi), sin(theta), cos(theta)
     m13 = -Ixx * st
     m22 = Iyy * cp * cp + Izz * sp * sp
@@ -42,7 +69,23 @@ def inertia_matrix(phi: float, theta: float, Ixx: float, Iyy: float, Izz: float)
 
 def coriolis_matrix(phi: float, theta: float, dphi: float, dtheta: float, dpsi: float,
                     Ixx: float, Iyy: float, Izz: float) -> Matrix3:
-    """C(η, η̇) of eq. 16 from the Christoffel symbols of M (kg·m²/s)."""
+    """C(η, η̇) of eq. 16 from the Christoffel symbols of M (kg·m²/s).
+
+    Parameters
+    ----------
+    phi, theta : float
+        Roll angle φ and pitch angle θ (rad); C does not depend on the yaw angle.
+    dphi, dtheta, dpsi : float
+        Euler-angle rates φ̇, θ̇, ψ̇ (rad/s).
+    Ixx, Iyy, Izz : float
+        Principal moments of inertia about the body axes, the diagonal of J (kg·m²).
+
+    Returns
+    -------
+    tuple of 3 rows of 3 floats
+        C(η, η̇) (kg·m²/s), so that C η̇ is the Coriolis and centrifugal moment (N·m) and
+        Ṁ − 2C is skew-symmetric.
+    """
     sp, cp, st, ct = sin(phi), cos(phi), sin(theta), cos(theta)
     d = Iyy - Izz
     scp = sp * cp
@@ -64,7 +107,20 @@ def coriolis_matrix(phi: float, theta: float, dphi: float, dtheta: float, dpsi: 
 
 
 def mat_vec(A: Matrix3, v: Vector3) -> Vector3:
-    """A v for a 3×3 matrix given as nested tuples."""
+    """A v for a 3×3 matrix given as nested tuples.
+
+    Parameters
+    ----------
+    A : tuple of 3 rows of 3 floats
+        The matrix, row by row (any unit).
+    v : 3 floats
+        The vector (any unit).
+
+    Returns
+    -------
+    tuple of 3 floats
+        The product A v, in the product of the two units.
+    """
     return (A[0][0] * v[0] + A[0][1] * v[1] + A[0][2] * v[2],
             A[1][0] * v[0] + A[1][1] * v[1] + A[1][2] * v[2],
             A[2][0] * v[0] + A[2][1] * v[1] + A[2][2] * v[2])
@@ -75,6 +131,19 @@ def solve_symmetric3(A: Matrix3, b: Vector3) -> Vector3:
 
     M(η) has condition number ~1/cos²θ; at the attitudes a quadrotor flies (|θ| well below
     π/2) this is exact to rounding.
+
+    Parameters
+    ----------
+    A : tuple of 3 rows of 3 floats
+        The symmetric matrix, row by row (only its upper triangle is read), e.g. M(η) in
+        kg·m².
+    b : 3 floats
+        The right-hand side, e.g. τ_η − C(η, η̇) η̇ in N·m (eq. 17).
+
+    Returns
+    -------
+    tuple of 3 floats
+        x = A⁻¹ b, in the unit of b over that of A (rad/s² for the example: η̈ of eq. 17).
     """
     a11, a12, a13 = A[0]
     a22, a23 = A[1][1], A[1][2]
@@ -93,7 +162,19 @@ def solve_symmetric3(A: Matrix3, b: Vector3) -> Vector3:
 
 
 def rotation_matrix(phi: float, theta: float, psi: float) -> Matrix3:
-    """R_I of eq. 1: body-to-inertial rotation for Z-Y-X Euler angles."""
+    """R_I of eq. 1: body-to-inertial rotation for Z-Y-X Euler angles.
+
+    Parameters
+    ----------
+    phi, theta, psi : float
+        Roll angle φ, pitch angle θ and yaw angle ψ (rad).
+
+    Returns
+    -------
+    tuple of 3 rows of 3 floats
+        The orthonormal matrix R_I (dimensionless) that maps body-frame components to
+        inertial ones, v = R_I V (eq. 2).
+    """
     sp, cp, st, ct, ss, cs = sin(phi), cos(phi), sin(theta), cos(theta), sin(psi), cos(psi)
     return ((cs * ct, cs * st * sp - ss * cp, cs * st * cp + ss * sp),
             (ss * ct, ss * st * sp + cs * cp, ss * st * cp - cs * sp),
