@@ -93,7 +93,19 @@ class ClosedLoopConfig:
 
 @dataclass
 class ClosedLoopResult:
-    """Recorded run: ``time`` (s) and one array per ``instance.variable`` column."""
+    """Recorded run: ``time`` (s) and one array per ``instance.variable`` column.
+
+    ``result["plant.x"]`` is ``result.columns["plant.x"]``.
+
+    Attributes
+    ----------
+    time : array of shape (n + 1,)
+        The instants t_k = k·h, k = 0 … n, up to the stop time (s).
+    columns : dict of str to array of shape (n + 1,)
+        Column name (``plant.x``, ``mpc.U1``, ``hinf.tau_phi``, ``plant.dist_fx``,
+        ``wind.wind_x`` …) → its values at the rows of ``time``, in the variable's SI unit
+        (docs/fmus.md).
+    """
 
     time: np.ndarray
     columns: dict[str, np.ndarray]
@@ -103,7 +115,22 @@ class ClosedLoopResult:
 
 
 def steps_per_sample(sample_time: float, step: float, name: str = "sample_time") -> int:
-    """Integer ratio sample_time / step, or a ParameterError naming the parameter."""
+    """Integer ratio sample_time / step, or a ParameterError naming the parameter.
+
+    Parameters
+    ----------
+    sample_time : float
+        A duration that must be a whole number ≥ 1 of steps (s), to within 1e-9 relative.
+    step : float
+        The base step (s), > 0.
+    name : str
+        The parameter ``sample_time`` stands for, named in the error.
+
+    Returns
+    -------
+    int
+        round(sample_time / step), ≥ 1.
+    """
     ratio = round(sample_time / step)
     if ratio < 1 or abs(ratio * step - sample_time) > 1e-9 * sample_time:
         raise ParameterError(f"parameter '{name}' = {sample_time} s must be an integer multiple "

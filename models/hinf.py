@@ -41,7 +41,26 @@ from .rigid_body import coriolis_matrix, inertia_matrix, mat_vec
 
 def gain_matrices(M: np.ndarray, C: np.ndarray,
                   params: HinfParameters) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """K_D, K_P, K_I of eq. 41 for given M(η), C(η, η̇) (3×3 arrays); units 1/s, 1/s², 1/s³."""
+    """K_D, K_P, K_I of eq. 41 for given M(η), C(η, η̇) (3×3 arrays); units 1/s, 1/s², 1/s³.
+
+    The law (:func:`control_torque`) is evaluated without forming them (module docstring);
+    they serve the linear analysis of the loop and checks of the law against eq. 40 as
+    printed.
+
+    Parameters
+    ----------
+    M : array of shape (3, 3)
+        Nominal inertia matrix M(η) of eq. 10 (kg·m²).
+    C : array of shape (3, 3)
+        Nominal Coriolis matrix C(η, η̇) of eq. 16 (kg·m²/s).
+    params : HinfParameters
+        The weights ω₁, ω₂, ω₃, ω_u of eq. 41 (through k_d, k_i and ω_u).
+
+    Returns
+    -------
+    K_D, K_P, K_I : arrays of shape (3, 3)
+        k_d I + X, k_i I + k_d X and k_i X with X = M⁻¹ (C + I/ω_u²).
+    """
     X = np.linalg.solve(M, C + np.eye(3) / params.wu**2)
     kd, ki = params.kd, params.ki
     return kd * np.eye(3) + X, ki * np.eye(3) + kd * X, ki * X
@@ -124,11 +143,39 @@ class ReferenceFilter:
         self._gamma = (float(E[0, 2]), float(E[1, 2]))
 
     def acceleration(self, position: float, velocity: float, r: float) -> float:
-        """η̈_d (rad/s²) at the current filter state and input r (rad)."""
+        """η̈_d (rad/s²) at the current filter state and input r (rad).
+
+        Parameters
+        ----------
+        position : float
+            Filter output η_d of the axis (rad).
+        velocity : float
+            Its rate η̇_d (rad/s).
+        r : float
+            The held attitude reference the filter follows (rad).
+        """
         return self.omega**2 * (r - position) - 2.0 * self.zeta * self.omega * velocity
 
     def advance(self, position: float, velocity: float, r: float) -> tuple[float, float]:
-        """Filter state one step later (rad, rad/s)."""
+        """Filter state one step later (rad, rad/s).
+
+        Exact for r held over the step (the transition matrix e^{A·step} of the filter
+        augmented with r as a constant state).
+
+        Parameters
+        ----------
+        position : float
+            Filter output η_d of the axis now (rad).
+        velocity : float
+            Its rate η̇_d now (rad/s).
+        r : float
+            The attitude reference held over the step (rad).
+
+        Returns
+        -------
+        tuple of 2 floats
+            η_d (rad) and η̇_d (rad/s) one step later.
+        """
         (a, b), (c, d) = self._phi
         g1, g2 = self._gamma
         return (a * position + b * velocity + g1 * r, c * position + d * velocity + g2 * r)
@@ -161,6 +208,9 @@ class HinfAttitudeController:
         self.reset()
 
     def reset(self) -> None:
+        """Back to the state before the first :meth:`compute`: the reference filter starts
+        again at the next measured attitude, at rest; error integral and recorded reference
+        zero."""
         self.initialised = False
         self.eta_d = [0.0, 0.0, 0.0]
         self.deta_d = [0.0, 0.0, 0.0]
@@ -174,6 +224,14 @@ class HinfAttitudeController:
                 self.last_reference)
 
     def set_state(self, state: tuple) -> None:
+        """Restore an internal state.
+
+        Parameters
+        ----------
+        state : tuple
+            What :meth:`get_state` returned: whether initialised, η_d (rad), η̇_d (rad/s),
+            ∫e (rad·s) and the last reference (η_d, η̇_d, η̈_d).
+        """
         initialised, eta_d, deta_d, integral, last_reference = state
         self.initialised = bool(initialised)
         self.eta_d, self.deta_d, self.integral = list(eta_d), list(deta_d), list(integral)
@@ -182,7 +240,26 @@ class HinfAttitudeController:
     def compute(self, ref: tuple[float, float, float], eta: tuple[float, float, float],
                 deta: tuple[float, float, float]) -> tuple[float, float, float]:
         """Moments τ_η (N·m) held over the next step, from the attitude references (rad), the
-        measured attitude η (rad) and its rates η̇ (rad/s); advances the internal state."""
+        measured attitude η (rad) and its rates η̇ (rad/s); advances the internal state.
+
+        The law of eq. 40 with the gains of eq. 41 (:func:`control_torque`) at the current
+        filter state and error integral, clipped in the torque-limited mode; then the
+        integral advances by one step of forward Euler and the filter by one exact step.
+
+        Parameters
+        ----------
+        ref : 3 floats
+            Attitude references (φ_ref, θ_ref, ψ_ref) of the E-SSPC, held (rad).
+        eta : 3 floats
+            Measured attitude η = (φ, θ, ψ) (rad).
+        deta : 3 floats
+            Measured Euler-angle rates η̇ (rad/s).
+
+        Returns
+        -------
+        tuple of 3 floats
+            The generalised moments τ_η (N·m).
+        """
         p = self.params
         if not self.initialised:
             self.eta_d, self.deta_d = list(eta), [0.0, 0.0, 0.0]
