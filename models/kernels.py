@@ -186,7 +186,14 @@ def hinf_controller(*args, compiled: bool | None = None, **kwargs) -> HinfAttitu
 class CompiledPlant(QuadrotorPlant):
     """:class:`~.plant.QuadrotorPlant` with its state and RK4 step in ``qc_plant`` (same
     parameters, same bits). ``state``, ``time``, ``mixer`` and ``last_allocation`` read and
-    write the structure."""
+    write the structure.
+
+    Parameters
+    ----------
+    *args, **kwargs
+        QuadrotorPlant's parameters (``params``, ``initial_state``, ``internal_step``,
+        ``rotor_limits``, ``rotor_efficiency``), checked by its constructor.
+    """
 
     def __init__(self, *args, **kwargs):
         self._lib = library()
@@ -204,6 +211,8 @@ class CompiledPlant(QuadrotorPlant):
 
     @property
     def state(self) -> tuple[float, ...]:
+        """The 12 states (m, m/s, rad, rad/s; module docstring of :mod:`.plant`), a copy of
+        the structure's array; assigning 12 floats writes it."""
         return tuple(self._state[:])
 
     @state.setter
@@ -212,6 +221,7 @@ class CompiledPlant(QuadrotorPlant):
 
     @property
     def time(self) -> float:
+        """Simulated time of the plant (s), the structure's: :meth:`step` advances it by h."""
         return self._c.time
 
     @time.setter
@@ -220,6 +230,9 @@ class CompiledPlant(QuadrotorPlant):
 
     @property
     def mixer(self) -> RotorMixer | None:
+        """The rotor mixer of the rotor-level mode, or None (mode off). Assigning one copies
+        its arm length (m), thrust limits (N), yaw coefficient (m) and efficiencies into the
+        structure and switches the structure's rotor mode with it."""
         return self._mixer
 
     @mixer.setter
@@ -234,6 +247,9 @@ class CompiledPlant(QuadrotorPlant):
 
     @property
     def last_allocation(self) -> RotorAllocation | None:
+        """The rotor allocation of the last step in rotor mode, built from the structure's
+        thrusts (N), saturation flag, applied U1 (N) and body moment (N·m); None before the
+        first such step."""
         if not self._allocated:
             return None
         c = self._c
@@ -283,7 +299,15 @@ class CompiledPlant(QuadrotorPlant):
 class CompiledHinf(HinfAttitudeController):
     """:class:`~.hinf.HinfAttitudeController` with its state and law in ``qc_hinf`` (same
     parameters, same bits). ``initialised``, ``eta_d``, ``deta_d``, ``integral`` and
-    ``last_reference`` read and write the structure (the lists they return are copies)."""
+    ``last_reference`` read and write the structure (the lists they return are copies).
+
+    Parameters
+    ----------
+    params : HinfParameters
+        Weights, nominal inertia, reference filter and torque limits.
+    step : float
+        Sample time at which :meth:`compute` is called (s).
+    """
 
     def __init__(self, params, step):
         self._lib = library()
@@ -306,18 +330,23 @@ class CompiledHinf(HinfAttitudeController):
         self._in_address, self._tau_address = (ctypes.addressof(self._in),
                                                 ctypes.addressof(self._tau))
 
-    def _vector(name):  # a property factory, used in the class body only
+    def _vector(name, doc):  # a property factory, used in the class body only
         return property(lambda self: getattr(self._c, name)[:],
                         lambda self, value: getattr(self._c, name).__setitem__(
-                            slice(0, 3), tuple(value)))
+                            slice(0, 3), tuple(value)), doc=doc)
 
-    eta_d = _vector("eta_d")
-    deta_d = _vector("deta_d")
-    integral = _vector("integral")
+    eta_d = _vector("eta_d", "Reference-filter output η_d per axis (rad): a copy, 3 floats, "
+                    "of the structure's; assigning 3 floats writes it.")
+    deta_d = _vector("deta_d", "Its rate η̇_d per axis (rad/s), read and written like "
+                     ":attr:`eta_d`.")
+    integral = _vector("integral", "Error integral ∫e dt per axis (rad·s), read and written "
+                       "like :attr:`eta_d`.")
     del _vector
 
     @property
     def initialised(self) -> bool:
+        """Whether the reference filter has started at a measured attitude (set by the first
+        :meth:`compute`), the structure's flag."""
         return bool(self._c.initialised)
 
     @initialised.setter
@@ -326,6 +355,8 @@ class CompiledHinf(HinfAttitudeController):
 
     @property
     def last_reference(self) -> tuple:
+        """(η_d, η̇_d, η̈_d) that the last :meth:`compute` tracked, 3 floats each (rad, rad/s,
+        rad/s²), from the structure."""
         c = self._c
         return (tuple(c.last_eta_d[:]), tuple(c.last_deta_d[:]), tuple(c.last_dd[:]))
 
@@ -353,7 +384,20 @@ class CompiledHinf(HinfAttitudeController):
 
 def substeps_usable(h: float, internal_step: float) -> bool:
     """Whether ``qc_plant_step`` takes the step h itself (it hands NaN and absurd sub-step
-    counts back to Python, which raises or runs what it does)."""
+    counts back to Python, which raises or runs what it does).
+
+    Parameters
+    ----------
+    h : float
+        The step the plant is asked to take (s).
+    internal_step : float
+        The plant's largest RK4 sub-step (s).
+
+    Returns
+    -------
+    bool
+        True when ceil(h / internal_step − 1e-9), the number of sub-steps, is a number ≤ 1e15.
+    """
     steps = math.ceil(h / internal_step - 1e-9) if math.isfinite(h / internal_step) else None
     return steps is not None and steps <= 1e15
 
