@@ -90,7 +90,18 @@ DECLARED_TYPES = {
 def sample_period_parameter(model_description: bytes) -> str | None:
     """The parameter holding the sample period of a sampled-data controller, read from the
     ``SampledData`` vendor annotation of a modelDescription.xml (see the module docstring);
-    None for an FMU without it."""
+    None for an FMU without it.
+
+    Parameters
+    ----------
+    model_description : bytes
+        The content of a modelDescription.xml.
+
+    Returns
+    -------
+    str or None
+        The name of that parameter (``sample_time`` for quadcosim's controllers).
+    """
     element = fromstring(model_description).find(
         f"VendorAnnotations/Tool[@name='{VENDOR_TOOL}']/{SAMPLED_DATA_ELEMENT}")
     return None if element is None else element.get("periodParameter")
@@ -140,20 +151,54 @@ class Variable:
 
 
 def real_inputs(names_units_descriptions, variability="continuous", start=0.0):
-    """Input variables from (name, unit, description) triples."""
+    """Input variables from (name, unit, description) triples.
+
+    Parameters
+    ----------
+    names_units_descriptions : iterable of (str, str, str)
+        FMI name, unit (a key of :data:`UNITS`) and one-line description of each input.
+    variability : str
+        ``continuous`` or ``discrete``, for every input.
+    start : float
+        Start value of every input, in its unit.
+
+    Returns
+    -------
+    tuple of Variable
+        Real inputs, in the order given.
+    """
     return tuple(Variable(n, "input", variability, d, start, u)
                  for n, u, d in names_units_descriptions)
 
 
 def held_outputs(names_units_descriptions):
-    """Discrete outputs of a sampled-data controller from (name, unit, description) triples."""
+    """Discrete outputs of a sampled-data controller from (name, unit, description) triples.
+
+    Parameters
+    ----------
+    names_units_descriptions : iterable of (str, str, str)
+        FMI name, unit (a key of :data:`UNITS`) and one-line description of each output; the
+        description gets the note that the value is held between sample instants.
+
+    Returns
+    -------
+    tuple of Variable
+        Real outputs, in the order given.
+    """
     return tuple(Variable(n, "output", "discrete",
                           d + "; held between sample instants, changes only in fmi2DoStep",
                           unit=u) for n, u, d in names_units_descriptions)
 
 
 class QuadcosimSlave(Fmi2Slave):
-    """Base of the three FMUs (see module docstring). Subclasses set the class attributes."""
+    """Base of the three FMUs (see module docstring). Subclasses set the class attributes.
+
+    Parameters
+    ----------
+    **kwargs
+        What pythonfmu passes to a slave (``instance_name``, ``resources`` the FMU's
+        resources folder, ``visible``), handed on to :class:`pythonfmu.Fmi2Slave`.
+    """
 
     VARIABLES: tuple[Variable, ...] = ()
     # DefaultExperiment: the communication step a standard single-rate master should use,
@@ -236,10 +281,22 @@ class QuadcosimSlave(Fmi2Slave):
         return self._reals[vr] if self._is_real[vr] else self._values[vr]
 
     def set_value(self, name: str, value) -> None:
+        """Set a variable by name, without the checks of fmi2Set* (for the FMU's own outputs
+        and calculated parameters).
+
+        Parameters
+        ----------
+        name : str
+            FMI name of the variable.
+        value : float, int, bool or str
+            The new value, of the variable's type and in its unit.
+        """
         vr = self._vr[name]
         (self._reals if self._is_real[vr] else self._values)[vr] = value
 
     def vr(self, name: str) -> int:
+        """Value reference of a variable by name: its index in ``VARIABLES`` and in the value
+        stores (``_reals``, where adapters read their inputs and write their outputs)."""
         return self._vr[name]
 
     def _get(self, vrs, kind):
@@ -279,15 +336,69 @@ class QuadcosimSlave(Fmi2Slave):
         self._error(f"fmi2{verb}{kind}: value references {wrong} are not {kind} variables")
 
     def get_real(self, vrs):
+        """fmi2GetReal when the status shim does not serve it itself (it serves a call for
+        Real variables only, outside initialisation mode).
+
+        Parameters
+        ----------
+        vrs : list of int
+            Value references of Real variables; any other makes the call a logged fmi2Error
+            that returns zeros. In initialisation mode, outputs and calculated parameters are
+            first computed from the values set so far.
+
+        Returns
+        -------
+        list of float
+            The values, in the variables' units.
+        """
         return self._get(vrs, "Real")
 
     def get_integer(self, vrs):
+        """fmi2GetInteger, checked as :meth:`get_real` describes.
+
+        Parameters
+        ----------
+        vrs : list of int
+            Value references of Integer variables.
+
+        Returns
+        -------
+        list of int
+            The values.
+        """
         return self._get(vrs, "Integer")
 
     def get_boolean(self, vrs):
+        """fmi2GetBoolean, checked as :meth:`get_real` describes.
+
+        Parameters
+        ----------
+        vrs : list of int
+            Value references of Boolean variables.
+
+        Returns
+        -------
+        list of bool
+            The values.
+        """
         return self._get(vrs, "Boolean")
 
     def get_string(self, vrs):
+        """fmi2GetString, checked as :meth:`get_real` describes; also answers the status
+        shim's one request for the shared values.
+
+        Parameters
+        ----------
+        vrs : list of int
+            Value references of String variables; the first request for exactly
+            ``[SHARED_VALUES_VR]`` gets the description of the shared Real values (module
+            docstring), any later one is a bad reference.
+
+        Returns
+        -------
+        list of str
+            The values.
+        """
         if not self._shared_offered and list(vrs) == [SHARED_VALUES_VR]:
             self._shared_offered = True  # asked once, by the shim: later it is a bad reference
             return [self._shared_values()]
@@ -302,15 +413,59 @@ class QuadcosimSlave(Fmi2Slave):
                 f"{ctypes.addressof(self._initialising):x}")
 
     def set_real(self, vrs, values):
+        """fmi2SetReal when the status shim does not serve it itself (it serves a call that
+        sets only Real inputs, to finite values).
+
+        A value reference of another type makes the call a logged fmi2Error that sets
+        nothing. Otherwise the values are set in order, and the first that is not finite,
+        belongs to an output or calculated parameter, or to a fixed parameter after
+        initialisation is a logged fmi2Error that ends the call (the values before it stay
+        set). A tunable parameter set after initialisation is passed on to the model
+        (``_tunable_changed``).
+
+        Parameters
+        ----------
+        vrs : list of int
+            Value references of Real variables.
+        values : list of float
+            The new values, in the variables' units.
+        """
         self._set(vrs, values, "Real")
 
     def set_integer(self, vrs, values):
+        """fmi2SetInteger, checked as :meth:`set_real` describes (except for finiteness).
+
+        Parameters
+        ----------
+        vrs : list of int
+            Value references of Integer variables.
+        values : list of int
+            The new values.
+        """
         self._set(vrs, values, "Integer")
 
     def set_boolean(self, vrs, values):
+        """fmi2SetBoolean, checked as :meth:`set_real` describes (except for finiteness).
+
+        Parameters
+        ----------
+        vrs : list of int
+            Value references of Boolean variables.
+        values : list of bool
+            The new values.
+        """
         self._set(vrs, values, "Boolean")
 
     def set_string(self, vrs, values):
+        """fmi2SetString, checked as :meth:`set_real` describes (except for finiteness).
+
+        Parameters
+        ----------
+        vrs : list of int
+            Value references of String variables.
+        values : list of str
+            The new values.
+        """
         self._set(vrs, values, "String")
 
     # -- errors -----------------------------------------------------------------------
@@ -332,13 +487,29 @@ class QuadcosimSlave(Fmi2Slave):
 
     # -- life cycle -------------------------------------------------------------------
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        """fmi2SetupExperiment: the FMU's time starts at ``start_time``.
+
+        Parameters
+        ----------
+        start_time : float
+            Start time t0 of the simulation (s); sample instants are t0 + kT.
+        stop_time : float or None
+            Stop time (s); not used (the FMU can be stepped past it).
+        tolerance : float or None
+            Not used: the models are fixed-step.
+        """
         self.start_time = self.time = float(start_time)
 
     def enter_initialization_mode(self):
+        """fmi2EnterInitializationMode: flags the mode for this class and for the status shim,
+        which then leaves every get to Python (calculated values are computed on demand)."""
         self.in_initialisation_mode = True
         self._initialising[0] = 1
 
     def exit_initialization_mode(self):
+        """fmi2ExitInitializationMode: checks the parameters, builds the model (``_setup``),
+        computes the calculated parameters and initial outputs; an earlier failure or a bad
+        parameter is a logged fmi2Error and the instance stays uninitialised."""
         self.in_initialisation_mode = False
         self._initialising[0] = 0
         if self.failure is not None:
@@ -358,6 +529,26 @@ class QuadcosimSlave(Fmi2Slave):
         self.log(f"initialised at t = {self.start_time} s", Fmi2Status.ok, "logEvents")
 
     def do_step(self, current_time, step_size):
+        """fmi2DoStep: advance over [current_time, current_time + step_size] (``_step``).
+
+        Refused with a logged fmi2Error after an earlier failure, before initialisation, for
+        a step that is not finite and > 0, or at a time other than the FMU's; a failure of the
+        model is logged the same way and the FMU's time does not advance.
+
+        Parameters
+        ----------
+        current_time : float
+            Communication point t at which the step starts (s); must be the FMU's time to
+            within 1e-9·max(1 s, |t|).
+        step_size : float
+            Communication step h (s), > 0.
+
+        Returns
+        -------
+        bool
+            Always True: pythonfmu's export library would turn False into fmi2Discard;
+            errors reach the host as fmi2Error through the status shim.
+        """
         if self.failure is not None:
             self.log(f"refusing to step: {self.failure}", Fmi2Status.error, "logStatusError")
             return True
