@@ -123,7 +123,20 @@ if _os.path.basename(_resources) == "resources":  # in an FMU (not in pythonfmu'
 
 
 def bundle_package(name: str, digest: str) -> str:
-    """The name of the package that FMU ``name`` built from sources ``digest`` carries."""
+    """The name of the package that FMU ``name`` built from sources ``digest`` carries.
+
+    Parameters
+    ----------
+    name : str
+        FMU name, a key of :data:`FMUS` (``QuadrotorPlant`` …).
+    digest : str
+        Content hash of the sources (:func:`content_hash`, 12 hex digits).
+
+    Returns
+    -------
+    str
+        ``quadcosim_fmu_<name>_<digest>`` (module docstring: why both are in it).
+    """
     return f"quadcosim_fmu_{name}_{digest}"
 
 
@@ -170,7 +183,19 @@ def content_hash() -> str:
 
 
 def built_hash(fmu: Path) -> str | None:
-    """The content hash recorded in an FMU built here, or None."""
+    """The content hash recorded in an FMU built here, or None.
+
+    Parameters
+    ----------
+    fmu : path
+        An ``.fmu`` file.
+
+    Returns
+    -------
+    str or None
+        The ``content_hash`` of its ``resources/quadcosim_build.json``; None when the file is
+        missing, not a zip archive or has no such record.
+    """
     try:
         with zipfile.ZipFile(fmu) as zf:
             return json.loads(zf.read(BUILD_INFO))["content_hash"]
@@ -336,6 +361,18 @@ def _version() -> str:
 
 
 def fmu_paths(out_dir: Path = DEFAULT_OUT) -> dict[str, Path]:
+    """Where :func:`build_all` puts the FMUs (whether they exist or not).
+
+    Parameters
+    ----------
+    out_dir : path
+        The build folder.
+
+    Returns
+    -------
+    dict
+        FMU name → ``out_dir/<FMU name>.fmu``.
+    """
     return {name: Path(out_dir) / f"{name}.fmu" for name in FMUS}
 
 
