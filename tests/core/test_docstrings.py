@@ -41,29 +41,15 @@ PACKAGES = {"models": "quadcosim.models", "fmus": "quadcosim.fmus",
 #: Command-line glue documented by its --help (see the module docstring).
 SKIP = {"quadcosim.cli", "quadcosim.__main__",
         *(module for module, _ in SUBCOMMANDS.values())}
-# NOT_YET: temporary exclusion, to be emptied when the speed branch merges (these modules are
-# being rewritten for speed there and documented with the rewrite). A package name excludes
-# every module in it.
-NOT_YET = {"quadcosim.models.plant", "quadcosim.models.hinf", "quadcosim.models.rigid_body",
-           "quadcosim.models.closed_loop", "quadcosim.models.kernels", "quadcosim.fmus"}
 
 
-def _in(module_name: str, entry: str) -> bool:
-    """``module_name`` is the module ``entry`` or a module of the package ``entry``."""
-    return module_name == entry or module_name.startswith(entry + ".")
-
-
-def _all_modules():
+def _modules():
     """Every module of :data:`PACKAGES` except the command-line glue of :data:`SKIP`."""
     for folder, package in PACKAGES.items():
         for path in sorted((REPO / folder).glob("*.py")):
             module_name = package if path.stem == "__init__" else f"{package}.{path.stem}"
             if module_name not in SKIP:
                 yield module_name
-
-
-def _modules():
-    return [m for m in _all_modules() if not any(_in(m, entry) for entry in NOT_YET)]
 
 
 def _documented(doc: str, name: str) -> bool:
@@ -134,14 +120,7 @@ def _problems(module_name: str) -> list[str]:
     return problems
 
 
-@pytest.mark.parametrize("module_name", _modules())
+@pytest.mark.parametrize("module_name", list(_modules()))
 def test_public_api_is_documented(module_name):
     problems = _problems(module_name)
     assert not problems, "\n".join(problems)
-
-
-def test_not_yet_lists_only_what_still_needs_it():
-    modules = list(_all_modules())
-    stale = [entry for entry in sorted(NOT_YET)
-             if not any(_problems(m) for m in modules if _in(m, entry))]
-    assert not stale, f"{', '.join(stale)}: fully documented now, remove from NOT_YET"
