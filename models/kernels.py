@@ -335,8 +335,8 @@ class CompiledHinf(HinfAttitudeController):
                         lambda self, value: getattr(self._c, name).__setitem__(
                             slice(0, 3), tuple(value)), doc=doc)
 
-    eta_d = _vector("eta_d", "Reference-filter output η_d per axis (rad): a copy, 3 floats, "
-                    "of the structure's; assigning 3 floats writes it.")
+    eta_d = _vector("eta_d", "Reference-filter output η_d per axis (rad), a list of 3 floats "
+                    "copied from the structure; assigning 3 floats writes them.")
     deta_d = _vector("deta_d", "Its rate η̇_d per axis (rad/s), read and written like "
                      ":attr:`eta_d`.")
     integral = _vector("integral", "Error integral ∫e dt per axis (rad·s), read and written "
