@@ -1,10 +1,10 @@
 """In-process closed loop of plant, E-SSPC and H∞ (no FMI): the reference for co-simulation.
 
-Step semantics (DESIGN.md §1): at each base step t_k = k·h the E-SSPC (every T/h steps) and
-then the H∞ controller compute from the plant state at t_k, their outputs are held over
-[t_k, t_k + h), and the plant integrates over [t_k, t_k + h] with its inputs held. This is
-Gauss–Seidel in the order mpc → hinf → plant: a digital controller without computation
-delay.
+Step semantics (the co-simulation master's, docs/scenarios.md "Stepping"): at each base step
+t_k = k·h the E-SSPC (every T/h steps) and then the H∞ controller compute from the plant state
+at t_k, their outputs are held over [t_k, t_k + h), and the plant integrates over
+[t_k, t_k + h] with its inputs held. This is Gauss–Seidel in the order mpc → hinf → plant: a
+digital controller without computation delay.
 
 With a wind model (``ClosedLoopConfig.wind``) the wind is sampled like a controller, at every
 base step from the plant's velocity at t_k, and its drag force is the plant's disturbance force
@@ -12,8 +12,8 @@ over [t_k, t_k + h) (the wind FMU connected to the plant's ``dist_fx`` … input
 
 Recording: row k holds t_k, the plant state at t_k and the controller outputs applied over
 [t_k, t_k + h); the last row (t = stop time) repeats the held outputs. Columns are named
-``instance.variable`` with the instances ``plant``, ``mpc``, ``hinf`` and ``wind``
-(DESIGN.md §2).
+``instance.variable``, like those of the master's ``results.csv``, with the instances
+``plant``, ``mpc``, ``hinf`` and ``wind`` and the FMUs' variable names (docs/fmus.md).
 """
 
 from __future__ import annotations
@@ -93,7 +93,19 @@ class ClosedLoopConfig:
 
 @dataclass
 class ClosedLoopResult:
-    """Recorded run: ``time`` (s) and one array per ``instance.variable`` column."""
+    """Recorded run: ``time`` (s) and one array per ``instance.variable`` column.
+
+    ``result["plant.x"]`` is ``result.columns["plant.x"]``.
+
+    Attributes
+    ----------
+    time : array of shape (n + 1,)
+        The instants t_k = k·h, k = 0 … n, up to the stop time (s).
+    columns : dict of str to array of shape (n + 1,)
+        Column name (``plant.x``, ``mpc.U1``, ``hinf.tau_phi``, ``plant.dist_fx``,
+        ``wind.wind_x`` …) → its values at the rows of ``time``, in the variable's SI unit
+        (docs/fmus.md).
+    """
 
     time: np.ndarray
     columns: dict[str, np.ndarray]
@@ -103,7 +115,22 @@ class ClosedLoopResult:
 
 
 def steps_per_sample(sample_time: float, step: float, name: str = "sample_time") -> int:
-    """Integer ratio sample_time / step, or a ParameterError naming the parameter."""
+    """Integer ratio sample_time / step, or a ParameterError naming the parameter.
+
+    Parameters
+    ----------
+    sample_time : float
+        A duration that must be a whole number ≥ 1 of steps (s), to within 1e-9 relative.
+    step : float
+        The base step (s), > 0.
+    name : str
+        The parameter ``sample_time`` stands for, named in the error.
+
+    Returns
+    -------
+    int
+        round(sample_time / step), ≥ 1.
+    """
     ratio = round(sample_time / step)
     if ratio < 1 or abs(ratio * step - sample_time) > 1e-9 * sample_time:
         raise ParameterError(f"parameter '{name}' = {sample_time} s must be an integer multiple "
