@@ -22,6 +22,44 @@ from pathlib import Path
 from quadcosim.errors import UserError
 
 FieldPath = tuple[str | int, ...]
+#: Deepest nesting of tables and arrays a scenario or campaign may have (one needs three or
+#: four): deeper input is refused at once, before code that walks it recursively could hit
+#: Python's recursion limit.
+MAX_NESTING = 32
+
+
+def nesting_error(value, limit: int = MAX_NESTING) -> str | None:
+    """Why ``value`` is nested too deeply, or None.
+
+    Parameters
+    ----------
+    value : object
+        Parsed TOML: tables (dict) and arrays (list) of values.
+    limit : int
+        The deepest nesting allowed (a scalar or an empty table is depth 1).
+    """
+    stack = [(value, 1)]
+    while stack:
+        item, depth = stack.pop()
+        if isinstance(item, (dict, list)):
+            if depth > limit:
+                return f"tables and arrays nested more than {limit} levels deep"
+            stack.extend((child, depth + 1) for child in
+                         (item.values() if isinstance(item, dict) else item))
+    return None
+
+
+def _toml_loads(text: str) -> dict:
+    """``tomllib.loads``, with input nested beyond Python's recursion limit as a decode error."""
+    try:
+        data = tomllib.loads(text)
+    except RecursionError:
+        raise tomllib.TOMLDecodeError(f"tables and arrays nested more than {MAX_NESTING} "
+                                      f"levels deep") from None
+    problem = nesting_error(data)
+    if problem:
+        raise tomllib.TOMLDecodeError(problem)
+    return data
 
 
 def field_name(path: FieldPath) -> str:
@@ -156,7 +194,7 @@ def read_toml_file(path: Path, what: str = "scenario") -> tuple[dict, TomlSource
         reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
         raise UserError(f"{path}: cannot read the {what} file ({reason})") from None
     try:
-        return tomllib.loads(text), TomlSource(path, text)
+        return _toml_loads(text), TomlSource(path, text)
     except tomllib.TOMLDecodeError as exc:
         # tomllib's message ends with "(at line L, column C)".
         match = re.search(r"at line (\d+)", str(exc))
@@ -238,11 +276,23 @@ def parse_value(text: str):
     text : str
         A number, boolean, quoted string, array or inline table; anything else is taken as a
         plain string.
+
+    Raises
+    ------
+    UserError
+        Arrays or tables nested more than :data:`MAX_NESTING` levels deep.
     """
     try:
-        return tomllib.loads(f"v = {text}")["v"]
+        value = tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         return text
+    except RecursionError:
+        problem = f"tables and arrays nested more than {MAX_NESTING} levels deep"
+    else:
+        problem = nesting_error(value)
+    if problem:
+        raise UserError(problem)
+    return value
 
 
 def toml_literal(value) -> str:
@@ -301,7 +351,10 @@ def with_overrides(document: ScenarioDocument, overrides: Sequence[str]) -> Scen
         name = name.strip()
         if not sep or not name:
             raise UserError(f"--set {item!r}: expected inst.var=value or field=value")
-        value = parse_value(value_text.strip())
+        try:
+            value = parse_value(value_text.strip())
+        except UserError as exc:
+            raise UserError(f"--set {item!r}: {exc}") from None
         if "." in name:
             instance, var = name.split(".", 1)
             instances = data.get("instances")
@@ -322,5 +375,6 @@ def with_overrides(document: ScenarioDocument, overrides: Sequence[str]) -> Scen
                             overridden)
 
 
-__all__ = ["FieldPath", "ScenarioDocument", "TomlSource", "deep_merge", "field_name",
-           "parse_toml", "parse_value", "read_toml_file", "toml_literal", "with_overrides"]
+__all__ = ["MAX_NESTING", "FieldPath", "ScenarioDocument", "TomlSource", "deep_merge", "field_name",
+           "nesting_error", "parse_toml", "parse_value", "read_toml_file", "toml_literal",
+           "with_overrides"]
