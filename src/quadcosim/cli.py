@@ -37,12 +37,25 @@ SUBCOMMANDS = {
 }
 
 
+#: Longest message line; a longer one (a long value quoted back) loses its middle.
+MAX_LINE = 500
+
+
+def one_line(text: str) -> str:
+    """``text`` on one line of at most :data:`MAX_LINE` characters."""
+    text = " ".join(str(text).split())
+    if len(text) <= MAX_LINE:
+        return text
+    half = (MAX_LINE - 3) // 2
+    return f"{text[:half]} … {text[-half:]}"
+
+
 class OneLineParser(argparse.ArgumentParser):
     """Argument errors as one line (``quadcosim run: error: …``), exit code 2; the usage
     stays in ``--help``."""
 
     def error(self, message: str):
-        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+        self.exit(2, f"{self.prog}: error: {one_line(message)} (see {self.prog} --help)\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -58,14 +71,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _crash_log(command: str) -> Path:
-    """Write the current exception's traceback to a log file; return its path."""
+def _crash_log(command: str, argv: list[str]) -> Path:
+    """Write the command and the current exception's traceback to a log file; its path."""
     folder = Path(tempfile.gettempdir()) / "quadcosim-logs"
     folder.mkdir(exist_ok=True)
     path = folder / f"{command}-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}.log"
-    path.write_text(f"quadcosim {' '.join(sys.argv[1:])}\n\n{traceback.format_exc()}",
-                    encoding="utf-8")
+    path.write_text(f"quadcosim {' '.join(argv)}\n\n{traceback.format_exc()}",
+                    encoding="utf-8", errors="backslashreplace")
     return path
+
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -78,27 +92,25 @@ def main(argv: list[str] | None = None) -> int:
     from .models.parameters import ParameterError
 
     def one_line_warning(message, category, filename, lineno, file=None, line=None):
-        print(f"quadcosim {args.command}: warning: {' '.join(str(message).split())}",
-              file=sys.stderr)
+        print(f"quadcosim {args.command}: warning: {one_line(message)}", file=sys.stderr)
 
     warnings.showwarning = one_line_warning
     try:
         return int(args._main(args) or 0)
     except QuadcosimError as exc:
-        print(f"quadcosim {args.command}: error: {' '.join(str(exc).split())}",
-              file=sys.stderr)
+        print(f"quadcosim {args.command}: error: {one_line(exc)}", file=sys.stderr)
         return exc.exit_code
     except ParameterError as exc:  # bad input detected by the FMI-free models
-        print(f"quadcosim {args.command}: error: {' '.join(str(exc).split())}",
-              file=sys.stderr)
+        print(f"quadcosim {args.command}: error: {one_line(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:  # a SIGINT outside quadcosim's handler (not the main thread)
         print(f"quadcosim {args.command}: error: interrupted (SIGINT)", file=sys.stderr)
         return 130
     except Exception as exc:  # a bug: one line, and the traceback where it can be read
-        log = _crash_log(args.command)
-        print(f"quadcosim {args.command}: internal error: {type(exc).__name__}: "
-              f"{' '.join(str(exc).split())} (traceback in {log})", file=sys.stderr)
+        log = _crash_log(args.command, sys.argv[1:] if argv is None else list(argv))
+        print(f"quadcosim {args.command}: internal error: "
+              f"{one_line(f'{type(exc).__name__}: {exc}')} (traceback in {log})",
+              file=sys.stderr)
         return 1
 
 
