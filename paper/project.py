@@ -102,7 +102,9 @@ def absolute_paths(document: ScenarioDocument, overrides: Sequence[str] = ()
     A relative path in the document is taken against its folder; one in an override against
     the working folder (the module docstring's rule).
     """
-    for spec in document.data.get("instances", {}).values():
+    instances = document.data.get("instances")
+    # not validated yet: a malformed table is left for resolve_scenario to name
+    for spec in instances.values() if isinstance(instances, dict) else ():
         parameters = spec.get("parameters") if isinstance(spec, dict) else None
         if not isinstance(parameters, dict):
             continue
