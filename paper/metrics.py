@@ -302,6 +302,11 @@ class TrackingMetrics(Observer):
 
     # -- the rows ---------------------------------------------------------------------------
     def recorded(self, rows: np.ndarray) -> None:
+        # a diverging run's errors overflow to inf, which the metrics then report as such
+        with np.errstate(over="ignore", invalid="ignore"):
+            self._accumulate(rows)
+
+    def _accumulate(self, rows: np.ndarray) -> None:
         col, r = self._col, self.roles
         first, m = self._row, rows.shape[0]
         self._row += m
