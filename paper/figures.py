@@ -159,13 +159,15 @@ def plot_results(out_dir: Path, time: np.ndarray, columns: dict[str, np.ndarray]
             if values is not None:
                 axes[1].plot(time, values, lw=1.0, label=name)
         axes[1].set_ylabel("torque (N·m)")
-        axes[1].legend(loc="best", fontsize=8)
+        if axes[1].get_legend_handles_labels()[0]:
+            axes[1].legend(loc="best", fontsize=8)
         for name, values in disturbances.items():
             if values is not None and np.any(values):
                 unit = "N" if name.startswith("dist_f") else "N·m"
                 axes[2].step(time, values, where="post", lw=1.2, label=f"{name} ({unit})")
         axes[2].set_ylabel("disturbance")
-        axes[2].legend(loc="best", fontsize=8)
+        if axes[2].get_legend_handles_labels()[0]:  # no disturbance: no legend (no warning)
+            axes[2].legend(loc="best", fontsize=8)
         axes[-1].set_xlabel("time (s)")
         for ax in axes:
             ax.grid(alpha=0.3)
