@@ -361,7 +361,7 @@ def _parameter(name: str, spec, nominal: float, where: str) -> UncertainParamete
     if not isinstance(spec, dict):
         raise UserError(f"{where}: expected a table with 'distribution' and its parameters")
     kind = spec.get("distribution")
-    if kind not in DISTRIBUTIONS:
+    if not isinstance(kind, str) or kind not in DISTRIBUTIONS:
         raise UserError(f"{where}.distribution: expected one of {', '.join(DISTRIBUTIONS)}, "
                         f"got {kind!r}")
     unknown = sorted(set(spec) - {"distribution", *DISTRIBUTIONS[kind]})
