@@ -14,6 +14,7 @@ rewritten in sample order through an atomic rename.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import time
@@ -230,10 +231,19 @@ def scheduler_security(address: str, tls: dict | None = None):
     for name, path in files.items():
         if not Path(path).is_file():
             raise UserError(f"--tls-{name.replace('_', '-')} {path}: no such file")
-    if not files:
-        return Security(require_encryption=True)  # from distributed.comm.tls.* config
-    return Security(tls_ca_file=files.get("ca_file"), tls_client_cert=files.get("cert"),
-                    tls_client_key=files.get("key"), require_encryption=True)
+    try:
+        security = Security(tls_ca_file=files.get("ca_file"), tls_client_cert=files.get("cert"),
+                            tls_client_key=files.get("key"), require_encryption=True) \
+            if files else Security(require_encryption=True)  # distributed.comm.tls.* config
+        context = security.get_connection_args("client").get("ssl_context")
+    except (OSError, ValueError) as exc:  # ssl.SSLError is an OSError
+        raise UserError(f"--scheduler {address}: the TLS files cannot be used "
+                        f"({' '.join(str(exc).split())})") from None
+    if context is None:
+        raise UserError(f"--scheduler {address}: dask's TLS is mutual: give --tls-ca-file and "
+                        f"--tls-cert (and --tls-key unless the certificate file holds the key), "
+                        f"or dask's distributed.comm.tls settings")
+    return security
 
 
 class CampaignSecurityWarning(UserWarning):
@@ -289,7 +299,8 @@ def run_campaign(plan: Plan, out_dir: str | Path, *, scheduler: str | None = Non
     resume : bool
         Keep the rows of an existing table and run only the missing samples.
     force : bool
-        Start over, discarding an existing table.
+        Start over, discarding an existing table (and its trajectories and summary) once
+        the new run has a worker: a run that cannot start leaves them as they were.
     retry_failed : bool
         With ``resume``, run the failed samples again too.
     progress : bool
@@ -323,15 +334,13 @@ def _run_campaign_in(plan, out_dir, scheduler, security, connect_timeout, n_work
     if table_path.is_file() and not (resume or force):
         raise UserError(f"{table_path}: a campaign table exists; use --resume to finish it or "
                         f"--force to start over")
-    if force and not resume:
-        table_path.unlink(missing_ok=True)
-        traj_path.unlink(missing_ok=True)
-        for stale in ("campaign.json",):
-            (out_dir / stale).unlink(missing_ok=True)
+    # --force: the earlier files are removed once the new run has workers (_run_samples)
+    discard = [table_path, traj_path, out_dir / "campaign.json"] if force and not resume \
+        else []
 
     columns = plan.columns
     done: dict[int, dict] = {}
-    if table_path.is_file():
+    if table_path.is_file() and not discard:
         existing_columns, rows = read_samples(table_path)
         if existing_columns and existing_columns != columns:
             raise UserError(f"{table_path}: its columns differ from this campaign's (other "
@@ -361,7 +370,7 @@ def _run_campaign_in(plan, out_dir, scheduler, security, connect_timeout, n_work
                      n_workers=n_workers, allowed_failures=allowed_failures,
                      progress=progress, already=len(done),
                      already_failed=sum(r["status"] != "ok" for r in done.values()),
-                     on_result=on_result)
+                     on_result=on_result, discard=discard)
 
     _, rows = read_samples(table_path) if table_path.is_file() else ([], [])
     latest = {}
@@ -386,35 +395,49 @@ def _run_campaign_in(plan, out_dir, scheduler, security, connect_timeout, n_work
 def _run_samples(plan: Plan, todo: list[Sample], table_path: Path, traj_path: Path,
                  columns: list[str], result: CampaignResult, *, scheduler, security,
                  connect_timeout, n_workers, allowed_failures, progress, already,
-                 already_failed, on_result) -> None:
+                 already_failed, on_result, discard=()) -> None:
     from distributed import Client, as_completed
     from tqdm import tqdm
 
     campaign = plan.campaign
-    cluster = None
-    if scheduler is None:
-        cluster = local_cluster(n_workers, 0 if allowed_failures is None else allowed_failures)
-        client = Client(cluster)
-    else:
+    futures: list = []
+    # Everything started here is stopped on the way out, however the loop ends (a failure,
+    # Ctrl-C): callbacks run last-registered first.
+    with contextlib.ExitStack() as stack:
+        cluster = None
+        if scheduler is None:
+            cluster = local_cluster(n_workers,
+                                    0 if allowed_failures is None else allowed_failures)
+            stack.callback(cluster.close)
+            client = Client(cluster)
+        else:
+            try:
+                client = Client(scheduler, timeout=connect_timeout, security=security)
+            except (OSError, TimeoutError) as exc:
+                raise SimulationError(f"--scheduler {scheduler}: cannot connect within "
+                                      f"{connect_timeout:g} s ({' '.join(str(exc).split())})"
+                                      ) from None
+        stack.callback(client.close)
+        stack.callback(_cancel_unfinished, futures)
+        if scheduler is None or allowed_failures is not None:
+            client.run_on_scheduler(_attribute_crashes,
+                                    allowed_failures=0 if allowed_failures is None
+                                    else allowed_failures)
+        wait = max(connect_timeout, 30.0) if cluster is not None else connect_timeout
         try:
-            client = Client(scheduler, timeout=connect_timeout, security=security)
-        except (OSError, TimeoutError) as exc:
-            raise SimulationError(f"--scheduler {scheduler}: cannot connect within "
-                                  f"{connect_timeout:g} s ({' '.join(str(exc).split())})"
-                                  ) from None
-    if scheduler is None or allowed_failures is not None:
-        client.run_on_scheduler(_attribute_crashes,
-                                allowed_failures=0 if allowed_failures is None
-                                else allowed_failures)
-    appender = TableAppender(table_path, columns)
-    bar = tqdm(total=len(plan.samples), initial=already, desc=campaign.name, unit="sample",
-               disable=not progress, dynamic_ncols=True)
-    failed = already_failed
-    bar.set_postfix(failed=failed)
-    futures = []
-    try:
-        client.wait_for_workers(1, timeout=max(connect_timeout, 30.0) if cluster is not None
-                                else connect_timeout)
+            client.wait_for_workers(1, timeout=wait)
+        except TimeoutError:
+            raise SimulationError(f"--scheduler {scheduler or 'embedded cluster'}: no worker "
+                                  f"within {wait:g} s") from None
+        for path in discard:  # --force: the old files go only once the new run can start
+            path.unlink(missing_ok=True)
+        appender = TableAppender(table_path, columns)
+        stack.callback(appender.close)
+        bar = tqdm(total=len(plan.samples), initial=already, desc=campaign.name,
+                   unit="sample", disable=not progress, dynamic_ncols=True)
+        stack.callback(bar.close)
+        failed = already_failed
+        bar.set_postfix(failed=failed)
         result.workers = len(client.scheduler_info(n_workers=-1)["workers"])
         client.register_plugin(FMUCachePlugin(plan.bundle), name=PLUGIN_NAME)
         by_key = {}
@@ -478,12 +501,9 @@ def _run_samples(plan: Plan, todo: list[Sample], table_path: Path, traj_path: Pa
             if on_result is not None:
                 on_result(row)
         result.wall_time_s = time.perf_counter() - start
-    finally:
-        bar.close()
-        appender.close()
-        for future in futures:
-            if not future.done():
-                future.cancel()
-        client.close()
-        if cluster is not None:
-            cluster.close()
+
+
+def _cancel_unfinished(futures: list) -> None:
+    for future in futures:
+        if not future.done():
+            future.cancel()
