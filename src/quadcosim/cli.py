@@ -81,47 +81,53 @@ def _crash_log(command: str, argv: list[str]) -> Path:
     return path
 
 
-
 def main(argv: list[str] | None = None) -> int:
     """Run one command; returns its exit code (never raises, but SystemExit from argparse)."""
-    signals.install()
-    try:
-        args = build_parser().parse_args(argv)
-    except Interrupted as exc:
-        return exc.exit_code
-    from .models.parameters import ParameterError
+    command = "quadcosim"
 
     def one_line_warning(message, category, filename, lineno, file=None, line=None):
-        print(f"quadcosim {args.command}: warning: {one_line(message)}", file=sys.stderr)
+        print(f"{command}: warning: {one_line(message)}", file=sys.stderr)
 
-    warnings.showwarning = one_line_warning
     try:
+        signals.install()  # first, inside the try: a signal from here on is one line
+        args = build_parser().parse_args(argv)
+        command = f"quadcosim {args.command}"
+        warnings.showwarning = one_line_warning
         return int(args._main(args) or 0)
-    except QuadcosimError as exc:
-        print(f"quadcosim {args.command}: error: {one_line(exc)}", file=sys.stderr)
+    except (Interrupted, QuadcosimError) as exc:
+        print(f"{command}: error: {one_line(exc)}", file=sys.stderr)
         return exc.exit_code
-    except ParameterError as exc:  # bad input detected by the FMI-free models
-        print(f"quadcosim {args.command}: error: {one_line(exc)}", file=sys.stderr)
-        return 2
     except KeyboardInterrupt:  # a SIGINT outside quadcosim's handler (not the main thread)
-        print(f"quadcosim {args.command}: error: interrupted (SIGINT)", file=sys.stderr)
+        print(f"{command}: error: interrupted (SIGINT)", file=sys.stderr)
         return 130
-    except Exception as exc:  # a bug: one line, and the traceback where it can be read
-        log = _crash_log(args.command, sys.argv[1:] if argv is None else list(argv))
-        print(f"quadcosim {args.command}: internal error: "
-              f"{one_line(f'{type(exc).__name__}: {exc}')} (traceback in {log})",
-              file=sys.stderr)
+    except Exception as exc:
+        from .models.parameters import ParameterError
+
+        if isinstance(exc, ParameterError):  # bad input detected by the FMI-free models
+            print(f"{command}: error: {one_line(exc)}", file=sys.stderr)
+            return 2
+        # a bug: one line, and the traceback where it can be read
+        log = _crash_log(command.rpartition(" ")[2],
+                         sys.argv[1:] if argv is None else list(argv))
+        print(f"{command}: internal error: {one_line(f'{type(exc).__name__}: {exc}')} "
+              f"(traceback in {log})", file=sys.stderr)
         return 1
 
 
 def console_main() -> None:
     """Entry point of the ``quadcosim`` script and ``python -m quadcosim``.
 
-    After an FMU returned fmi2Fatal the process ends at once (files written, streams
-    flushed) instead of through the interpreter's clean-up, which a failed pythonfmu FMU can
-    crash; see ``quadcosim.orchestrator.slave.FATAL_IN_PROCESS``.
+    Once the command is over, SIGINT and SIGTERM are ignored: its files are written and its
+    exit code decided, and a late signal must not end the interpreter's clean-up in a
+    traceback. After an FMU returned fmi2Fatal the process ends at once (files written,
+    streams flushed) instead of through the interpreter's clean-up, which a failed pythonfmu
+    FMU can crash; see ``quadcosim.orchestrator.slave.FATAL_IN_PROCESS``.
     """
-    code = main()
+    try:
+        code = main()
+    except Interrupted as exc:  # a second signal while the first one was being reported
+        code = exc.exit_code
+    signals.ignore()
     slave = sys.modules.get("quadcosim.orchestrator.slave")
     if slave is not None and slave.FATAL_IN_PROCESS:
         sys.stdout.flush()

@@ -11,6 +11,8 @@ class               exit code  meaning
 ``Interrupted``     130 / 143  stopped by SIGINT (Ctrl-C) / SIGTERM
 ==================  =========  ===========================================================
 
+``Interrupted`` derives from ``BaseException`` (as KeyboardInterrupt does), the others from
+``QuadcosimError``.
 ``quadcosim.models.parameters.ParameterError`` (a parameter out of its range, raised by the
 FMI-free models, which import nothing from here) is bad input too: exit code 2.
 Anything else is a bug: the command line prints one line and the path of a log file with the
@@ -75,8 +77,11 @@ class SimulationError(QuadcosimError):
         self.result = None
 
 
-class Interrupted(QuadcosimError):
+class Interrupted(BaseException):
     """The command was stopped by a signal (SIGINT or SIGTERM) at a step boundary.
+
+    Like KeyboardInterrupt it is not an ``Exception``: the code that turns any exception
+    of a library into a one-line error (an unreadable FMU, a failed sample) lets it through.
 
     Parameters
     ----------
