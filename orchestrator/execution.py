@@ -360,6 +360,15 @@ def _run_in(scenario, out_dir, observers, manipulators, progress, collect, slave
             raise UserError(str(exc)) from None
         raise
     setup_time = _time.perf_counter() - wall_start
+    # From the first step to the last file, a signal waits for a step boundary or the end:
+    # the files of the run are then written whole (the table renamed, the summary beside it).
+    with signals.deferred():
+        return _finish_run(scenario, out_dir, execution, slaves, recorder, collector,
+                           setup_time, wall_start)
+
+
+def _finish_run(scenario, out_dir, execution, slaves, recorder, collector, setup_time,
+                wall_start) -> RunResult:
     error: BaseException | None = None
     loop_start = _time.perf_counter()
     try:
@@ -400,10 +409,17 @@ def _run_in(scenario, out_dir, observers, manipulators, progress, collect, slave
         name = "summary.json" if complete else "summary.partial.json"
         result.files = [*summary.get("files", []), name]
         summary["files"] = result.files
+        if complete and recorder is not None:
+            recorder.commit()  # the table, then at once its summary (TableRecorder)
         write_json_atomic(out_dir / name, _json_ready(summary))
         if complete:
             for stale in STALE_FILES:
                 (out_dir / stale).unlink(missing_ok=True)
+    late = None  # a signal after the last step, held until the files were written
+    try:
+        signals.check()
+    except Interrupted as exc:
+        late = exc
     if error is not None:
         where = f"; partial results in {out_dir}" if out_dir is not None else ""
         if isinstance(error, SimulationError):
@@ -416,6 +432,10 @@ def _run_in(scenario, out_dir, observers, manipulators, progress, collect, slave
             raise error
         raised.result = result
         raise raised from None
+    if late is not None:  # the run completed and its files are whole; say so
+        where = f"; results in {out_dir}" if out_dir is not None else ""
+        raise Interrupted(f"{late} after the run had completed{where}", late.signal_number,
+                          execution.time)
     if failures:
         raise failures[0]
     return result

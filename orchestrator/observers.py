@@ -56,6 +56,10 @@ class Observer:
 class TableRecorder(Observer):
     """Writes the recorded rows to ``results.csv`` / ``results.parquet`` as they come.
 
+    The table stays under its ``.partial`` name until :meth:`commit`, which the execution
+    calls just before it writes ``summary.json``: the complete table and its summary replace
+    an earlier run's together (microseconds apart), not a whole figure-drawing apart.
+
     Parameters
     ----------
     out_dir : Path
@@ -79,8 +83,13 @@ class TableRecorder(Observer):
     def finished(self, execution: Execution, complete: bool) -> None:
         if self.writer is None:
             return
-        self.path = self.writer.finish() if complete else (self.writer.close() or
-                                                           self.writer.partial_path)
+        self.writer.close()
+        self.path = self.writer.final_path if complete else self.writer.partial_path
+
+    def commit(self) -> None:
+        """Rename the complete table to its final name (after :meth:`finished`)."""
+        if self.writer is not None and self.path == self.writer.final_path:
+            self.writer.finish()
 
     def contribute(self, summary: dict) -> None:
         if self.writer is not None:

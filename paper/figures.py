@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from quadcosim import signals
 from quadcosim.figures import save_figure
 from quadcosim.orchestrator.observers import Decimator
 
@@ -49,7 +50,7 @@ class RunFigures(Decimator):
 
     def finished(self, execution, complete: bool) -> None:
         super().finished(execution, complete)
-        if complete:
+        if complete and not signals.pending():  # interrupted after the last step: no figures
             self.files = plot_results(self.out_dir, self.time, self.columns, self.trajectory,
                                       **self.instances)
 
