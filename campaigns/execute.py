@@ -143,8 +143,11 @@ class CampaignResult:
     files: list[str] = field(default_factory=list)
 
 
+@contextlib.contextmanager
 def local_cluster(n_workers: int | None = None, allowed_failures: int = 0):
     """An embedded ``LocalCluster`` of worker processes, one thread each, on this machine only.
+
+    A context manager: the cluster is closed when the block ends.
 
     Parameters
     ----------
@@ -160,17 +163,52 @@ def local_cluster(n_workers: int | None = None, allowed_failures: int = 0):
     distributed always opens an HTTP server beside the scheduler and each worker (it cannot
     be turned off); here they listen on loopback, on ports the system chooses, and serve no
     route (no dashboard, no metrics), so nothing about the campaign is visible through them.
+
+    The worker processes ignore SIGINT and SIGTERM: this process stops them (and they exit
+    when it dies, through distributed's parent-alive pipe). A Ctrl-C reaches every process
+    of the terminal's group, and a worker that took it would print a traceback and be
+    restarted while the campaign shuts down. Workers are forked by multiprocessing's fork
+    server, started here with both signals ignored (an ignored signal stays ignored through
+    fork and exec; a handler does not), so every worker, also one restarted later, ignores
+    them from its first instruction. Workers log errors only (a cancelled sample's warnings
+    are the campaign's business, reported in its table).
     """
+    import logging
+
     import dask
     from distributed import LocalCluster
 
     with dask.config.set({"distributed.scheduler.http.routes": [],
-                          "distributed.worker.http.routes": []}):
-        return LocalCluster(n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1,
-                            processes=True, host="127.0.0.1",
-                            dashboard_address="127.0.0.1:0",
-                            worker_dashboard_address="127.0.0.1:0",
-                            scheduler_kwargs={"allowed_failures": allowed_failures})
+                          "distributed.worker.http.routes": [],
+                          "distributed.worker.multiprocessing-method": "forkserver"}):
+        _start_fork_server_ignoring_signals()
+        with LocalCluster(n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1,
+                          processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                          worker_dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
+                          scheduler_kwargs={"allowed_failures": allowed_failures}) as cluster:
+            yield cluster
+
+
+def _start_fork_server_ignoring_signals() -> None:
+    """Start multiprocessing's fork server with SIGINT and SIGTERM ignored (it and the
+    processes it forks keep that). A signal sent during the few milliseconds of the start is
+    lost; none is once the server runs."""
+    import multiprocessing.forkserver
+    import signal
+    import threading
+
+    from distributed.utils import get_mp_context
+
+    get_mp_context()  # distributed's preload of the fork server
+    if threading.current_thread() is not threading.main_thread():
+        multiprocessing.forkserver.ensure_running()
+        return
+    previous = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        multiprocessing.forkserver.ensure_running()
+    finally:
+        for number, handler in previous.items():
+            signal.signal(number, handler)
 
 
 def scheduler_security(address: str, tls: dict | None = None):
@@ -406,9 +444,8 @@ def _run_samples(plan: Plan, todo: list[Sample], table_path: Path, traj_path: Pa
     with contextlib.ExitStack() as stack:
         cluster = None
         if scheduler is None:
-            cluster = local_cluster(n_workers,
-                                    0 if allowed_failures is None else allowed_failures)
-            stack.callback(cluster.close)
+            cluster = stack.enter_context(local_cluster(
+                n_workers, 0 if allowed_failures is None else allowed_failures))
             client = Client(cluster)
         else:
             try:
