@@ -449,11 +449,14 @@ def _run_samples(plan: Plan, todo: list[Sample], table_path: Path, traj_path: Pa
             client = Client(cluster)
         else:
             try:
+                _handshake(scheduler, connect_timeout, security)
                 client = Client(scheduler, timeout=connect_timeout, security=security)
-            except (OSError, TimeoutError) as exc:
-                raise SimulationError(f"--scheduler {scheduler}: cannot connect within "
-                                      f"{connect_timeout:g} s ({' '.join(str(exc).split())})"
-                                      ) from None
+            except Exception as exc:
+                reason = " ".join(f"{type(exc).__name__}: {exc}".split()).rstrip(":")
+                what = f"cannot connect within {connect_timeout:g} s" if isinstance(
+                    exc, (OSError, TimeoutError)) else \
+                    "what answers there does not speak dask's protocol"  # a MemoryError …
+                raise SimulationError(f"--scheduler {scheduler}: {what} ({reason})") from None
         stack.callback(client.close)
         stack.callback(_cancel_unfinished, futures)
         if scheduler is None or allowed_failures is not None:
@@ -538,6 +541,27 @@ def _run_samples(plan: Plan, todo: list[Sample], table_path: Path, traj_path: Pa
             if on_result is not None:
                 on_result(row)
         result.wall_time_s = time.perf_counter() - start
+
+
+def _handshake(address: str, timeout: float, security) -> None:
+    """Connect to ``address`` and complete dask's handshake within ``timeout`` s, or raise.
+
+    distributed bounds only the TCP connection by its timeout, not the handshake that
+    follows: a server that accepts and never answers (any non-dask service) would keep
+    ``Client`` waiting for ever.
+    """
+    import asyncio
+
+    from distributed.comm import connect
+
+    arguments = security.get_connection_args("client") if security is not None else {}
+
+    async def shake() -> None:
+        comm = await asyncio.wait_for(connect(address, timeout=timeout, **arguments),
+                                      timeout)
+        await comm.close()
+
+    asyncio.run(shake())
 
 
 def _cancel_unfinished(futures: list) -> None:
