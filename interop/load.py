@@ -102,6 +102,9 @@ class _Archive:
         except (zipfile.BadZipFile, zlib.error, EOFError, OSError) as exc:
             raise UserError(f"{self.at(member)}: the archive is corrupt "
                             f"({' '.join(str(exc).split())})") from None
+        except (NotImplementedError, RuntimeError) as exc:  # a compression, an encryption
+            raise UserError(f"{self.at(member)}: cannot read this member "
+                            f"({' '.join(str(exc).split())})") from None
 
     def read(self, member: str, where: str) -> bytes:
         """An XML member's bytes (at most MAX_XML_BYTES)."""
