@@ -1,0 +1,368 @@
+"""Real processes stopped at random moments: SIGINT, SIGTERM and SIGKILL of ``quadcosim run``
+and ``quadcosim sweep``.
+
+Each kill is a fresh ``quadcosim`` process (the console script, as a user runs it) in a
+session of its own, with an environment marker its whole process tree inherits. SIGINT goes
+to the process group, as a terminal's Ctrl-C does (the Dask workers of a sweep get it too);
+SIGTERM and SIGKILL go to the process only, as ``kill PID`` does. The moments are drawn from
+a seeded generator: a SIGKILL at any time from the start, a SIGINT or SIGTERM at any time
+once the command has installed its handlers (before that, in the interpreter's own start-up
+of a few tens of milliseconds, the signal's default action applies: see
+docs/reliability.md). After every kill:
+
+- every process of the tree is gone within :data:`ORPHAN_GRACE_S` (no orphan);
+- SIGINT/SIGTERM: exit 130/143 and one line ``quadcosim run: error: interrupted (SIGINT) at
+  t = … s; partial results in …`` with ``summary.partial.json`` marked ``incomplete`` at
+  that time, or no file at all when the run had not started, or complete results when the
+  signal came after the last step (or the command had ended);
+- the partial table, when there is one, parses with ``read_table`` (time increasing);
+- the earlier complete run in the output folder is byte-identical, unless the killed run
+  completed into it (then the new run is complete and consistent);
+- sweeps: every row in ``samples.csv`` is a sample of the campaign, at most once, and rows
+  once written never change; ``quadcosim sweep --resume`` finishes the campaign with every
+  sample exactly once, and a killed ``--resume`` of a finished campaign leaves its table
+  byte-identical.
+
+Kills run two at a time (the CI machine has two cores).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import psutil
+import pytest
+
+from quadcosim.orchestrator.tables import read_table
+
+from .conftest import short_scenario, snapshot, unchanged, write_toml
+
+QUADCOSIM = Path(sys.executable).with_name("quadcosim")
+KILLS_PER_SIGNAL = 20
+SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGKILL)
+ORPHAN_GRACE_S = 5.0
+MARKER = "QUADCOSIM_FAULT_TEST_CASE"
+SEED = 14
+#: The run killed: the paper's loop for 10 s (some 10⁴ steps, about a second of loop).
+RUN_STOP_TIME = 10.0
+INTERRUPTED = re.compile(r"^quadcosim (run|sweep): error: interrupted \((SIGINT|SIGTERM)\)"
+                         r"(?P<at> at t = (?P<t>[-+0-9.e]+) s)?(?P<rest>.*)$")
+
+
+@dataclass
+class Killed:
+    """What one killed process did."""
+
+    signal: int
+    delay: float
+    code: int
+    stderr: str
+    stdout: str
+    orphans: list[str]
+    handlers_ready: bool
+    tree: int  # processes of the tree when the signal was sent
+
+    @property
+    def lines(self) -> list[str]:
+        return [line for line in self.stderr.splitlines() if line.strip()]
+
+
+def handlers_installed(pid: int) -> bool:
+    """True once the process catches SIGTERM (quadcosim's handler is installed)."""
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            caught = next(line for line in f if line.startswith("SigCgt:"))
+    except (OSError, StopIteration):
+        return False
+    return bool(int(caught.split()[1], 16) & (1 << (signal.SIGTERM - 1)))
+
+
+def marked(case: str) -> list[psutil.Process]:
+    """Live processes (not zombies) whose environment carries the case's marker."""
+    found = []
+    for proc in psutil.process_iter():
+        try:
+            if proc.status() == psutil.STATUS_ZOMBIE:
+                continue
+            if proc.environ().get(MARKER) == case:
+                found.append(proc)
+        except (psutil.NoSuchProcess, psutil.AccessDenied, psutil.ZombieProcess):
+            continue
+    return found
+
+
+def kill_at(argv: list, cwd: Path, case: str, signum: int, delay: float) -> Killed:
+    """Start ``quadcosim ARGV``, send ``signum`` after ``delay`` s, wait for the tree's end.
+
+    For SIGINT and SIGTERM the delay counts from the moment quadcosim's handlers are
+    installed; for SIGKILL from the start.
+    """
+    env = dict(os.environ, **{MARKER: case})
+    out, err = cwd / f"{case}.stdout", cwd / f"{case}.stderr"
+    with open(out, "wb") as stdout, open(err, "wb") as stderr:
+        proc = subprocess.Popen([str(QUADCOSIM), *map(str, argv)], cwd=cwd, env=env,
+                                stdout=stdout, stderr=stderr, start_new_session=True)
+    ready = False
+    if signum != signal.SIGKILL:
+        deadline = time.monotonic() + 60
+        while proc.poll() is None and time.monotonic() < deadline:
+            if handlers_installed(proc.pid):
+                ready = True
+                break
+            time.sleep(0.002)
+    time.sleep(delay)
+    tree = len(marked(case))
+    try:
+        if signum == signal.SIGINT:
+            os.killpg(proc.pid, signum)  # the terminal's Ctrl-C: the whole group
+        else:
+            proc.send_signal(signum)
+    except ProcessLookupError:
+        pass
+    try:
+        code = proc.wait(timeout=120)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        code = proc.wait()
+        pytest.fail(f"{case}: still running 120 s after {signal.Signals(signum).name}")
+    deadline = time.monotonic() + ORPHAN_GRACE_S
+    orphans = marked(case)
+    while orphans and time.monotonic() < deadline:
+        time.sleep(0.1)
+        orphans = marked(case)
+    left = [f"{p.pid} {' '.join(p.cmdline())[:120]}" for p in orphans]
+    for p in orphans:  # do not leave them to the next case
+        p.kill()
+    return Killed(signum, delay, code, err.read_text(errors="replace"),
+                  out.read_text(errors="replace"), left, ready, tree)
+
+
+def expected_code(signum: int) -> int:
+    return -signal.SIGKILL if signum == signal.SIGKILL else 128 + signum
+
+
+def run_phase(killed: Killed, folder: Path) -> str:
+    """Where the run was when the signal came, from what it left."""
+    if killed.code == 0:
+        return "ended before the signal"
+    if "after the run had completed" in killed.stderr:
+        return "after the last step"
+    if (folder / "summary.partial.json").is_file():
+        return "in the loop"
+    if (folder / "results.csv.partial").is_file():
+        return "in the loop (killed)" if killed.signal == signal.SIGKILL else "?"
+    return "before the first step"
+
+
+def judge_run(killed: Killed, folder: Path, earlier: dict[str, str]) -> list[str]:
+    """What is wrong after a killed ``quadcosim run`` into ``folder``."""
+    found = [f"orphan process {o}" for o in killed.orphans]
+    name = signal.Signals(killed.signal).name
+    completed = killed.code == 0 or "after the run had completed" in killed.stderr
+    if killed.code not in (0, expected_code(killed.signal)):
+        found.append(f"exit code {killed.code} after {name}")
+    if killed.signal != signal.SIGKILL and killed.code != 0:
+        match = INTERRUPTED.match(killed.lines[0]) if len(killed.lines) == 1 else None
+        if match is None or match.group(2) != name:
+            found.append(f"stderr is not one 'interrupted ({name})' line: {killed.stderr!r}")
+        partial = folder / "summary.partial.json"
+        if partial.is_file():
+            summary = json.loads(partial.read_text())
+            if summary.get("status") != "incomplete":
+                found.append(f"summary.partial.json status {summary.get('status')!r}")
+            if match is None or match.group("t") is None or \
+                    f"{summary.get('interrupted_at_s'):.6g}" != match.group("t"):
+                found.append(f"summary.partial.json interrupted_at_s "
+                             f"{summary.get('interrupted_at_s')} is not the line's time")
+            elif "partial results in" not in match.group("rest"):
+                found.append("the line does not say where the partial results are")
+        elif not completed and snapshot(folder).keys() - earlier.keys() - {
+                "results.csv.partial"}:
+            found.append("files written without a summary.partial.json")
+    table = folder / "results.csv.partial"
+    if table.is_file():
+        time_, _ = read_table(table)  # parses, torn last line dropped
+        if time_.size and not ((time_[1:] > time_[:-1]).all() and
+                               time_[-1] <= RUN_STOP_TIME):
+            found.append("results.csv.partial: time not increasing within the run")
+    if completed:
+        summary = json.loads((folder / "summary.json").read_text())
+        time_, _ = read_table(folder / "results.csv")
+        if summary["status"] != "complete" or time_.size != summary["run"]["rows"]:
+            found.append("a completed run's summary and table disagree")
+    else:
+        found += unchanged(earlier, folder)
+    return found
+
+
+@pytest.fixture(scope="module")
+def run_setup(tmp_path_factory, project_fmus) -> tuple[Path, Path, dict[str, str]]:
+    """A scenario of the paper's loop for 10 s and a folder holding its complete run."""
+    root = tmp_path_factory.mktemp("run-kills")
+    scenario = write_toml(root / "run.toml", short_scenario(
+        name="killed", stop_time=RUN_STOP_TIME, metrics={"window": [0.0, RUN_STOP_TIME]}))
+    earlier = root / "earlier"
+    done = subprocess.run([str(QUADCOSIM), "run", str(scenario), "--out", str(earlier),
+                           "--no-plots", "--no-progress"], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    return root, scenario, snapshot(earlier)
+
+
+def test_killed_runs_leave_no_orphan_and_readable_partial_results(run_setup):
+    """20 SIGINT, 20 SIGTERM, 20 SIGKILL at seeded random moments of ``quadcosim run``."""
+    root, scenario, earlier = run_setup
+    rng = random.Random(SEED)
+    cases = []
+    for number in range(KILLS_PER_SIGNAL * len(SIGNALS)):
+        signum = SIGNALS[number % len(SIGNALS)]
+        plots = number % 2 == 0  # with figures the finishing phase lasts about a second
+        # a run is ~0.3 s of start-up, ~1 s of loop, up to ~1 s of figures
+        delay = rng.uniform(0.0, 2.5 if plots else 1.6)
+        cases.append((number, signum, plots, delay))
+
+    phases: dict[str, int] = {}
+
+    def one(case) -> list[str]:
+        number, signum, plots, delay = case
+        folder = root / f"run-{number}"
+        shutil.copytree(root / "earlier", folder)
+        argv = ["run", scenario, "--out", folder, "--no-progress"] + \
+            ([] if plots else ["--no-plots"])
+        killed = kill_at(argv, root, f"run-{number}", signum, delay)
+        found = judge_run(killed, folder, earlier)
+        phase = f"{signal.Signals(signum).name} {run_phase(killed, folder)}"
+        phases[phase] = phases.get(phase, 0) + 1
+        return [f"run-{number} {signal.Signals(signum).name} after {delay:.3f} s "
+                f"(plots {plots}, exit {killed.code}): {'; '.join(found)}"] if found else []
+
+    with ThreadPoolExecutor(2) as pool:
+        failures = [f for found in pool.map(one, cases) for f in found]
+    print(f"\nrun kills: {len(cases)}, failed {len(failures)}; {dict(sorted(phases.items()))}")
+    assert not failures, "\n".join(failures)
+    assert len(cases) == KILLS_PER_SIGNAL * len(SIGNALS)
+
+
+# --------------------------------------------------------------------------- sweeps
+
+#: A campaign of 24 samples of a 2 s run: finished over several killed invocations.
+SWEEP_SAMPLES = 24
+
+
+@pytest.fixture(scope="module")
+def sweep_setup(tmp_path_factory, project_fmus) -> tuple[Path, Path]:
+    root = tmp_path_factory.mktemp("sweep-kills")
+    write_toml(root / "base.toml", short_scenario(
+        name="sampled", stop_time=2.0, metrics={"window": [0.0, 2.0]}))
+    campaign = write_toml(root / "campaign.toml", {
+        "name": "killed", "scenario": "base.toml", "samples": SWEEP_SAMPLES, "seed": 3,
+        "metrics": ["position.rmse_3d_m", "attitude.peak_error_deg"],
+        "parameters": {"plant.Ixx": {"distribution": "uniform", "relative": 0.2},
+                       "plant.m": {"distribution": "normal", "relative_std": 0.05}}})
+    return root, campaign
+
+
+def table_rows(folder: Path) -> list[dict]:
+    from quadcosim.campaigns.files import TABLE_NAME, read_samples
+
+    path = folder / TABLE_NAME
+    return read_samples(path)[1] if path.is_file() else []
+
+
+def judge_sweep(killed: Killed, folder: Path, before: dict[int, dict],
+                keys: dict[int, str]) -> list[str]:
+    """What is wrong after a killed sweep; ``before``: the rows the table held."""
+    found = [f"orphan process {o}" for o in killed.orphans]
+    name = signal.Signals(killed.signal).name
+    if killed.code not in (0, expected_code(killed.signal)):
+        found.append(f"exit code {killed.code} after {name}")
+    if killed.signal != signal.SIGKILL and killed.code != 0:
+        match = INTERRUPTED.match(killed.lines[0]) if len(killed.lines) == 1 else None
+        if match is None or match.group(2) != name:
+            found.append(f"stderr is not one 'interrupted ({name})' line: {killed.stderr!r}")
+    rows = table_rows(folder)  # parses (a torn last row is dropped)
+    indices = [r["sample"] for r in rows]
+    if len(indices) != len(set(indices)):
+        found.append(f"a sample twice in samples.csv: {sorted(indices)}")
+    for row in rows:
+        if keys.get(row["sample"]) != row["key"]:
+            found.append(f"row of sample {row['sample']} with a foreign key")
+        old = before.get(row["sample"])
+        if old is not None and {k: v for k, v in old.items() if v == v} != \
+                {k: v for k, v in row.items() if v == v}:
+            found.append(f"row of sample {row['sample']} changed")
+    if set(before) - set(indices):
+        found.append(f"rows lost: {sorted(set(before) - set(indices))}")
+    if killed.code == 0 and sorted(indices) != list(range(SWEEP_SAMPLES)):
+        found.append(f"exit 0 with samples {sorted(indices)}")
+    return found
+
+
+def test_killed_sweeps_leave_no_orphan_and_resume_completes(sweep_setup):
+    """20 SIGINT, 20 SIGTERM, 20 SIGKILL at seeded random moments of ``quadcosim sweep``;
+    each campaign is then finished by ``--resume``, every sample exactly once."""
+    from quadcosim.campaigns.spec import load_campaign
+
+    root, campaign_file = sweep_setup
+    keys = {s.index: s.key for s in load_campaign(campaign_file).draw()}
+    rng = random.Random(SEED)
+    chains = 6  # each a campaign folder killed 10 times in a row, then resumed to the end
+    # a sweep: ~3 s of start-up (imports, the base scenario, the cluster), then a sample
+    # every ~0.4 s, the table and summary at ~6.5 s
+    plan = [[(chain, step, SIGNALS[(chain + step) % 3], rng.uniform(0.0, 6.5))
+             for step in range(KILLS_PER_SIGNAL * len(SIGNALS) // chains)]
+            for chain in range(chains)]
+
+    phases: dict[str, int] = {}
+
+    def run_chain(kills) -> list[str]:
+        chain = kills[0][0]
+        folder = root / f"campaign-{chain}"
+        failures = []
+        complete_table = None
+        for _, step, signum, delay in kills:
+            argv = ["sweep", campaign_file, "--out", folder, "--workers", "1", "--no-plots",
+                    "--no-progress"] + (["--resume"] if step else [])
+            before = {r["sample"]: r for r in table_rows(folder)}
+            table_before = (folder / "samples.csv").read_bytes() \
+                if complete_table else None
+            killed = kill_at(argv, root, f"sweep-{chain}-{step}", signum, delay)
+            found = judge_sweep(killed, folder, before, keys)
+            if table_before is not None and \
+                    (folder / "samples.csv").read_bytes() != table_before:
+                found.append("the finished campaign's samples.csv changed")
+            complete_table = complete_table or killed.code == 0
+            rows = len(table_rows(folder))
+            phase = (f"{signal.Signals(signum).name} "
+                     + ("with workers, " if killed.tree > 1 else "")
+                     + ("table complete" if rows == SWEEP_SAMPLES else
+                        "mid-campaign" if rows > len(before) else "no new row"))
+            phases[phase] = phases.get(phase, 0) + 1
+            if found:
+                failures.append(f"sweep-{chain}-{step} {signal.Signals(signum).name} after "
+                                f"{delay:.3f} s (exit {killed.code}): {'; '.join(found)}")
+        done = subprocess.run([str(QUADCOSIM), "sweep", str(campaign_file), "--out",
+                               str(folder), "--resume", "--workers", "1", "--no-plots",
+                               "--no-progress"], capture_output=True, text=True, cwd=root)
+        indices = sorted(r["sample"] for r in table_rows(folder))
+        if done.returncode != 0 or indices != list(range(SWEEP_SAMPLES)):
+            failures.append(f"campaign-{chain}: --resume exit {done.returncode}, samples "
+                            f"{indices}: {done.stderr.strip()[-300:]}")
+        return failures
+
+    with ThreadPoolExecutor(2) as pool:
+        failures = [f for found in pool.map(run_chain, plan) for f in found]
+    kills = sum(len(k) for k in plan)
+    print(f"\nsweep kills: {kills}, failed {len(failures)}; {dict(sorted(phases.items()))}")
+    assert not failures, "\n".join(failures)
+    assert kills == KILLS_PER_SIGNAL * len(SIGNALS)
