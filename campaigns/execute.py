@@ -182,10 +182,14 @@ def local_cluster(n_workers: int | None = None, allowed_failures: int = 0):
                           "distributed.worker.http.routes": [],
                           "distributed.worker.multiprocessing-method": "forkserver"}):
         _start_fork_server_ignoring_signals()
+        # dashboard=False: no dashboard even where bokeh is installed (the scheduler would
+        # serve it, or its "install bokeh" page); a worker without a dashboard address has
+        # none and binds its HTTP server to its own host, loopback
         with LocalCluster(n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1,
                           processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                          worker_dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
-                          scheduler_kwargs={"allowed_failures": allowed_failures}) as cluster:
+                          silence_logs=logging.ERROR,
+                          scheduler_kwargs={"allowed_failures": allowed_failures,
+                                            "dashboard": False}) as cluster:
             yield cluster
 
 
