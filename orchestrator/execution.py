@@ -358,6 +358,9 @@ def _run_in(scenario, out_dir, observers, manipulators, progress, collect, slave
         if isinstance(exc, SimulationError):
             # an FMU that rejects its parameters or start values: the input was bad
             raise UserError(str(exc)) from None
+        if isinstance(exc, OSError) and out_dir is not None:  # the table cannot be created
+            raise UserError(f"--out {out_dir}: cannot write the results there "
+                            f"({exc.strerror or exc})") from None
         raise
     setup_time = _time.perf_counter() - wall_start
     # From the first step to the last file, a signal waits for a step boundary or the end:
@@ -378,6 +381,10 @@ def _finish_run(scenario, out_dir, execution, slaves, recorder, collector, setup
             f"interrupted (SIGINT) at t = {execution.time:.6g} s", time=execution.time)
         with contextlib.suppress(Exception):
             execution.flush()
+        if isinstance(error, OSError):  # writing the table failed: a full disk, a quota
+            error = SimulationError(f"{out_dir}: cannot write the results "
+                                    f"({error.strerror or error}) at t = "
+                                    f"{execution.time:.6g} s", time=execution.time)
     loop_time = _time.perf_counter() - loop_start
     summary = _base_summary(scenario, execution, execution.order)
     summary["run"] = _run_statistics(execution, slaves, setup_time, loop_time)
@@ -411,7 +418,13 @@ def _finish_run(scenario, out_dir, execution, slaves, recorder, collector, setup
         summary["files"] = result.files
         if complete and recorder is not None:
             recorder.commit()  # the table, then at once its summary (TableRecorder)
-        write_json_atomic(out_dir / name, _json_ready(summary))
+        try:
+            write_json_atomic(out_dir / name, _json_ready(summary))
+        except OSError as exc:
+            if complete:
+                raise SimulationError(f"{out_dir}: cannot write {name} "
+                                      f"({exc.strerror or exc})") from None
+            name = None  # a failed run's partial summary: the first error is the news
         if complete:
             for stale in STALE_FILES:
                 (out_dir / stale).unlink(missing_ok=True)
@@ -422,6 +435,8 @@ def _finish_run(scenario, out_dir, execution, slaves, recorder, collector, setup
         late = exc
     if error is not None:
         where = f"; partial results in {out_dir}" if out_dir is not None else ""
+        if out_dir is not None and name is None:
+            where += " (no summary.partial.json: it could not be written)"
         if isinstance(error, SimulationError):
             raised = SimulationError(f"{error}{where}", instance=error.instance,
                                      function=error.function, status=error.status,
@@ -437,6 +452,9 @@ def _finish_run(scenario, out_dir, execution, slaves, recorder, collector, setup
         raise Interrupted(f"{late} after the run had completed{where}", late.signal_number,
                           execution.time)
     if failures:
+        if isinstance(failures[0], OSError):  # an observer could not write its files
+            raise SimulationError(f"{out_dir}: cannot write the results "
+                                  f"({failures[0].strerror or failures[0]})")
         raise failures[0]
     return result
 

@@ -71,19 +71,24 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _crash_log(command: str, argv: list[str]) -> Path:
-    """Write the command and the current exception's traceback to a log file; its path."""
+def _crash_log(command: str, argv: list[str]) -> str:
+    """Write the command and the current exception's traceback to a log file; where it is
+    (or why it could not be written: a full disk must not turn into a second traceback)."""
     folder = Path(tempfile.gettempdir()) / "quadcosim-logs"
-    folder.mkdir(exist_ok=True)
     path = folder / f"{command}-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}.log"
-    path.write_text(f"quadcosim {' '.join(argv)}\n\n{traceback.format_exc()}",
-                    encoding="utf-8", errors="backslashreplace")
-    return path
+    try:
+        folder.mkdir(exist_ok=True)
+        path.write_text(f"quadcosim {' '.join(argv)}\n\n{traceback.format_exc()}",
+                        encoding="utf-8", errors="backslashreplace")
+    except OSError as exc:
+        return f"not saved: {path}: {exc.strerror or exc}"
+    return f"in {path}"
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run one command; returns its exit code (never raises, but SystemExit from argparse)."""
-    command = "quadcosim"
+    given = sys.argv[1:] if argv is None else list(argv)
+    command = f"quadcosim {given[0]}" if given and given[0] in SUBCOMMANDS else "quadcosim"
 
     def one_line_warning(message, category, filename, lineno, file=None, line=None):
         print(f"{command}: warning: {one_line(message)}", file=sys.stderr)
@@ -107,10 +112,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{command}: error: {one_line(exc)}", file=sys.stderr)
             return 2
         # a bug: one line, and the traceback where it can be read
-        log = _crash_log(command.rpartition(" ")[2],
-                         sys.argv[1:] if argv is None else list(argv))
+        log = _crash_log(command.rpartition(" ")[2], given)
         print(f"{command}: internal error: {one_line(f'{type(exc).__name__}: {exc}')} "
-              f"(traceback in {log})", file=sys.stderr)
+              f"(traceback {log})", file=sys.stderr)
         return 1
 
 
