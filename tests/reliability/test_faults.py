@@ -366,3 +366,53 @@ def test_killed_sweeps_leave_no_orphan_and_resume_completes(sweep_setup):
     print(f"\nsweep kills: {kills}, failed {len(failures)}; {dict(sorted(phases.items()))}")
     assert not failures, "\n".join(failures)
     assert kills == KILLS_PER_SIGNAL * len(SIGNALS)
+
+
+# --------------------------------------------------------------------------- a full disk
+
+def _file_size_limit(limit: int):
+    """A child's RLIMIT_FSIZE: a write past ``limit`` bytes fails (EFBIG), like a full disk
+    (Python ignores SIGXFSZ)."""
+    import resource
+
+    def apply() -> None:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    return apply
+
+
+def test_full_disk_during_the_run(run_setup):
+    """A write that fails in the loop (the table past 2 MiB) is one line, exit 3; the
+    partial table and summary are there, the earlier complete run is untouched."""
+    root, scenario, earlier = run_setup
+    folder = root / "full-disk"
+    shutil.copytree(root / "earlier", folder)
+    done = subprocess.run([str(QUADCOSIM), "run", str(scenario), "--out", str(folder),
+                           "--no-plots", "--no-progress"], capture_output=True, text=True,
+                          preexec_fn=_file_size_limit(2 * 2**20))
+    lines = done.stderr.strip().splitlines()
+    assert done.returncode == 3 and len(lines) == 1, done.stderr
+    assert "cannot write the results (File too large) at t = " in lines[0]
+    assert f"partial results in {folder}" in lines[0]
+    summary = json.loads((folder / "summary.partial.json").read_text())
+    assert summary["status"] == "incomplete" and "File too large" in summary["error"]
+    time_, _ = read_table(folder / "results.csv.partial")  # cut mid-line: that line dropped
+    assert time_.size > 100 and (time_[1:] > time_[:-1]).all()
+    assert (folder / "results.csv.partial").stat().st_size == 2 * 2**20
+    assert not unchanged(earlier, folder)
+
+
+def test_no_space_for_the_table(run_setup):
+    """A table that cannot be created at all (ENOSPC, from /dev/full) is one line, exit 2,
+    before the first step; the earlier complete run is untouched."""
+    root, scenario, earlier = run_setup
+    folder = root / "no-space"
+    shutil.copytree(root / "earlier", folder)
+    (folder / "results.csv.partial").symlink_to("/dev/full")
+    done = subprocess.run([str(QUADCOSIM), "run", str(scenario), "--out", str(folder),
+                           "--no-plots", "--no-progress"], capture_output=True, text=True)
+    lines = done.stderr.strip().splitlines()
+    assert done.returncode == 2 and len(lines) == 1, done.stderr
+    assert "cannot write the results there (No space left on device)" in lines[0]
+    assert not unchanged(earlier, folder)
+    assert not (folder / "summary.partial.json").exists()
