@@ -405,6 +405,22 @@ def _run_campaign_in(plan, out_dir, scheduler, security, connect_timeout, n_work
                                                          key=lambda r: r["sample"])]))
     todo = [s for s in plan.samples if s.index not in done]
 
+    try:
+        return _run_and_report(plan, out_dir, table_path, traj_path, columns, todo, done,
+                               scheduler, security, connect_timeout, n_workers,
+                               allowed_failures, progress, plots, report, on_result, discard)
+    except OSError as exc:  # what was written stays, and --resume goes on from it
+        if exc.errno is not None:  # a file: a full disk, a quota
+            what = f"cannot write the campaign's files ({exc.strerror or exc})"
+        else:  # distributed's CommClosedError and the like
+            what = f"lost the scheduler ({' '.join(f'{type(exc).__name__}: {exc}'.split())})"
+        raise SimulationError(f"{out_dir}: {what}; the finished samples are in {table_path}, "
+                              f"quadcosim sweep --resume goes on") from None
+
+
+def _run_and_report(plan, out_dir, table_path, traj_path, columns, todo, done, scheduler,
+                    security, connect_timeout, n_workers, allowed_failures, progress, plots,
+                    report, on_result, discard) -> CampaignResult:
     result = CampaignResult(out_dir, [])
     if todo:
         _run_samples(plan, todo, table_path, traj_path, columns, result, scheduler=scheduler,

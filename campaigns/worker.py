@@ -83,7 +83,14 @@ class FMUCachePlugin(WorkerPlugin):
         self.bundle = bundle
 
     def setup(self, worker) -> None:
-        cache_fmus(self.bundle, worker.local_directory)
+        try:
+            cache_fmus(self.bundle, worker.local_directory)
+        except OSError as exc:  # a full disk: each sample says so (not a worker traceback)
+            _CACHE_FAILURES.append(" ".join(f"{exc.strerror or exc}".split()))
+
+
+#: Why this worker could not write its FMU cache (the samples report it).
+_CACHE_FAILURES: list[str] = []
 
 
 def _trajectory(decimated, trajectory) -> dict:
@@ -153,8 +160,10 @@ def run_sample(scenario_data: dict, fmus: dict[str, str], extra_files: dict[str,
         for name, digest in fmus.items():
             path = cache / f"{digest}.fmu"
             if not path.is_file():
+                why = f"writing it failed: {_CACHE_FAILURES[-1]}" if _CACHE_FAILURES else \
+                    "FMUCachePlugin not registered?"
                 raise FileNotFoundError(f"FMU {digest[:12]}… of {name!r} is not in the worker's "
-                                        f"cache {cache} (FMUCachePlugin not registered?)")
+                                        f"cache {cache} ({why})")
             data["instances"][name]["fmu"] = str(path)
         for rel, text in extra_files.items():
             write_text_atomic(work / rel, text)
