@@ -416,3 +416,27 @@ def test_no_space_for_the_table(run_setup):
     assert "cannot write the results there (No space left on device)" in lines[0]
     assert not unchanged(earlier, folder)
     assert not (folder / "summary.partial.json").exists()
+
+
+def test_full_disk_during_a_sweep(sweep_setup):
+    """The campaign's table cannot grow (a file-size limit on the driver and its workers,
+    whose FMU caches fail too): one line, exit 3, the rows written are readable, and
+    ``--resume`` without the limit finishes the campaign, every sample once."""
+    root, campaign_file = sweep_setup
+    folder = root / "full-disk"
+    argv = [str(QUADCOSIM), "sweep", str(campaign_file), "--out", str(folder), "--workers",
+            "1", "--no-plots", "--no-progress"]
+    done = subprocess.run(argv, capture_output=True, text=True, cwd=root,
+                          preexec_fn=_file_size_limit(1500))
+    lines = done.stderr.strip().splitlines()
+    assert done.returncode == 3 and len(lines) == 1, done.stderr
+    assert "cannot write the campaign's files (File too large)" in lines[0]
+    assert "--resume goes on" in lines[0]
+    rows = table_rows(folder)
+    assert rows and all("writing it failed: File too large" in r["reason"] for r in rows)
+    done = subprocess.run([*argv, "--resume", "--retry-failed"], capture_output=True,
+                          text=True, cwd=root)
+    assert done.returncode == 0, done.stderr
+    rows = table_rows(folder)
+    assert sorted(r["sample"] for r in rows) == list(range(SWEEP_SAMPLES))
+    assert all(r["status"] == "ok" for r in rows)
