@@ -105,6 +105,14 @@ def main(args: argparse.Namespace) -> int:
 
     check_output_folder(out)  # before anything is computed
     plan = prepare(campaign)
+    import logging
+
+    import distributed  # noqa: F401 - its logging configuration, adjusted here
+
+    # distributed logs to stderr itself (a lost scheduler: its reconnection errors, with
+    # tracebacks); the failure is reported by quadcosim's own line
+    for handler in logging.getLogger("distributed").handlers:
+        handler.setLevel(logging.CRITICAL)
     result = run_campaign(plan, out, scheduler=args.scheduler, connect_timeout=timeout,
                           tls=tls, n_workers=args.workers,
                           allowed_failures=args.allowed_failures, resume=args.resume,
