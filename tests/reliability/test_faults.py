@@ -440,3 +440,64 @@ def test_full_disk_during_a_sweep(sweep_setup):
     rows = table_rows(folder)
     assert sorted(r["sample"] for r in rows) == list(range(SWEEP_SAMPLES))
     assert all(r["status"] == "ok" for r in rows)
+
+
+def test_lost_scheduler_during_a_sweep(sweep_setup, tmp_path):
+    """The scheduler of ``--scheduler`` is killed mid-campaign: one line, exit 3, the rows
+    written are readable, and ``--resume`` on another scheduler finishes the campaign."""
+    root, campaign_file = sweep_setup
+    dask = Path(sys.executable).with_name("dask")
+    folder = tmp_path / "campaign"
+
+    def cluster(name: str) -> tuple[list[subprocess.Popen], str]:
+        address_file = tmp_path / f"{name}.json"
+        logs = open(tmp_path / f"{name}.log", "wb")
+        started = [subprocess.Popen([str(dask), "scheduler", "--host", "127.0.0.1", "--port",
+                                     "0", "--no-dashboard", "--scheduler-file",
+                                     str(address_file)], stdout=logs, stderr=logs,
+                                    cwd=tmp_path)]
+        deadline = time.monotonic() + 60
+        while not address_file.is_file() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        started.append(subprocess.Popen([str(dask), "worker", "--scheduler-file",
+                                         str(address_file), "--nthreads", "1",
+                                         "--no-dashboard"], stdout=logs, stderr=logs,
+                                        cwd=tmp_path))
+        return started, json.loads(address_file.read_text())["address"]
+
+    first, address = cluster("first")
+    try:
+        # (the client tries to reconnect for the connect timeout: the default 5 s)
+        sweep = subprocess.Popen([str(QUADCOSIM), "sweep", str(campaign_file), "--out",
+                                  str(folder), "--scheduler", address, "--no-plots",
+                                  "--no-progress"], cwd=root, text=True,
+                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        deadline = time.monotonic() + 60
+        while len(table_rows(folder)) < 3 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        first[0].kill()  # the scheduler dies mid-campaign
+        _, err = sweep.communicate(timeout=120)
+    finally:
+        for proc in first:
+            proc.kill()
+            proc.wait()
+    lines = err.strip().splitlines()
+    assert sweep.returncode == 3 and len(lines) == 1, err
+    assert "lost the scheduler" in lines[0] and "--resume goes on" in lines[0]
+    written = table_rows(folder)
+    assert 3 <= len(written) < SWEEP_SAMPLES
+    second, address = cluster("second")
+    try:
+        done = subprocess.run([str(QUADCOSIM), "sweep", str(campaign_file), "--out",
+                               str(folder), "--scheduler", address, "--resume",
+                               "--connect-timeout", "30", "--no-plots", "--no-progress"],
+                              cwd=root, capture_output=True, text=True, timeout=300)
+    finally:
+        for proc in second:
+            proc.kill()
+            proc.wait()
+    assert done.returncode == 0, done.stderr
+    rows = table_rows(folder)
+    assert sorted(r["sample"] for r in rows) == list(range(SWEEP_SAMPLES))
+    assert [r for r in rows if r["sample"] in {w["sample"] for w in written}] == \
+        sorted(written, key=lambda r: r["sample"])
