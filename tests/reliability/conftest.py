@@ -221,6 +221,41 @@ def describe(outcome: Outcome, extra: list[str], case=None) -> str:
             + (f"\n    case: {shorten(repr(case), 800)}" if case is not None else ""))
 
 
+class Tally:
+    """The cases of a generated test: counted by exit code, timed, failures kept.
+
+    Parameters
+    ----------
+    name : str
+        What the cases are, for the printed line.
+    """
+
+    def __init__(self, name: str):
+        self.name = name
+        self.counts: dict = {"tried": 0, 0: 0, 2: 0, 3: 0}
+        self.seconds: dict = {}
+        self.failures: list[str] = []
+
+    def add(self, outcome: Outcome, found: list[str], case, timing_key=None) -> None:
+        """One case: its outcome, what was wrong with it (empty: it held)."""
+        self.counts["tried"] += 1
+        self.counts[outcome.code] = self.counts.get(outcome.code, 0) + 1
+        key = outcome.code if timing_key is None else timing_key
+        self.seconds[key] = self.seconds.get(key, 0.0) + outcome.seconds
+        if found:
+            self.failures.append(describe(outcome, found, case))
+
+    def check(self, required: int) -> None:
+        """Print the counts; assert that every case held, that ``required`` were tried and
+        that each of the exit codes 0, 2 and 3 was reached."""
+        seconds = {k: round(v, 1) for k, v in sorted(self.seconds.items(), key=str)}
+        print(f"\n{self.name}: {self.counts}; seconds: {seconds}")
+        assert not self.failures, f"{len(self.failures)} of {self.counts['tried']} cases " \
+            f"failed:\n" + "\n".join(self.failures[:60])
+        assert self.counts["tried"] >= required
+        assert min(self.counts[0], self.counts[2], self.counts[3]) > 0, self.counts
+
+
 @pytest.fixture(scope="session")
 def short_dir(tmp_path_factory, project_fmus) -> Path:
     """A folder with ``short.toml`` (:data:`SHORT_SCENARIO`); the project's FMUs are built."""

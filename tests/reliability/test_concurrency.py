@@ -67,15 +67,20 @@ def test_two_runs_into_one_folder(long_scenario, tmp_path, round_):
     assert set(snapshot(out)) == {"results.csv", "summary.json"}  # no partial file left
 
 
-def test_two_sweeps_into_one_folder(long_scenario, tmp_path):
-    from quadcosim.campaigns.files import read_samples
-
-    write_toml(tmp_path / "base.toml", short_scenario(name="sampled", stop_time=2.0,
-                                                      metrics={"window": [0.0, 2.0]}))
-    campaign = write_toml(tmp_path / "campaign.toml", {
+def write_campaign(folder: Path) -> Path:
+    """A campaign of 8 samples of a 2 s run (some 3 s of samples on one worker)."""
+    write_toml(folder / "base.toml", short_scenario(name="sampled", stop_time=2.0,
+                                                    metrics={"window": [0.0, 2.0]}))
+    return write_toml(folder / "campaign.toml", {
         "name": "together", "scenario": "base.toml", "samples": 8, "seed": 5,
         "metrics": ["position.rmse_3d_m"],
         "parameters": {"plant.Izz": {"distribution": "uniform", "relative": 0.2}}})
+
+
+def test_two_sweeps_into_one_folder(long_scenario, tmp_path):
+    from quadcosim.campaigns.files import read_samples
+
+    campaign = write_campaign(tmp_path)
     out = tmp_path / "out"
     argv = ["sweep", campaign, "--out", out, "--workers", "1", "--no-plots", "--no-progress"]
     refused_and_winner(start_together([argv, argv], tmp_path))
@@ -87,12 +92,7 @@ def test_two_sweeps_into_one_folder(long_scenario, tmp_path):
 
 def test_a_run_and_a_sweep_into_one_folder(long_scenario, tmp_path):
     """The lock is the folder's, whatever the command."""
-    write_toml(tmp_path / "base.toml", short_scenario(name="sampled", stop_time=2.0,
-                                                      metrics={"window": [0.0, 2.0]}))
-    campaign = write_toml(tmp_path / "campaign.toml", {
-        "name": "mixed", "scenario": "base.toml", "samples": 8, "seed": 5,
-        "metrics": ["position.rmse_3d_m"],
-        "parameters": {"plant.Izz": {"distribution": "uniform", "relative": 0.2}}})
+    campaign = write_campaign(tmp_path)
     out = tmp_path / "out"
     run = ["run", long_scenario, "--out", out, "--no-plots", "--no-progress"]
     sweep = ["sweep", campaign, "--out", out, "--workers", "1", "--no-plots",

@@ -165,17 +165,26 @@ def run_phase(killed: Killed, folder: Path) -> str:
     return "before the first step"
 
 
-def judge_run(killed: Killed, folder: Path, earlier: dict[str, str]) -> list[str]:
-    """What is wrong after a killed ``quadcosim run`` into ``folder``."""
+def judge_process(killed: Killed) -> tuple[list[str], re.Match | None]:
+    """What is wrong with any killed command (orphans, exit code, its line); the
+    ``interrupted`` line when there is one."""
     found = [f"orphan process {o}" for o in killed.orphans]
     name = signal.Signals(killed.signal).name
-    completed = killed.code == 0 or "after the run had completed" in killed.stderr
     if killed.code not in (0, expected_code(killed.signal)):
         found.append(f"exit code {killed.code} after {name}")
+    match = None
     if killed.signal != signal.SIGKILL and killed.code != 0:
         match = INTERRUPTED.match(killed.lines[0]) if len(killed.lines) == 1 else None
         if match is None or match.group(2) != name:
             found.append(f"stderr is not one 'interrupted ({name})' line: {killed.stderr!r}")
+    return found, match
+
+
+def judge_run(killed: Killed, folder: Path, earlier: dict[str, str]) -> list[str]:
+    """What is wrong after a killed ``quadcosim run`` into ``folder``."""
+    found, match = judge_process(killed)
+    completed = killed.code == 0 or "after the run had completed" in killed.stderr
+    if killed.signal != signal.SIGKILL and killed.code != 0:
         partial = folder / "summary.partial.json"
         if partial.is_file():
             summary = json.loads(partial.read_text())
@@ -282,14 +291,7 @@ def table_rows(folder: Path) -> list[dict]:
 def judge_sweep(killed: Killed, folder: Path, before: dict[int, dict],
                 keys: dict[int, str]) -> list[str]:
     """What is wrong after a killed sweep; ``before``: the rows the table held."""
-    found = [f"orphan process {o}" for o in killed.orphans]
-    name = signal.Signals(killed.signal).name
-    if killed.code not in (0, expected_code(killed.signal)):
-        found.append(f"exit code {killed.code} after {name}")
-    if killed.signal != signal.SIGKILL and killed.code != 0:
-        match = INTERRUPTED.match(killed.lines[0]) if len(killed.lines) == 1 else None
-        if match is None or match.group(2) != name:
-            found.append(f"stderr is not one 'interrupted ({name})' line: {killed.stderr!r}")
+    found, _ = judge_process(killed)
     rows = table_rows(folder)  # parses (a torn last row is dropped)
     indices = [r["sample"] for r in rows]
     if len(indices) != len(set(indices)):

@@ -45,9 +45,10 @@ from quadcosim.orchestrator.tables import read_table
 from .conftest import (
     SHORT_SCENARIO,
     EarlierResult,
+    Outcome,
     Raw,
+    Tally,
     cli,
-    describe,
     literal,
     problems,
     snapshot,
@@ -482,9 +483,7 @@ def test_generated_scenarios(workdir, capfd):
     assert first.code == 0, first.stderr
     result = EarlierResult(earlier)
     assert set(result.reference) == {"results.csv", "summary.json"}
-    counts = {"tried": 0, 0: 0, 2: 0, 3: 0}
-    seconds: dict[str, float] = {}
-    failures: list[str] = []
+    tally = Tally("scenario cases")
     numbers = itertools.count()
 
     @generated(max_examples=SCENARIO_CASES)
@@ -502,36 +501,36 @@ def test_generated_scenarios(workdir, capfd):
             argv += ["--out", out]
         before = snapshot(earlier)
         outcome = cli(argv + case.options + ["--no-progress"], capfd)
-        counts["tried"] += 1
-        counts[outcome.code] = counts.get(outcome.code, 0) + 1
-        key = f"s{outcome.code}{'' if '--no-plots' in case.options else 'p'}"
-        seconds[key] = seconds.get(key, 0.0) + outcome.seconds
-        found = problems(outcome)
-        if out == earlier and outcome.code == 0:
-            found += completed_run_problems(earlier)
-            result.accept()
-        else:
-            found += result.check(before if outcome.code == 2 or out != earlier else None)
-        if out is not None and outcome.code == 3:
-            found += partial_run_problems(out)
+        found = run_problems(outcome, out, result, before)
         if slave.FATAL_IN_PROCESS:
             found.append("an FMU returned fmi2Fatal: the in-process cases cannot go on")
-        if found:
-            failures.append(describe(outcome, found, case))
+        tally.add(outcome, found, case,
+                  f"exit {outcome.code}{'' if '--no-plots' in case.options else ' plots'}")
         if slave.FATAL_IN_PROCESS:
-            raise AssertionError(failures[-1])
+            raise AssertionError(tally.failures[-1])
         if outcome.seconds > 5:
             print(f"slow case ({outcome.seconds:.1f} s): {case}")
         shutil.rmtree(workdir / f"fresh-{number}", ignore_errors=True)
 
     check()
-    print(f"\nscenario cases: {counts}; seconds: "
-          f"{ {k: round(v, 1) for k, v in sorted(seconds.items())} }")
-    assert not failures, f"{len(failures)} of {counts['tried']} cases failed:\n" + \
-        "\n".join(failures[:60])
-    assert counts["tried"] >= SCENARIO_CASES
-    assert min(counts[0], counts[2], counts[3]) > 0, counts  # every outcome is reached
+    tally.check(SCENARIO_CASES)
     assert [p.name for p in workdir.parent.iterdir()] == ["work"]  # nothing outside
+
+
+def run_problems(outcome: Outcome, out: Path | None, result: EarlierResult,
+                 before: dict[str, str]) -> list[str]:
+    """What is wrong after a ``quadcosim run`` case whose output folder was ``out`` (None:
+    the scenario's own); ``result``: the complete earlier run, ``before``: its folder's
+    snapshot just before the case."""
+    found = problems(outcome)
+    if out == result.folder and outcome.code == 0:
+        found += completed_run_problems(result.folder)
+        result.accept()
+    else:  # untouched; exactly so when the case did not reach its run or ran elsewhere
+        found += result.check(before if outcome.code == 2 or out != result.folder else None)
+    if out is not None and outcome.code == 3:
+        found += partial_run_problems(out)
+    return found
 
 
 def completed_run_problems(folder: Path) -> list[str]:
@@ -775,9 +774,7 @@ def test_generated_campaigns(workdir, capfd, shared_scheduler, impostors):
     result = EarlierResult(earlier)
     assert {"samples.csv", "campaign.json"} <= set(result.reference)
     header = (earlier / "samples.csv").read_bytes().split(b"\n", 1)[0] + b"\n"
-    counts = {"tried": 0, 0: 0, 2: 0, 3: 0}
-    seconds: dict[int, float] = {}
-    failures: list[str] = []
+    tally = Tally("campaign cases")
     numbers = itertools.count()
 
     @generated(max_examples=CAMPAIGN_CASES)
@@ -819,9 +816,6 @@ def test_generated_campaigns(workdir, capfd, shared_scheduler, impostors):
                 argv += ["--connect-timeout", "0.5"]
         before = snapshot(earlier)
         outcome = cli(argv + ["--no-progress"], capfd)
-        counts["tried"] += 1
-        counts[outcome.code] = counts.get(outcome.code, 0) + 1
-        seconds[outcome.code] = seconds.get(outcome.code, 0.0) + outcome.seconds
         found = problems(outcome)
         if outcome.code == 0 and out is not None:
             columns, rows = read_samples(out / "samples.csv")
@@ -832,19 +826,13 @@ def test_generated_campaigns(workdir, capfd, shared_scheduler, impostors):
                 result.accept()
         else:
             found += result.check(before if outcome.code == 2 or out != earlier else None)
-        if found:
-            failures.append(describe(outcome, found, case))
+        tally.add(outcome, found, case)
         if outcome.seconds > 10:
             print(f"slow campaign case ({outcome.seconds:.1f} s): {case}")
         shutil.rmtree(workdir / f"fresh-{number}", ignore_errors=True)
 
     check()
-    print(f"\ncampaign cases: {counts}; seconds: "
-          f"{ {k: round(v, 1) for k, v in sorted(seconds.items())} }")
-    assert not failures, f"{len(failures)} of {counts['tried']} cases failed:\n" + \
-        "\n".join(failures[:60])
-    assert counts["tried"] >= CAMPAIGN_CASES
-    assert min(counts[0], counts[2], counts[3]) > 0, counts
+    tally.check(CAMPAIGN_CASES)
 
 
 # --------------------------------------------------------------------------- SSP cases
@@ -1078,9 +1066,7 @@ def test_generated_ssp_archives(workdir, capfd, ssp_base):
     result = EarlierResult(earlier)
     huge_ssd = zipfile.ZipFile(ssp_base).read(SSD).replace(
         b"<ssd:System ", b"<!--" + b" " * (17 * 2**20) + b"--><ssd:System ", 1)
-    counts = {"tried": 0, 0: 0, 2: 0, 3: 0}
-    seconds: dict[int, float] = {}
-    failures: list[str] = []
+    tally = Tally("SSP cases")
     numbers = itertools.count()
     temp = Path(tempfile.gettempdir())
 
@@ -1116,21 +1102,10 @@ def test_generated_ssp_archives(workdir, capfd, ssp_base):
         before = snapshot(earlier)
         extracted = set(temp.glob("quadcosim-ssp-*"))
         outcome = cli(argv, capfd)
-        counts["tried"] += 1
-        counts[outcome.code] = counts.get(outcome.code, 0) + 1
-        seconds[outcome.code] = seconds.get(outcome.code, 0.0) + outcome.seconds
-        found = problems(outcome)
-        if out == earlier and outcome.code == 0:
-            found += completed_run_problems(earlier)
-            result.accept()
-        else:
-            found += result.check(before if outcome.code == 2 or out != earlier else None)
-        if out is not None and outcome.code == 3:
-            found += partial_run_problems(out)
+        found = run_problems(outcome, out, result, before)
         if outside.exists() or any(p.name != "work" for p in workdir.parent.iterdir()):
             found.append("the archive wrote outside the working folder")
-        if found:
-            failures.append(describe(outcome, found, case))
+        tally.add(outcome, found, case)
         for folder in set(temp.glob("quadcosim-ssp-*")) - extracted:
             shutil.rmtree(folder, ignore_errors=True)  # (else removed at exit only)
         for path in (buffer_path, workdir / f"again-{number}.ssp"):
@@ -1138,9 +1113,4 @@ def test_generated_ssp_archives(workdir, capfd, ssp_base):
         shutil.rmtree(workdir / f"fresh-{number}", ignore_errors=True)
 
     check()
-    print(f"\nSSP cases: {counts}; seconds: "
-          f"{ {k: round(v, 1) for k, v in sorted(seconds.items())} }")
-    assert not failures, f"{len(failures)} of {counts['tried']} cases failed:\n" + \
-        "\n".join(failures[:60])
-    assert counts["tried"] >= SSP_CASES
-    assert min(counts[0], counts[2], counts[3]) > 0, counts
+    tally.check(SSP_CASES)
