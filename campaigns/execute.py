@@ -14,6 +14,7 @@ rewritten in sample order through an atomic rename.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import time
@@ -173,8 +174,11 @@ class CampaignResult:
     files: list[str] = field(default_factory=list)
 
 
+@contextlib.contextmanager
 def local_cluster(n_workers: int | None = None, allowed_failures: int = 0):
     """An embedded ``LocalCluster`` of worker processes, one thread each, on this machine only.
+
+    A context manager: the cluster is closed when the block ends.
 
     Parameters
     ----------
@@ -190,17 +194,56 @@ def local_cluster(n_workers: int | None = None, allowed_failures: int = 0):
     distributed always opens an HTTP server beside the scheduler and each worker (it cannot
     be turned off); here they listen on loopback, on ports the system chooses, and serve no
     route (no dashboard, no metrics), so nothing about the campaign is visible through them.
+
+    The worker processes ignore SIGINT and SIGTERM: this process stops them (and they exit
+    when it dies, through distributed's parent-alive pipe). A Ctrl-C reaches every process
+    of the terminal's group, and a worker that took it would print a traceback and be
+    restarted while the campaign shuts down. Workers are forked by multiprocessing's fork
+    server, started here with both signals ignored (an ignored signal stays ignored through
+    fork and exec; a handler does not), so every worker, also one restarted later, ignores
+    them from its first instruction. Workers log errors only (a cancelled sample's warnings
+    are the campaign's business, reported in its table).
     """
+    import logging
+
     import dask
     from distributed import LocalCluster
 
     with dask.config.set({"distributed.scheduler.http.routes": [],
-                          "distributed.worker.http.routes": []}):
-        return LocalCluster(n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1,
-                            processes=True, host="127.0.0.1",
-                            dashboard_address="127.0.0.1:0",
-                            worker_dashboard_address="127.0.0.1:0",
-                            scheduler_kwargs={"allowed_failures": allowed_failures})
+                          "distributed.worker.http.routes": [],
+                          "distributed.worker.multiprocessing-method": "forkserver"}):
+        _start_fork_server_ignoring_signals()
+        # dashboard=False: no dashboard even where bokeh is installed (the scheduler would
+        # serve it, or its "install bokeh" page); a worker without a dashboard address has
+        # none and binds its HTTP server to its own host, loopback
+        with LocalCluster(n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1,
+                          processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                          silence_logs=logging.ERROR,
+                          scheduler_kwargs={"allowed_failures": allowed_failures,
+                                            "dashboard": False}) as cluster:
+            yield cluster
+
+
+def _start_fork_server_ignoring_signals() -> None:
+    """Start multiprocessing's fork server with SIGINT and SIGTERM ignored (it and the
+    processes it forks keep that). A signal sent during the few milliseconds of the start is
+    lost; none is once the server runs."""
+    import multiprocessing.forkserver
+    import signal
+    import threading
+
+    from distributed.utils import get_mp_context
+
+    get_mp_context()  # distributed's preload of the fork server
+    if threading.current_thread() is not threading.main_thread():
+        multiprocessing.forkserver.ensure_running()
+        return
+    previous = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        multiprocessing.forkserver.ensure_running()
+    finally:
+        for number, handler in previous.items():
+            signal.signal(number, handler)
 
 
 def scheduler_security(address: str, tls: dict | None = None):
@@ -261,10 +304,19 @@ def scheduler_security(address: str, tls: dict | None = None):
     for name, path in files.items():
         if not Path(path).is_file():
             raise UserError(f"--tls-{name.replace('_', '-')} {path}: no such file")
-    if not files:
-        return Security(require_encryption=True)  # from distributed.comm.tls.* config
-    return Security(tls_ca_file=files.get("ca_file"), tls_client_cert=files.get("cert"),
-                    tls_client_key=files.get("key"), require_encryption=True)
+    try:
+        security = Security(tls_ca_file=files.get("ca_file"), tls_client_cert=files.get("cert"),
+                            tls_client_key=files.get("key"), require_encryption=True) \
+            if files else Security(require_encryption=True)  # distributed.comm.tls.* config
+        context = security.get_connection_args("client").get("ssl_context")
+    except (OSError, ValueError) as exc:  # ssl.SSLError is an OSError
+        raise UserError(f"--scheduler {address}: the TLS files cannot be used "
+                        f"({' '.join(str(exc).split())})") from None
+    if context is None:
+        raise UserError(f"--scheduler {address}: dask's TLS is mutual: give --tls-ca-file and "
+                        f"--tls-cert (and --tls-key unless the certificate file holds the key), "
+                        f"or dask's distributed.comm.tls settings")
+    return security
 
 
 class CampaignSecurityWarning(UserWarning):
@@ -320,7 +372,8 @@ def run_campaign(plan: Plan, out_dir: str | Path, *, scheduler: str | None = Non
     resume : bool
         Keep the rows of an existing table and run only the missing samples.
     force : bool
-        Start over, discarding an existing table.
+        Start over, discarding an existing table (and its trajectories and summary) once
+        the new run has a worker: a run that cannot start leaves them as they were.
     retry_failed : bool
         With ``resume``, run the failed samples again too.
     progress : bool
@@ -354,15 +407,13 @@ def _run_campaign_in(plan, out_dir, scheduler, security, connect_timeout, n_work
     if table_path.is_file() and not (resume or force):
         raise UserError(f"{table_path}: a campaign table exists; use --resume to finish it or "
                         f"--force to start over")
-    if force and not resume:
-        table_path.unlink(missing_ok=True)
-        traj_path.unlink(missing_ok=True)
-        for stale in ("campaign.json",):
-            (out_dir / stale).unlink(missing_ok=True)
+    # --force: the earlier files are removed once the new run has workers (_run_samples)
+    discard = [table_path, traj_path, out_dir / "campaign.json"] if force and not resume \
+        else []
 
     columns = plan.columns
     done: dict[int, dict] = {}
-    if table_path.is_file():
+    if table_path.is_file() and not discard:
         existing_columns, rows = read_samples(table_path)
         if existing_columns and existing_columns != columns:
             raise UserError(f"{table_path}: its columns differ from this campaign's (other "
@@ -385,6 +436,22 @@ def _run_campaign_in(plan, out_dir, scheduler, security, connect_timeout, n_work
                                                          key=lambda r: r["sample"])]))
     todo = [s for s in plan.samples if s.index not in done]
 
+    try:
+        return _run_and_report(plan, out_dir, table_path, traj_path, columns, todo, done,
+                               scheduler, security, connect_timeout, n_workers,
+                               allowed_failures, progress, plots, report, on_result, discard)
+    except OSError as exc:  # what was written stays, and --resume goes on from it
+        if exc.errno is not None:  # a file: a full disk, a quota
+            what = f"cannot write the campaign's files ({exc.strerror or exc})"
+        else:  # distributed's CommClosedError and the like
+            what = f"lost the scheduler ({' '.join(f'{type(exc).__name__}: {exc}'.split())})"
+        raise SimulationError(f"{out_dir}: {what}; the finished samples are in {table_path}, "
+                              f"quadcosim sweep --resume goes on") from None
+
+
+def _run_and_report(plan, out_dir, table_path, traj_path, columns, todo, done, scheduler,
+                    security, connect_timeout, n_workers, allowed_failures, progress, plots,
+                    report, on_result, discard) -> CampaignResult:
     result = CampaignResult(out_dir, [])
     if todo:
         _run_samples(plan, todo, table_path, traj_path, columns, result, scheduler=scheduler,
@@ -392,7 +459,7 @@ def _run_campaign_in(plan, out_dir, scheduler, security, connect_timeout, n_work
                      n_workers=n_workers, allowed_failures=allowed_failures,
                      progress=progress, already=len(done),
                      already_failed=sum(r["status"] != "ok" for r in done.values()),
-                     on_result=on_result)
+                     on_result=on_result, discard=discard)
 
     _, rows = read_samples(table_path) if table_path.is_file() else ([], [])
     latest = {}
@@ -417,35 +484,51 @@ def _run_campaign_in(plan, out_dir, scheduler, security, connect_timeout, n_work
 def _run_samples(plan: Plan, todo: list[Sample], table_path: Path, traj_path: Path,
                  columns: list[str], result: CampaignResult, *, scheduler, security,
                  connect_timeout, n_workers, allowed_failures, progress, already,
-                 already_failed, on_result) -> None:
+                 already_failed, on_result, discard=()) -> None:
     from distributed import Client, as_completed
     from tqdm import tqdm
 
     campaign = plan.campaign
-    cluster = None
-    if scheduler is None:
-        cluster = local_cluster(n_workers, 0 if allowed_failures is None else allowed_failures)
-        client = Client(cluster)
-    else:
+    futures: list = []
+    # Everything started here is stopped on the way out, however the loop ends (a failure,
+    # Ctrl-C): callbacks run last-registered first.
+    with contextlib.ExitStack() as stack:
+        cluster = None
+        if scheduler is None:
+            cluster = stack.enter_context(local_cluster(
+                n_workers, 0 if allowed_failures is None else allowed_failures))
+            client = Client(cluster)
+        else:
+            try:
+                _handshake(scheduler, connect_timeout, security)
+                client = Client(scheduler, timeout=connect_timeout, security=security)
+            except Exception as exc:
+                reason = " ".join(f"{type(exc).__name__}: {exc}".split()).rstrip(":")
+                what = f"cannot connect within {connect_timeout:g} s" if isinstance(
+                    exc, (OSError, TimeoutError)) else \
+                    "what answers there does not speak dask's protocol"  # a MemoryError …
+                raise SimulationError(f"--scheduler {scheduler}: {what} ({reason})") from None
+        stack.callback(client.close)
+        stack.callback(_cancel_unfinished, futures)
+        if scheduler is None or allowed_failures is not None:
+            client.run_on_scheduler(_attribute_crashes,
+                                    allowed_failures=0 if allowed_failures is None
+                                    else allowed_failures)
+        wait = max(connect_timeout, 30.0) if cluster is not None else connect_timeout
         try:
-            client = Client(scheduler, timeout=connect_timeout, security=security)
-        except (OSError, TimeoutError) as exc:
-            raise SimulationError(f"--scheduler {scheduler}: cannot connect within "
-                                  f"{connect_timeout:g} s ({' '.join(str(exc).split())})"
-                                  ) from None
-    if scheduler is None or allowed_failures is not None:
-        client.run_on_scheduler(_attribute_crashes,
-                                allowed_failures=0 if allowed_failures is None
-                                else allowed_failures)
-    appender = TableAppender(table_path, columns)
-    bar = tqdm(total=len(plan.samples), initial=already, desc=campaign.name, unit="sample",
-               disable=not progress, dynamic_ncols=True)
-    failed = already_failed
-    bar.set_postfix(failed=failed)
-    futures = []
-    try:
-        client.wait_for_workers(1, timeout=max(connect_timeout, 30.0) if cluster is not None
-                                else connect_timeout)
+            client.wait_for_workers(1, timeout=wait)
+        except TimeoutError:
+            raise SimulationError(f"--scheduler {scheduler or 'embedded cluster'}: no worker "
+                                  f"within {wait:g} s") from None
+        for path in discard:  # --force: the old files go only once the new run can start
+            path.unlink(missing_ok=True)
+        appender = TableAppender(table_path, columns)
+        stack.callback(appender.close)
+        bar = tqdm(total=len(plan.samples), initial=already, desc=campaign.name,
+                   unit="sample", disable=not progress, dynamic_ncols=True)
+        stack.callback(bar.close)
+        failed = already_failed
+        bar.set_postfix(failed=failed)
         result.workers = len(client.scheduler_info(n_workers=-1)["workers"])
         client.register_plugin(FMUCachePlugin(plan.bundle), name=PLUGIN_NAME)
         by_key = {}
@@ -509,12 +592,30 @@ def _run_samples(plan: Plan, todo: list[Sample], table_path: Path, traj_path: Pa
             if on_result is not None:
                 on_result(row)
         result.wall_time_s = time.perf_counter() - start
-    finally:
-        bar.close()
-        appender.close()
-        for future in futures:
-            if not future.done():
-                future.cancel()
-        client.close()
-        if cluster is not None:
-            cluster.close()
+
+
+def _handshake(address: str, timeout: float, security) -> None:
+    """Connect to ``address`` and complete dask's handshake within ``timeout`` s, or raise.
+
+    distributed bounds only the TCP connection by its timeout, not the handshake that
+    follows: a server that accepts and never answers (any non-dask service) would keep
+    ``Client`` waiting for ever.
+    """
+    import asyncio
+
+    from distributed.comm import connect
+
+    arguments = security.get_connection_args("client") if security is not None else {}
+
+    async def shake() -> None:
+        comm = await asyncio.wait_for(connect(address, timeout=timeout, **arguments),
+                                      timeout)
+        await comm.close()
+
+    asyncio.run(shake())
+
+
+def _cancel_unfinished(futures: list) -> None:
+    for future in futures:
+        if not future.done():
+            future.cancel()

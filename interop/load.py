@@ -29,7 +29,7 @@ from urllib.parse import unquote, urlparse
 
 from quadcosim.errors import UserError
 from quadcosim.orchestrator.fmu import PathResolver, read_fmu
-from quadcosim.orchestrator.parse import ScenarioDocument
+from quadcosim.orchestrator.parse import MAX_NESTING, ScenarioDocument, nesting_error
 from quadcosim.orchestrator.resolve import resolve_scenario
 
 from .common import (
@@ -102,6 +102,9 @@ class _Archive:
                     sink(chunk)
         except (zipfile.BadZipFile, zlib.error, EOFError, OSError) as exc:
             raise UserError(f"{self.at(member)}: the archive is corrupt "
+                            f"({' '.join(str(exc).split())})") from None
+        except (NotImplementedError, RuntimeError) as exc:  # a compression, an encryption
+            raise UserError(f"{self.at(member)}: cannot read this member "
                             f"({' '.join(str(exc).split())})") from None
 
     def read(self, member: str, where: str) -> bytes:
@@ -319,11 +322,18 @@ def _scenario_table(archive, content, data: dict, places: dict) -> None:
     metrics = content.find(q("qc", "Metrics"))
     if metrics is not None and (metrics.text or "").strip():
         places[("metrics",)] = archive.at(SSD_NAME, metrics.sourceline)
+        at = _element_where(archive, metrics, "Metrics")
         try:
-            data["metrics"] = json.loads(metrics.text)
+            value = json.loads(metrics.text)
         except json.JSONDecodeError as exc:
-            raise UserError(f"{_element_where(archive, metrics, 'Metrics')}: not JSON "
-                            f"({exc})") from None
+            raise UserError(f"{at}: not JSON ({exc})") from None
+        except RecursionError:  # the decoder recurses once per level of nesting
+            raise UserError(f"{at}: tables and arrays nested more than {MAX_NESTING} "
+                            f"levels deep") from None
+        problem = nesting_error(value)
+        if problem:
+            raise UserError(f"{at}: {problem}")
+        data["metrics"] = value
 
 
 def parse_ssp(path: str | Path, extract_to: str | Path | None = None) -> ScenarioDocument:
