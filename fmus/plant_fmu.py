@@ -53,7 +53,8 @@ PARAMETERS = (
     *(Variable(n + "0", "parameter", "fixed", f"Initial value of {n}",
                getattr(_DEFAULT_STATE, n), u) for n, u, _ in STATE),
     Variable("internal_step", "parameter", "fixed",
-             "Largest RK4 step; a communication step h uses ceil(h/internal_step) equal steps",
+             "Largest RK4 step (>= 1e-6 s); a communication step h uses ceil(h/internal_step) "
+             "equal steps",
              1e-3, "s"),
     Variable("rotor_mode", "parameter", "fixed",
              "Apply U1 and the moments through four limited rotors ('+' mixer)", False,

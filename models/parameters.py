@@ -91,6 +91,11 @@ class RotorLimits:
         return self
 
 
+#: Longest E-SSPC horizon (samples). The x-y prediction matrix is 4 N2 × 2 Nu and is formed
+#: and solved at every sample, a cost that grows as N2 Nu²: ≈ 0.3 GFLOP a sample at 200.
+MAX_HORIZON = 200
+
+
 @dataclass(frozen=True)
 class ESSPCParameters:
     """Tuning of the error-model state-space predictive controller (paper §3 and §5).
@@ -102,7 +107,8 @@ class ESSPCParameters:
         default 0.2 s is justified in ``docs/paper-notes.md`` (with N2 = Nu = 3 the
         controller needs T of this order to act on the error at all).
     N2_z, Nu_z : int
-        Prediction and control horizons of the height controller (samples).
+        Prediction and control horizons of the height controller (samples, at most
+        :data:`MAX_HORIZON`).
     Qz : tuple of 2 floats
         Diagonal of the height-error weight (z error, w0 error).
     Rz : float
@@ -161,13 +167,14 @@ class ESSPCParameters:
 
     def validate(self) -> ESSPCParameters:
         """``self`` if every field is in its range, otherwise a ParameterError naming the
-        first bad parameter: T > 0, integer horizons ≥ 1 with Nu ≤ N2, weights finite and
-        ≥ 0 with Rz and Rxy > 0, m and g > 0, 0 < max_tilt < π/2, 0 ≤ U1_min < U1_max,
-        feedforward_lead ≥ 0 and observer_time_constant > 0."""
+        first bad parameter: T > 0, integer horizons in [1, MAX_HORIZON] with Nu ≤ N2,
+        weights finite and ≥ 0 with Rz and Rxy > 0, m and g > 0, 0 < max_tilt < π/2,
+        0 ≤ U1_min < U1_max, feedforward_lead ≥ 0 and observer_time_constant > 0."""
         _positive("sample_time", self.sample_time)
         for name in ("N2_z", "Nu_z", "N2_xy", "Nu_xy"):
             value = getattr(self, name)
-            _require(isinstance(value, int) and value >= 1, name, "an integer >= 1", value)
+            _require(isinstance(value, int) and 1 <= value <= MAX_HORIZON, name,
+                     f"an integer in [1, {MAX_HORIZON}]", value)
         _require(self.Nu_z <= self.N2_z, "Nu_z", f"<= N2_z = {self.N2_z}", self.Nu_z)
         _require(self.Nu_xy <= self.N2_xy, "Nu_xy", f"<= N2_xy = {self.N2_xy}", self.Nu_xy)
         for name, size in (("Qz", 2), ("Qxy", 4), ("Rxy", 2)):
@@ -355,7 +362,7 @@ class InitialState:
 STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "dphi", "dtheta", "dpsi")
 
 __all__ = [
-    "DISTURBANCE_CHANNELS", "ROTOR_EFFICIENCY_CHANNELS", "STATE_NAMES", "DisturbanceStep",
-    "ESSPCParameters", "HinfParameters", "InitialState", "ParameterError", "QuadrotorParameters",
-    "RotorLimits", "enhanced_esspc_parameters", "paper_disturbances",
+    "DISTURBANCE_CHANNELS", "MAX_HORIZON", "ROTOR_EFFICIENCY_CHANNELS", "STATE_NAMES",
+    "DisturbanceStep", "ESSPCParameters", "HinfParameters", "InitialState", "ParameterError",
+    "QuadrotorParameters", "RotorLimits", "enhanced_esspc_parameters", "paper_disturbances",
 ]

@@ -32,6 +32,10 @@ from .rigid_body import coriolis_matrix, inertia_matrix, solve_symmetric3
 
 State = tuple[float, ...]
 
+#: Smallest RK4 step (s) the plant accepts: 1000 sub-steps per millisecond of simulated time
+#: (a run of the paper then takes minutes, not years).
+MIN_INTERNAL_STEP = 1e-6
+
 
 @dataclass(frozen=True)
 class RotorAllocation:
@@ -141,8 +145,9 @@ class QuadrotorPlant:
     initial_state : InitialState
         State at t = 0.
     internal_step : float
-        Largest RK4 step (s). A call ``step(h)`` takes ceil(h / internal_step) equal RK4
-        sub-steps, so results do not depend on how h relates to the internal step.
+        Largest RK4 step (s), at least :data:`MIN_INTERNAL_STEP`. A call ``step(h)`` takes
+        ceil(h / internal_step) equal RK4 sub-steps, so results do not depend on how h
+        relates to the internal step.
     rotor_limits : RotorLimits or None
         Enables the rotor-level mode when given (off by default, as in the paper).
     rotor_efficiency : tuple of 4 floats
@@ -154,9 +159,10 @@ class QuadrotorPlant:
                  rotor_limits: RotorLimits | None = None,
                  rotor_efficiency: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)):
         self.params = params.validate()
-        if not (math.isfinite(internal_step) and internal_step > 0.0):
+        if not (math.isfinite(internal_step) and internal_step >= MIN_INTERNAL_STEP):
             raise ParameterError(
-                f"parameter 'internal_step' must be a finite number > 0, got {internal_step!r}")
+                f"parameter 'internal_step' must be a finite number >= {MIN_INTERNAL_STEP:g} s,"
+                f" got {internal_step!r}")
         self.internal_step = internal_step
         self.mixer = (RotorMixer(params.l, rotor_limits, rotor_efficiency)
                       if rotor_limits is not None else None)

@@ -19,6 +19,7 @@ import ctypes
 import hashlib
 import shutil
 import tempfile
+import threading
 from collections.abc import Callable
 from pathlib import Path
 from typing import Protocol
@@ -135,6 +136,47 @@ def extracted_fmu(fmu_path: Path) -> Path:
     return _EXTRACTED[digest]
 
 
+#: pythonfmu's exported clean-up function (the binary of an FMU built with plain pythonfmu).
+PYTHONFMU_RELEASE = "finalizePythonInterpreter"
+_INSTANTIATION = threading.Lock()
+
+
+def release_pythonfmu_helper(library: ctypes.CDLL) -> bool:
+    """Release the interpreter helper a plain pythonfmu FMU keeps, if ``library`` is one.
+
+    Parameters
+    ----------
+    library : ctypes.CDLL
+        The FMU's loaded binary, right after an fmi2Instantiate.
+
+    Returns
+    -------
+    bool
+        Whether the library is a pythonfmu binary (and the helper was released).
+
+    Notes
+    -----
+    pythonfmu 0.7 keeps a static ``shared_ptr<PyState>`` and releases it twice at process
+    exit: its C++ static destructor runs, then its destructor function
+    ``finalizePythonInterpreter`` assigns to the destroyed object, a use-after-free on the
+    freed control block (valgrind: "Invalid read ... inside a block of size 128 free'd").
+    Whether that corrupts the heap depends on what the block is by then, so a process that
+    loaded such an FMU aborts at exit now and then ("corrupted double-linked list", exit code
+    134, after every result was written). Calling the function once the instance exists
+    empties the static early — the instance holds its own reference, and in a Python host the
+    helper owns no interpreter (pythonfmu's ``PyState`` only finalises one it started) — so
+    nothing is left to release at exit. The project's FMUs do the same inside their status
+    shim; this covers FMUs built with pythonfmu alone.
+    """
+    try:
+        release = getattr(library, PYTHONFMU_RELEASE)
+    except AttributeError:
+        return False
+    release.argtypes, release.restype = [], None
+    release()
+    return True
+
+
 def _uint_array(values) -> ctypes.Array:
     values = [int(v) for v in values]
     return (ctypes.c_uint * len(values))(*values)
@@ -184,7 +226,9 @@ class Slave:
             self.fmu = FMU2Slave(guid=fmu.guid, unzipDirectory=str(self.unzip_dir),
                                  modelIdentifier=fmu.model_identifier,
                                  instanceName=instance.name)
-            self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+            with _INSTANTIATION:  # pythonfmu does not guard its static against a release
+                self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+                self.pythonfmu_helper_released = release_pythonfmu_helper(self.fmu.dll)
         except Exception as exc:
             raise SimulationError(f"{fmu.path}: instance {instance.name!r}: cannot load or "
                                   f"instantiate the FMU: {one_line(exc)} "
@@ -351,5 +395,5 @@ class Slave:
             self.component = None
 
 
-__all__ = ["Exchange", "STATUS_NAMES", "Slave", "SlaveProtocol",
-           "extracted_fmu", "one_line"]
+__all__ = ["Exchange", "PYTHONFMU_RELEASE", "STATUS_NAMES", "Slave", "SlaveProtocol",
+           "extracted_fmu", "one_line", "release_pythonfmu_helper"]

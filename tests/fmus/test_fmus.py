@@ -279,7 +279,10 @@ def test_many_instances_in_one_process(Instance, fmus):
     ("QuadrotorPlant", "m", -1.0, "parameter 'm' must be a finite number > 0"),
     ("QuadrotorPlant", "Izz", 0.0, "parameter 'Izz'"),
     ("QuadrotorPlant", "internal_step", 0.0, "parameter 'internal_step'"),
-    ("ESSPCController", "N2_z", 0, "parameter 'N2_z' must be an integer >= 1"),
+    ("QuadrotorPlant", "internal_step", 1e-9, "parameter 'internal_step' must be a finite "
+                                              "number >= 1e-06 s"),
+    ("ESSPCController", "N2_z", 0, "parameter 'N2_z' must be an integer in [1, 200]"),
+    ("ESSPCController", "N2_xy", 5000, "parameter 'N2_xy' must be an integer in [1, 200]"),
     ("ESSPCController", "sample_time", -0.1, "parameter 'sample_time'"),
     ("ESSPCController", "trajectory", "spiral", "parameter 'trajectory' must be one of"),
     ("ESSPCController", "trajectory", "waypoints", "parameter 'waypoints_file' must name"),

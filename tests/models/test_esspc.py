@@ -16,7 +16,7 @@ from quadcosim.models.esspc import (
     tilt_from_virtual_inputs,
     xy_error_model,
 )
-from quadcosim.models.parameters import ESSPCParameters, ParameterError
+from quadcosim.models.parameters import MAX_HORIZON, ESSPCParameters, ParameterError
 from quadcosim.models.trajectories import FigureEight, Helix, Hover
 
 RNG = np.random.default_rng(27)
@@ -114,10 +114,18 @@ def test_hover_error_moves_the_vehicle_towards_the_reference():
 
 
 @pytest.mark.parametrize("field,value", [("N2_z", 0), ("Nu_xy", 4), ("sample_time", 0.0),
-                                         ("Rz", 0.0), ("m", -1.0)])
+                                         ("Rz", 0.0), ("m", -1.0), ("N2_xy", 201),
+                                         ("N2_z", 10**9)])
 def test_bad_parameters(field, value):
     with pytest.raises(ParameterError, match=field):
         ESSPCController(ESSPCParameters(**{field: value}), Hover())
+
+
+def test_longest_horizon_is_accepted():
+    params = ESSPCParameters(N2_z=MAX_HORIZON, Nu_z=MAX_HORIZON, N2_xy=MAX_HORIZON,
+                             Nu_xy=MAX_HORIZON)
+    out = ESSPCController(params, Hover(0.0, 0.0, 1.0)).compute(0.0, (0.0,) * 12)
+    assert math.isfinite(out.U1) and out.U1 > 0.74 * 9.81  # climbs to the hover height
 
 
 def test_constrained_moves_equal_a_bounded_brute_force_minimiser():

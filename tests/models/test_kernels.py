@@ -161,7 +161,8 @@ def test_an_unusual_step_raises_as_the_python_plant_does():
         with pytest.raises(ValueError, match="cannot convert float NaN to integer"):
             plant.step(math.nan, 7.0, (0.0, 0.0, 0.0))
         assert plant.state == InitialState().as_tuple()
-    tiny = (QuadrotorParameters(), InitialState(), 1e-320)
-    for plant in (QuadrotorPlant(*tiny), kernels.CompiledPlant(*tiny)):
+    huge = 1e306  # h / internal_step overflows to inf: no number of sub-steps
+    for plant in (QuadrotorPlant(), kernels.CompiledPlant()):
         with pytest.raises(OverflowError):
-            plant.step(1e-3, 7.0, (0.0, 0.0, 0.0))
+            plant.step(huge, 7.0, (0.0, 0.0, 0.0))
+        assert plant.state == InitialState().as_tuple()

@@ -11,7 +11,7 @@ from quadcosim.models.parameters import (
     QuadrotorParameters,
     RotorLimits,
 )
-from quadcosim.models.plant import QuadrotorPlant, RotorMixer
+from quadcosim.models.plant import MIN_INTERNAL_STEP, QuadrotorPlant, RotorMixer
 
 
 def spinning_state():
@@ -116,6 +116,14 @@ def test_bad_parameters_are_named(field, value):
         QuadrotorPlant(QuadrotorParameters(**{field: value}))
 
 
-def test_bad_internal_step():
-    with pytest.raises(ParameterError, match="internal_step"):
-        QuadrotorPlant(internal_step=0.0)
+@pytest.mark.parametrize("step", [0.0, -1e-3, math.nan, math.inf, 0.999e-6, 1e-300])
+def test_bad_internal_step(step):
+    # below a microsecond a run would take years of sub-steps: refused, with the bound named
+    with pytest.raises(ParameterError, match=r"'internal_step' must be a finite number >= 1e-06"):
+        QuadrotorPlant(internal_step=step)
+
+
+def test_smallest_internal_step_is_accepted():
+    plant = QuadrotorPlant(internal_step=MIN_INTERNAL_STEP)
+    plant.step(1e-5, 0.74 * 9.81, (0.0, 0.0, 0.0))  # 10 sub-steps
+    assert math.isfinite(plant.state[2])

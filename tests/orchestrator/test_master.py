@@ -106,6 +106,37 @@ def test_the_same_loop_through_real_fmus(write_scenario):
         np.testing.assert_array_equal(result["int.x"], x)
 
 
+def test_plain_pythonfmu_fmus_have_their_exit_time_helper_released(write_scenario,
+                                                                    project_fmus):
+    """A plain pythonfmu 0.7 FMU would free its interpreter helper twice at process exit (a
+    use-after-free valgrind shows in ``finalizePythonInterpreter``; it aborted about one test
+    session in three): the master releases the helper once the instance exists. The
+    project's FMUs do it in their shim, whose binary exports no such function."""
+    from quadcosim.orchestrator.slave import Slave
+
+    scenario = load_scenario(write_scenario(loop_text()))
+    for name in ("int", "gain"):
+        slave = Slave(scenario.instances[name])
+        try:
+            assert slave.pythonfmu_helper_released, name
+            # the instance works on after the release, and another instance can be made
+            slave.setup(0.0, 1.0)
+            slave.exit_initialization()
+            Slave(scenario.instances[name]).free()
+        finally:
+            slave.free()
+    own = load_scenario(write_scenario(f"""
+        stop_time = 0.01
+        [instances.plant]
+        fmu = "{project_fmus['QuadrotorPlant']}"
+        """, name="own.toml"))
+    slave = Slave(own.instances["plant"])
+    try:
+        assert not slave.pythonfmu_helper_released
+    finally:
+        slave.free()
+
+
 def test_given_order_is_used_and_its_timing_violation_reported(tmp_path):
     result, _ = mock_run(tmp_path, loop_text(extra='order = ["int", "gain"]'))
     assert result.summary["order"] == ["int", "gain"]

@@ -1055,11 +1055,14 @@ def ssp_base(workdir, capfd) -> Path:
     return archive
 
 
-def test_generated_ssp_archives(workdir, capfd, ssp_base):
+def test_generated_ssp_archives(workdir, capfd, ssp_base, tmp_path_factory, monkeypatch):
     """≥ 300 mutated SSP archives (XML and zip members): exit 0/2/3, ≤ 3 lines, earlier
     results intact, no output outside the working folder."""
     import tempfile
 
+    # The archives extract into a temporary folder of this test's own: the cleanup below
+    # then cannot touch the extraction folder of another process's run.
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path_factory.mktemp("ssp-temp")))
     earlier = workdir / "earlier"
     first = cli(["run", ssp_base, "--out", earlier, "--no-plots", "--no-progress"], capfd)
     assert first.code == 0, first.stderr
