@@ -352,34 +352,35 @@ def _run_in(scenario, out_dir, observers, manipulators, progress, collect, slave
     standard += [NonFiniteGuard()]
     slaves: dict[str, SlaveProtocol] = {}
     execution = None
-    try:
-        with signals.deferred():  # a signal while the FMUs load stops at the next check
+    # From the loading of the FMUs to the last file, SIGINT/SIGTERM wait for the next check:
+    # before the first file that is the check below; once the table exists, a step boundary
+    # or the end, so the files of the run are always written whole (the table renamed, the
+    # summary or the partial summary beside it).
+    with signals.deferred():
+        try:
             for name in scenario.instances:
                 slaves[name] = slave_factory(scenario.instances[name])
             execution = Execution(scenario, slaves, manipulators, standard + observers)
             execution.algorithm.initialize()
-        signals.check(scenario.start_time)
-        # Nothing is written before the FMUs are up: bad input leaves the folder untouched.
-        if out_dir is not None:
-            folder.enter_context(locked_output_folder(out_dir))
-        execution.start()
-    except BaseException as exc:
-        if execution is not None:
-            for observer in execution.observers:
-                with contextlib.suppress(Exception):
-                    observer.finished(execution, False)
-        _free(slaves)
-        if isinstance(exc, SimulationError):
-            # an FMU that rejects its parameters or start values: the input was bad
-            raise UserError(str(exc)) from None
-        if isinstance(exc, OSError) and out_dir is not None:  # the table cannot be created
-            raise UserError(f"--out {out_dir}: cannot write the results there "
-                            f"({exc.strerror or exc})") from None
-        raise
-    setup_time = _time.perf_counter() - wall_start
-    # From the first step to the last file, a signal waits for a step boundary or the end:
-    # the files of the run are then written whole (the table renamed, the summary beside it).
-    with signals.deferred():
+            signals.check(scenario.start_time)
+            # Nothing is written before the FMUs are up: bad input leaves the folder untouched.
+            if out_dir is not None:
+                folder.enter_context(locked_output_folder(out_dir))
+            execution.start()
+        except BaseException as exc:
+            if execution is not None:
+                for observer in execution.observers:
+                    with contextlib.suppress(Exception):
+                        observer.finished(execution, False)
+            _free(slaves)
+            if isinstance(exc, SimulationError):
+                # an FMU that rejects its parameters or start values: the input was bad
+                raise UserError(str(exc)) from None
+            if isinstance(exc, OSError) and out_dir is not None:  # the table cannot be created
+                raise UserError(f"--out {out_dir}: cannot write the results there "
+                                f"({exc.strerror or exc})") from None
+            raise
+        setup_time = _time.perf_counter() - wall_start
         return _finish_run(scenario, out_dir, execution, slaves, recorder, collector,
                            setup_time, wall_start)
 

@@ -410,3 +410,32 @@ def test_an_interrupted_run_keeps_every_recorded_row_readable(tmp_path, fmt):
     assert summary["status"] == "incomplete"
     assert summary["interrupted_at_s"] == pytest.approx(0.51)
     assert not (out / f"results.{fmt}").exists()
+
+
+def test_a_signal_while_the_files_open_ends_at_the_first_step_with_a_partial_summary(tmp_path):
+    """A SIGTERM that arrives while the observers start (the table has just been created) is
+    held to the first step boundary: the run stops at t = 0.01 s with the row of t = 0 in
+    the partial table and summary.partial.json beside it, never a table alone."""
+    import json
+    import os
+    import signal
+
+    from quadcosim.errors import Interrupted
+    from quadcosim.orchestrator.tables import read_table
+
+    class SendSigtermAtStart(Observer):
+        def started(self, execution):
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    out = tmp_path / "out"
+    with pytest.raises(Interrupted, match=r"interrupted \(SIGTERM\) at t = 0.01 s; partial "
+                                          r"results in ") as info:
+        run(mock_scenario(tmp_path, loop_text()), out=out, slave_factory=MockSlaves(),
+            observers=[SendSigtermAtStart()])
+    assert info.value.exit_code == 143
+    time, columns = read_table(out / "results.csv.partial")
+    np.testing.assert_array_equal(time, [0.0])
+    np.testing.assert_array_equal(columns["int.x"], euler_loop()[:1])
+    summary = json.loads((out / "summary.partial.json").read_text())
+    assert summary["status"] == "incomplete"
+    assert summary["interrupted_at_s"] == pytest.approx(H)

@@ -54,8 +54,8 @@ SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGKILL)
 ORPHAN_GRACE_S = 5.0
 MARKER = "QUADCOSIM_FAULT_TEST_CASE"
 SEED = 14
-#: The run killed: the paper's loop for 10 s (some 10⁴ steps, about a second of loop).
-RUN_STOP_TIME = 10.0
+#: The run killed: the paper's loop for 60 s (6·10⁴ steps, 0.6–0.9 s of loop).
+RUN_STOP_TIME = 60.0
 INTERRUPTED = re.compile(r"^quadcosim (run|sweep): error: interrupted \((SIGINT|SIGTERM)\)"
                          r"(?P<at> at t = (?P<t>[-+0-9.e]+) s)?(?P<rest>.*)$")
 
@@ -160,8 +160,8 @@ def run_phase(killed: Killed, folder: Path) -> str:
         return "after the last step"
     if (folder / "summary.partial.json").is_file():
         return "in the loop"
-    if (folder / "results.csv.partial").is_file():
-        return "in the loop (killed)" if killed.signal == signal.SIGKILL else "?"
+    if (folder / "results.csv.partial").is_file():  # judge_run: only after a SIGKILL
+        return "in the loop (killed)"
     return "before the first step"
 
 
@@ -200,8 +200,7 @@ def judge_run(killed: Killed, folder: Path, earlier: dict[str, str]) -> list[str
                              f"{summary.get('interrupted_at_s')} is not the line's time")
             elif "partial results in" not in match.group("rest"):
                 found.append("the line does not say where the partial results are")
-        elif not completed and snapshot(folder).keys() - earlier.keys() - {
-                "results.csv.partial"}:
+        elif not completed and snapshot(folder).keys() - earlier.keys():
             found.append("files written without a summary.partial.json")
     table = folder / "results.csv.partial"
     if table.is_file():
@@ -240,8 +239,8 @@ def test_killed_runs_leave_no_orphan_and_readable_partial_results(run_setup):
     for number in range(KILLS_PER_SIGNAL * len(SIGNALS)):
         signum = SIGNALS[number % len(SIGNALS)]
         plots = number % 2 == 0  # with figures the finishing phase lasts about a second
-        # a run is ~0.3 s of start-up, ~1 s of loop, up to ~1 s of figures
-        delay = rng.uniform(0.0, 2.5 if plots else 1.6)
+        # a run is ~0.3 s of start-up, 0.6–0.9 s of loop, ~0.3 s of files, ~0.9 s of figures
+        delay = rng.uniform(0.0, 2.3 if plots else 1.5)
         cases.append((number, signum, plots, delay))
 
     phases: dict[str, int] = {}
@@ -270,6 +269,9 @@ def test_killed_runs_leave_no_orphan_and_readable_partial_results(run_setup):
 
 #: A campaign of 24 samples of a 2 s run: finished over several killed invocations.
 SWEEP_SAMPLES = 24
+#: A sweep's phases with another sweep on the second core (s): start-up (imports, the base
+#: scenario, the cluster, the first sample), then each sample, then the table and summary.
+SWEEP_START_S, SWEEP_SAMPLE_S, SWEEP_FINISH_S = 1.6, 0.1, 0.6
 
 
 @pytest.fixture(scope="module")
@@ -315,17 +317,17 @@ def judge_sweep(killed: Killed, folder: Path, before: dict[int, dict],
 
 
 def test_killed_sweeps_leave_no_orphan_and_resume_completes(sweep_setup):
-    """20 SIGINT, 20 SIGTERM, 20 SIGKILL at seeded random moments of ``quadcosim sweep``;
-    each campaign is then finished by ``--resume``, every sample exactly once."""
+    """20 SIGINT, 20 SIGTERM, 20 SIGKILL at seeded random moments of ``quadcosim sweep``:
+    a campaign is killed until it is complete and once more, then the next one begins; the
+    last of each chain is finished by ``--resume``, every sample exactly once."""
     from quadcosim.campaigns.spec import load_campaign
 
     root, campaign_file = sweep_setup
     keys = {s.index: s.key for s in load_campaign(campaign_file).draw()}
     rng = random.Random(SEED)
-    chains = 6  # each a campaign folder killed 10 times in a row, then resumed to the end
-    # a sweep: ~3 s of start-up (imports, the base scenario, the cluster), then a sample
-    # every ~0.4 s, the table and summary at ~6.5 s
-    plan = [[(chain, step, SIGNALS[(chain + step) % 3], rng.uniform(0.0, 6.5))
+    chains = 6  # each killed 10 times in a row, going on with a new campaign folder once one
+    # finished campaign has been killed again, the last one then resumed to the end
+    plan = [[(chain, step, SIGNALS[(chain + step) % 3], rng.uniform(0.0, 1.0))
              for step in range(KILLS_PER_SIGNAL * len(SIGNALS) // chains)]
             for chain in range(chains)]
 
@@ -333,25 +335,33 @@ def test_killed_sweeps_leave_no_orphan_and_resume_completes(sweep_setup):
 
     def run_chain(kills) -> list[str]:
         chain = kills[0][0]
-        folder = root / f"campaign-{chain}"
+        generation, killed_here = 0, 0
+        folder = root / f"campaign-{chain}-0"
         failures = []
-        complete_table = None
-        for _, step, signum, delay in kills:
+        finished_table = None  # the table of the folder's campaign once it was complete
+        for _, step, signum, fraction in kills:
+            if finished_table is not None and killed_here > 1:
+                generation, killed_here, finished_table = generation + 1, 0, None
+                folder = root / f"campaign-{chain}-{generation}"
             argv = ["sweep", campaign_file, "--out", folder, "--workers", "1", "--no-plots",
-                    "--no-progress"] + (["--resume"] if step else [])
+                    "--no-progress"] + (["--resume"] if killed_here else [])
             before = {r["sample"]: r for r in table_rows(folder)}
-            table_before = (folder / "samples.csv").read_bytes() \
-                if complete_table else None
+            # the signal at a random fraction of the sweep's expected length
+            delay = fraction * (SWEEP_START_S + SWEEP_SAMPLE_S * (SWEEP_SAMPLES - len(before))
+                                + SWEEP_FINISH_S)
             killed = kill_at(argv, root, f"sweep-{chain}-{step}", signum, delay)
+            killed_here += 1
             found = judge_sweep(killed, folder, before, keys)
-            if table_before is not None and \
-                    (folder / "samples.csv").read_bytes() != table_before:
+            if finished_table is not None and \
+                    (folder / "samples.csv").read_bytes() != finished_table:
                 found.append("the finished campaign's samples.csv changed")
-            complete_table = complete_table or killed.code == 0
             rows = len(table_rows(folder))
+            if rows == SWEEP_SAMPLES and finished_table is None:
+                finished_table = (folder / "samples.csv").read_bytes()
             phase = (f"{signal.Signals(signum).name} "
                      + ("with workers, " if killed.tree > 1 else "")
-                     + ("table complete" if rows == SWEEP_SAMPLES else
+                     + ("campaign already complete" if len(before) == SWEEP_SAMPLES else
+                        "completed" if rows == SWEEP_SAMPLES else
                         "mid-campaign" if rows > len(before) else "no new row"))
             phases[phase] = phases.get(phase, 0) + 1
             if found:
@@ -362,7 +372,7 @@ def test_killed_sweeps_leave_no_orphan_and_resume_completes(sweep_setup):
                                "--no-progress"], capture_output=True, text=True, cwd=root)
         indices = sorted(r["sample"] for r in table_rows(folder))
         if done.returncode != 0 or indices != list(range(SWEEP_SAMPLES)):
-            failures.append(f"campaign-{chain}: --resume exit {done.returncode}, samples "
+            failures.append(f"{folder.name}: --resume exit {done.returncode}, samples "
                             f"{indices}: {done.stderr.strip()[-300:]}")
         return failures
 
