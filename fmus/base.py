@@ -689,7 +689,8 @@ class SampledDataSlave(QuadcosimSlave):
     Stepped at any communication step h that divides T, it samples its inputs at its sample
     instants t0 + kT, computes, and holds its outputs until the next instant; stepped at h = T
     it computes at every step. A step that does not divide T is an fmi2Error, never a silent
-    drift. Subclasses implement ``_sample(t)``.
+    drift. Subclasses implement ``_sample(t)`` and keep their model in ``self.model``, with
+    ``get_state()`` and ``set_state(state)``: the initial outputs and the FMU state follow.
     """
 
     SAMPLE_PERIOD_PARAMETER = "sample_time"
@@ -721,3 +722,17 @@ class SampledDataSlave(QuadcosimSlave):
 
     def _sample(self, t: float) -> None:
         raise NotImplementedError
+
+    def _initial_outputs(self) -> None:
+        # What the model would output at t0 from the inputs set during initialisation,
+        # without advancing its state: the sample at t0 is taken again by the first step.
+        saved = self.model.get_state()
+        self._sample(self.start_time)
+        self.model.set_state(saved)
+
+    def _model_state(self):
+        return {"next_sample": self.next_sample, "model": self.model.get_state()}
+
+    def _restore_model_state(self, state) -> None:
+        self.next_sample = state["next_sample"]
+        self.model.set_state(state["model"])

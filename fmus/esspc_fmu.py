@@ -168,27 +168,11 @@ class ESSPCController(SampledDataSlave):
         self.set_value("prediction_time_z", self.value("N2_z") * self.sample_time)
         self.set_value("prediction_time_xy", self.value("N2_xy") * self.sample_time)
 
-    def _initial_outputs(self) -> None:
-        # What the controller would output at t0 from the inputs set during initialisation,
-        # without advancing its state (the paper's law has none; the observer has).
-        saved = self.model.get_state()
-        self._write(self.model.compute(self.start_time, self._reals[self._in:self._in + 12]))
-        self.model.set_state(saved)
-
     def _sample(self, t: float) -> None:
-        self._write(self.model.compute(t, self._reals[self._in:self._in + 12]))
-
-    def _write(self, out) -> None:
+        out = self.model.compute(t, self._reals[self._in:self._in + 12])
         values = (out.U1, out.phi_ref, out.theta_ref, out.psi_ref, out.x_ref, out.y_ref,
                   out.z_ref, out.U1_ref, out.ux, out.uy)
         if not all(map(math.isfinite, values)):
             self._error("the E-SSPC produced a non-finite command")
             return
         self._reals[self._out:self._out + 10] = values
-
-    def _model_state(self):
-        return {"next_sample": self.next_sample, "controller": self.model.get_state()}
-
-    def _restore_model_state(self, state) -> None:
-        self.next_sample = state["next_sample"]
-        self.model.set_state(state["controller"])

@@ -109,19 +109,6 @@ class HinfAttitudeController(SampledDataSlave):
         self.set_value("kd", self.model.params.kd)
         self.set_value("ki", self.model.params.ki)
 
-    def _initial_outputs(self) -> None:
-        # Preview of the first sample without advancing the controller's state.
-        saved = self.model.get_state()
-        self._sample(self.start_time)
-        self.model.set_state(saved)
-
     def _sample(self, t: float) -> None:
         if not self._advance():
             self._error(f"the attitude controller produced a non-finite moment at t = {t} s")
-
-    def _model_state(self):
-        return {"next_sample": self.next_sample, "controller": self.model.get_state()}
-
-    def _restore_model_state(self, state) -> None:
-        self.next_sample = state["next_sample"]
-        self.model.set_state(state["controller"])

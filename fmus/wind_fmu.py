@@ -104,12 +104,6 @@ class WindDisturbance(SampledDataSlave):
         self._in = self.vr("vx")
         self._out = self.vr("dist_fx")
 
-    def _initial_outputs(self) -> None:
-        # Preview of the first sample without advancing the turbulence.
-        saved = self.model.get_state()
-        self._sample(self.start_time)
-        self.model.set_state(saved)
-
     def _sample(self, t: float) -> None:
         air = self.model.sample(t, self._reals[self._in:self._in + 3])
         values = (*air["force"], *air["wind"])
@@ -117,10 +111,3 @@ class WindDisturbance(SampledDataSlave):
             self._error(f"the wind model produced a non-finite value at t = {t} s")
             return
         self._reals[self._out:self._out + 6] = values
-
-    def _model_state(self):
-        return {"next_sample": self.next_sample, "wind": self.model.get_state()}
-
-    def _restore_model_state(self, state) -> None:
-        self.next_sample = state["next_sample"]
-        self.model.set_state(state["wind"])
