@@ -196,14 +196,13 @@ def trivial_pair(repeat: int) -> float:
             name = "trivial"
             stop_time = {SIMULATED}
             step = 0.001
-            connections = ["a -> b", "b -> a"]
+            connections = ["a.y0 -> b.u0", "a.y1 -> b.u1", "a.y2 -> b.u2",
+                           "b.y0 -> a.u0", "b.y1 -> a.u1", "b.y2 -> a.u2"]
             [instances.a]
             fmu = "{tmp / 'TrivialA.fmu'}"
             [instances.b]
             fmu = "{tmp / 'TrivialB.fmu'}"
-            """).replace('"a -> b", "b -> a"',
-                         '"a.y0 -> b.u0", "a.y1 -> b.u1", "a.y2 -> b.u2", '
-                         '"b.y0 -> a.u0", "b.y1 -> a.u1", "b.y2 -> a.u2"'))
+            """))
         loaded = load_scenario(scenario)
         loops = [run_scenario(loaded, write=False).summary["run"]["loop_time_s"]
                  for _ in range(repeat)]
