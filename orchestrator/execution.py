@@ -257,11 +257,12 @@ def _free(slaves: dict[str, SlaveProtocol]) -> None:
     slaves.clear()
 
 
-def _base_summary(scenario: Scenario, execution: Execution | None, order: list[str]) -> dict:
+def _base_summary(execution: Execution) -> dict:
+    scenario = execution.scenario
     return {
         "scenario": scenario.name, "file": str(scenario.origin),
         "overrides": list(scenario.overrides), "algorithm": scenario.algorithm,
-        "order": order, "order_warnings": execution.order_warnings if execution else [],
+        "order": execution.order, "order_warnings": execution.order_warnings,
         "start_time_s": scenario.start_time, "stop_time_s": scenario.stop_time,
         "base_step_s": scenario.base_step,
         "instances": {name: {"fmu": str(inst.fmu.path), "step_s": inst.step,
@@ -336,14 +337,12 @@ def run(scenario: Scenario, out: str | Path | None = None, *,
     out_dir = Path(out) if out is not None else (scenario.out or Path("results") / scenario.name)
     if write:
         check_output_folder(out_dir)
-    with contextlib.ExitStack() as folder:
-        return _run_in(scenario, out_dir if write else None, list(observers),
-                       list(manipulators), progress, collect, slave_factory, wall_start,
-                       folder)
+    return _run_in(scenario, out_dir if write else None, list(observers), list(manipulators),
+                   progress, collect, slave_factory, wall_start)
 
 
 def _run_in(scenario, out_dir, observers, manipulators, progress, collect, slave_factory,
-            wall_start, folder: contextlib.ExitStack) -> RunResult:
+            wall_start) -> RunResult:
     collector = TableCollector() if collect else None
     recorder = TableRecorder(out_dir, scenario.recording.format) if out_dir else None
     standard = [o for o in (recorder, collector) if o is not None]
@@ -355,8 +354,8 @@ def _run_in(scenario, out_dir, observers, manipulators, progress, collect, slave
     # From the loading of the FMUs to the last file, SIGINT/SIGTERM wait for the next check:
     # before the first file that is the check below; once the table exists, a step boundary
     # or the end, so the files of the run are always written whole (the table renamed, the
-    # summary or the partial summary beside it).
-    with signals.deferred():
+    # summary or the partial summary beside it). The output folder stays locked to the end.
+    with signals.deferred(), contextlib.ExitStack() as folder:
         try:
             for name in scenario.instances:
                 slaves[name] = slave_factory(scenario.instances[name])
@@ -401,7 +400,7 @@ def _finish_run(scenario, out_dir, execution, slaves, recorder, collector, setup
                                     f"({error.strerror or error}) at t = "
                                     f"{execution.time:.6g} s", time=execution.time)
     loop_time = _time.perf_counter() - loop_start
-    summary = _base_summary(scenario, execution, execution.order)
+    summary = _base_summary(execution)
     summary["run"] = _run_statistics(execution, slaves, setup_time, loop_time)
     _free(slaves)
     complete = error is None
