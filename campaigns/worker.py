@@ -27,6 +27,7 @@ import numpy as np
 from distributed.diagnostics.plugin import WorkerPlugin
 
 from quadcosim.fileio import write_bytes_atomic, write_text_atomic
+from quadcosim.models.metrics import reference_positions
 
 from .spec import flatten_metrics
 
@@ -117,13 +118,14 @@ class FMUCachePlugin(WorkerPlugin):
 _CACHE_FAILURES: list[str] = []
 
 
-def _trajectory(decimated, trajectory) -> dict:
-    """The decimated positions and 3-D position error (rounded, JSON-ready)."""
+def _trajectory(decimated, plant: str, trajectory) -> dict:
+    """The decimated positions of instance ``plant`` and the 3-D position error (rounded,
+    JSON-ready)."""
     if decimated.time.size == 0:
         return {}
-    out = {"time": decimated.time, **{a: decimated.columns[f"plant.{a}"] for a in "xyz"}}
+    out = {"time": decimated.time, **{a: decimated.columns[f"{plant}.{a}"] for a in "xyz"}}
     if trajectory is not None:
-        ref = np.array([trajectory.evaluate(float(t)).position for t in out["time"]])
+        ref = reference_positions(trajectory, out["time"])
         pos = np.stack([out[a] for a in "xyz"], axis=1)
         out["error"] = np.linalg.norm(pos - ref, axis=1)
     return {k: np.round(v, _ROUND_DECIMALS).tolist() for k, v in out.items()}
@@ -175,6 +177,7 @@ def run_sample(scenario_data: dict, fmus: dict[str, str], extra_files: dict[str,
         from quadcosim.orchestrator.observers import Decimator
         from quadcosim.orchestrator.parse import ScenarioDocument
         from quadcosim.orchestrator.resolve import resolve_scenario
+        from quadcosim.paper.metrics import reference_trajectory, roles
         from quadcosim.paper.project import absolute_paths
         from quadcosim.paper.run import run
 
@@ -194,8 +197,10 @@ def run_sample(scenario_data: dict, fmus: dict[str, str], extra_files: dict[str,
         document = ScenarioDocument(data, Path(f"sample {sample['index']}"), work)
         overrides = absolute_paths(document, overrides)
         scenario = resolve_scenario(document, overrides, PathResolver())
+        metric_roles = roles(scenario)  # the instances the metrics and the trajectory are of
+        plant = metric_roles.plant
         dt = scenario.base_step * scenario.recording.every
-        decimated = Decimator(["plant.x", "plant.y", "plant.z"],
+        decimated = Decimator([f"{plant}.{a}" for a in "xyz"],
                               every=max(1, int(round(1.0 / (trajectory_rate_hz * dt)))))
         outcome = run(scenario, write=False, progress=False, plots=False,
                       observers=[decimated])
@@ -207,10 +212,8 @@ def run_sample(scenario_data: dict, fmus: dict[str, str], extra_files: dict[str,
         if not math.isfinite(flat.get("position.rmse_3d_m", math.nan)):
             result["reason"] = "diverged: non-finite position error"
             return result
-        from quadcosim.paper.metrics import reference_trajectory
-
-        result.update(status="ok", metrics=flat,
-                      trajectory=_trajectory(decimated, reference_trajectory(scenario)))
+        result.update(status="ok", metrics=flat, trajectory=_trajectory(
+            decimated, plant, reference_trajectory(scenario, metric_roles.mpc)))
     except Exception as exc:  # any failure of this sample is data, not a crash
         result["reason"] = " ".join(f"{type(exc).__name__}: {exc}".split())
     finally:

@@ -108,3 +108,32 @@ def test_resume_after_interrupt_runs_only_what_is_missing(tmp_path, short_scenar
     again = run_campaign(plan, out, scheduler=cluster, progress=False, resume=True, plots=False)
     assert again.ran == [] and comparable(again.rows) == comparable(resumed.rows)
 
+
+
+def test_trajectories_follow_the_metrics_roles_of_renamed_instances(tmp_path, short_scenario,
+                                                                    cluster):
+    """A scenario whose plant and E-SSPC have other names (``[metrics]`` plant/mpc) gets the
+    same decimated trajectory and reference error as the default names."""
+    from quadcosim.campaigns.files import TRAJECTORIES_NAME, read_trajectories
+
+    renamed = short_scenario.with_name("renamed.toml")
+    text = short_scenario.read_text()
+    for old, new in (("plant", "quad"), ("mpc", "ctrl")):
+        text = text.replace(f'"{old} ', f'"{new} ').replace(f'"{old}.', f'"{new}.') \
+            .replace(f"instances.{old}]", f"instances.{new}]").replace(f"-> {old}", f"-> {new}")
+    text = text.replace("[metrics]\n", '[metrics]\nplant = "quad"\nmpc = "ctrl"\n')
+    renamed.write_text(text)
+    trajectories = {}
+    for name, scenario, parameters in (
+            ("default", short_scenario, INERTIA),
+            ("renamed", renamed, {k.replace("plant.", "quad."): v for k, v in INERTIA.items()})):
+        plan = prepare(load_campaign(scenario=scenario, parameters=parameters, samples=2,
+                                     seed=5))
+        result = run_campaign(plan, tmp_path / name, scheduler=cluster, progress=False,
+                              plots=False)
+        assert result.failed == 0, [r["reason"] for r in result.rows]
+        trajectories[name] = sorted(
+            (entry["sample"], {k: entry[k] for k in ("time", "x", "y", "z", "error")})
+            for entry in read_trajectories(tmp_path / name / TRAJECTORIES_NAME).values())
+    assert len(trajectories["renamed"]) == 2 and trajectories["renamed"][0][1]["error"]
+    assert trajectories["renamed"] == trajectories["default"]
