@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from quadcosim.models.closed_loop import ClosedLoopConfig, simulate
-from quadcosim.models.metrics import tracking_metrics
+from quadcosim.models.metrics import reference_positions, tracking_metrics
 from quadcosim.models.parameters import (
     ESSPCParameters,
     HinfParameters,
@@ -429,8 +429,6 @@ def _window(time, columns, start, end):
 
 
 def _error(run, trajectory_of):
-    from quadcosim.models.metrics import reference_positions
-
     traj = trajectory_of(run["scenario"])
     ref = reference_positions(traj, run["time"])
     pos = np.stack([run["columns"][f"plant.{a}"] for a in "xyz"], axis=1)
@@ -477,7 +475,7 @@ def figures(runs: dict[str, dict]) -> dict[str, bytes]:
     ref_run = runs["tracking/figure-eight-paper.toml"]
     traj = trajectory_of(ref_run["scenario"])
     ts = np.linspace(10, 40, 600)
-    ref = np.array([traj.evaluate(float(t)).position for t in ts])
+    ref = reference_positions(traj, ts)
     a1.plot(ref[:, 0], ref[:, 1], "k--", lw=1, label="reference")
     for key, label in (("tracking/figure-eight-paper.toml", "paper"),
                        ("tracking/figure-eight-enhanced.toml", "enhanced")):

@@ -15,6 +15,7 @@ import numpy as np
 
 from quadcosim import signals
 from quadcosim.figures import save_figure
+from quadcosim.models.metrics import reference_positions
 from quadcosim.orchestrator.observers import Decimator
 
 #: Largest number of points per curve in a run's figures.
@@ -93,7 +94,7 @@ def plot_results(out_dir: Path, time: np.ndarray, columns: dict[str, np.ndarray]
     if any(p is None for p in position):
         return written
     if trajectory is not None:
-        ref = np.array([trajectory.evaluate(float(t)).position for t in time])
+        ref = reference_positions(trajectory, time)
         reference = [ref[:, i] for i in range(3)]
         ref_label = "reference"
     else:

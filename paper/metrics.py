@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from quadcosim.errors import UserError
-from quadcosim.models.metrics import ANGLES
+from quadcosim.models.metrics import ANGLES, reference_positions
 from quadcosim.models.parameters import DisturbanceStep
 from quadcosim.models.trajectories import TrajectorySpec
 from quadcosim.orchestrator.observers import Observer
@@ -315,7 +315,7 @@ class TrackingMetrics(Observer):
         lo, hi = max(p0, first), min(p1, first + m)
         if lo < hi:
             part = rows[lo - first:hi - first]
-            ref = np.array([self.trajectory.evaluate(float(t)).position for t in part[:, 0]])
+            ref = reference_positions(self.trajectory, part[:, 0])
             err = np.stack([part[:, col[f"{r.plant}.{a}"]] for a in "xyz"], axis=1) - ref
             norm = np.linalg.norm(err, axis=1)
             self.sum_norm2.add(norm ** 2)
