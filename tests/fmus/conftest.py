@@ -86,8 +86,6 @@ def instance_class():
     return Instance
 
 
-STATE = ["x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "dphi", "dtheta", "dpsi"]
-FMU_NAMES = ["QuadrotorPlant", "ESSPCController", "HinfAttitudeController"]
 HOSTRUN = Path(__file__).resolve().parent / "hostrun.py"
 
 

@@ -3,6 +3,7 @@ with the stated parameter ranges enforced by the FMU itself."""
 
 from __future__ import annotations
 
+import html
 import re
 import zipfile
 from html.parser import HTMLParser
@@ -11,10 +12,8 @@ import pytest
 from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 
-from quadcosim.fmus.build import DOCUMENTATION, PYTHON_RECORD
+from quadcosim.fmus.build import DOCUMENTATION, FMUS, PYTHON_RECORD
 from quadcosim.fmus.docs import HOST_REQUIREMENTS
-
-FMU_NAMES = ["QuadrotorPlant", "ESSPCController", "HinfAttitudeController"]
 
 
 class _Page(HTMLParser):
@@ -50,7 +49,7 @@ def page(fmu) -> str:
         return zf.read(DOCUMENTATION).decode()
 
 
-@pytest.mark.parametrize("name", FMU_NAMES)
+@pytest.mark.parametrize("name", sorted(FMUS))
 def test_documentation_states_the_model_description(fmus, name):
     md = read_model_description(str(fmus[name]))
     text = page(fmus[name])
@@ -59,7 +58,7 @@ def test_documentation_states_the_model_description(fmus, name):
     interface = [row for row in parsed.rows if len(row) == 7]
     assert [row[0] for row in interface] == [v.name for v in md.modelVariables]
     assert [row[1] for row in interface] == [v.causality for v in md.modelVariables]
-    assert md.description in text and md.guid in text
+    assert f"<p>{html.escape(md.description)}</p>" in text and md.guid in text
     assert f"step {md.defaultExperiment.stepSize} s" in text
     assert "<h2>Host requirements</h2>" in text
     assert all(item.split("**")[1] in text for item in HOST_REQUIREMENTS)
@@ -70,7 +69,7 @@ def test_documentation_states_the_model_description(fmus, name):
     assert sampled == (name != "QuadrotorPlant")
 
 
-@pytest.mark.parametrize("name", FMU_NAMES)
+@pytest.mark.parametrize("name", sorted(FMUS))
 def test_documented_parameter_ranges_are_what_the_fmu_enforces(Instance, fmus, name):
     """Every row of the documented range table: a value outside the range is fmi2Error with
     a message naming the parameter (when set if not finite, else at the end of

@@ -11,6 +11,7 @@ from fmpy import simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
+from quadcosim.fmus.build import FMUS
 from quadcosim.fmus.validate_cli import model_checks
 from quadcosim.models.closed_loop import simulate
 from quadcosim.models.esspc import ESSPCController as ESSPCModel
@@ -25,7 +26,7 @@ from quadcosim.models.plant import QuadrotorPlant as PlantModel
 from quadcosim.models.trajectories import Helix
 
 STATE = ["x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "dphi", "dtheta", "dpsi"]
-FMU_NAMES = ["QuadrotorPlant", "ESSPCController", "HinfAttitudeController", "WindDisturbance"]
+FMU_NAMES = sorted(FMUS)
 
 
 @pytest.mark.parametrize("name", FMU_NAMES)
