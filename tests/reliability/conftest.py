@@ -24,6 +24,8 @@ import pytest
 from quadcosim.orchestrator.parse import toml_literal
 
 REPO = Path(__file__).resolve().parents[2]
+#: The console script, as a user runs it (the test processes start it as a subprocess).
+QUADCOSIM = Path(sys.executable).with_name("quadcosim")
 MAX_STDERR_LINES = 3
 #: A line longer than this is not a clear message (quadcosim.cli.MAX_LINE plus its prefix).
 MAX_LINE_CHARACTERS = 600

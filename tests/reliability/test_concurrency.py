@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -20,9 +19,8 @@ import pytest
 
 from quadcosim.orchestrator.tables import read_table
 
-from .conftest import short_scenario, snapshot, write_toml
+from .conftest import QUADCOSIM, short_scenario, snapshot, write_toml
 
-QUADCOSIM = Path(sys.executable).with_name("quadcosim")
 REFUSED = "another quadcosim run is writing there"
 
 

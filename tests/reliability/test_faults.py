@@ -46,9 +46,8 @@ import pytest
 
 from quadcosim.orchestrator.tables import read_table
 
-from .conftest import short_scenario, snapshot, unchanged, write_toml
+from .conftest import QUADCOSIM, short_scenario, snapshot, unchanged, write_toml
 
-QUADCOSIM = Path(sys.executable).with_name("quadcosim")
 KILLS_PER_SIGNAL = 20
 SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGKILL)
 ORPHAN_GRACE_S = 5.0
@@ -65,12 +64,9 @@ class Killed:
     """What one killed process did."""
 
     signal: int
-    delay: float
     code: int
     stderr: str
-    stdout: str
     orphans: list[str]
-    handlers_ready: bool
     tree: int  # processes of the tree when the signal was sent
 
     @property
@@ -109,17 +105,15 @@ def kill_at(argv: list, cwd: Path, case: str, signum: int, delay: float) -> Kill
     installed; for SIGKILL from the start.
     """
     env = dict(os.environ, **{MARKER: case})
-    out, err = cwd / f"{case}.stdout", cwd / f"{case}.stderr"
-    with open(out, "wb") as stdout, open(err, "wb") as stderr:
+    err = cwd / f"{case}.stderr"
+    with open(err, "wb") as stderr:
         proc = subprocess.Popen([str(QUADCOSIM), *map(str, argv)], cwd=cwd, env=env,
-                                stdout=stdout, stderr=stderr, start_new_session=True)
-    ready = False
+                                stdout=subprocess.DEVNULL, stderr=stderr,
+                                start_new_session=True)
     if signum != signal.SIGKILL:
         deadline = time.monotonic() + 60
-        while proc.poll() is None and time.monotonic() < deadline:
-            if handlers_installed(proc.pid):
-                ready = True
-                break
+        while proc.poll() is None and time.monotonic() < deadline and \
+                not handlers_installed(proc.pid):
             time.sleep(0.002)
     time.sleep(delay)
     tree = len(marked(case))
@@ -144,8 +138,7 @@ def kill_at(argv: list, cwd: Path, case: str, signum: int, delay: float) -> Kill
     left = [f"{p.pid} {' '.join(p.cmdline())[:120]}" for p in orphans]
     for p in orphans:  # do not leave them to the next case
         p.kill()
-    return Killed(signum, delay, code, err.read_text(errors="replace"),
-                  out.read_text(errors="replace"), left, ready, tree)
+    return Killed(signum, code, err.read_text(errors="replace"), left, tree)
 
 
 def expected_code(signum: int) -> int:
@@ -262,7 +255,9 @@ def test_killed_runs_leave_no_orphan_and_readable_partial_results(run_setup):
         failures = [f for found in pool.map(one, cases) for f in found]
     print(f"\nrun kills: {len(cases)}, failed {len(failures)}; {dict(sorted(phases.items()))}")
     assert not failures, "\n".join(failures)
-    assert len(cases) == KILLS_PER_SIGNAL * len(SIGNALS)
+    # the moments are meant to reach the loop, where the partial files are made
+    assert all(any(p.startswith(f"{s.name} in the loop") for p in phases) for s in SIGNALS), \
+        phases
 
 
 # --------------------------------------------------------------------------- sweeps
@@ -381,7 +376,8 @@ def test_killed_sweeps_leave_no_orphan_and_resume_completes(sweep_setup):
     kills = sum(len(k) for k in plan)
     print(f"\nsweep kills: {kills}, failed {len(failures)}; {dict(sorted(phases.items()))}")
     assert not failures, "\n".join(failures)
-    assert kills == KILLS_PER_SIGNAL * len(SIGNALS)
+    # ... and to stop a campaign between samples, with finished rows on both sides
+    assert any(p.endswith("mid-campaign") for p in phases), phases
 
 
 # --------------------------------------------------------------------------- a full disk
