@@ -27,7 +27,7 @@ class RecordingBar(ProgressBar):
     """The run's progress bar, drawing into a buffer; notes its ETA at the checkpoints."""
 
     def __init__(self):
-        super().__init__(True, file=io.StringIO())  # the bar draws, but not on the terminal
+        super().__init__(file=io.StringIO())  # the bar draws, but not on the terminal
         self.estimates: list[tuple[float, float, float]] = []  # (fraction, wall, ETA)
 
     def started(self, execution) -> None:

@@ -45,6 +45,7 @@ import numpy as np
 
 from quadcosim.errors import UserError
 
+from . import _speedups
 from ._speedups import do_step as _step_compiled
 from .slave import SlaveProtocol
 from .structure import Scenario
@@ -95,9 +96,9 @@ def stepping_order(scenario: Scenario) -> tuple[list[str], list[str]]:
         ready = [n for n in remaining
                  if not any(n in before[m] for m in remaining if m != n)]
         if not ready:
-            loop = _find_cycle(before, remaining)
             if scenario.algorithm == "jacobi":
                 return list(instances), []
+            loop = _find_cycle(before, remaining)
             raise UserError(f"{scenario.origin}: connections: algebraic loop between the "
                             f"sampled-data instances {' -> '.join(loop)} (each needs the "
                             f"other's output at the same instant); break it with an instance "
@@ -150,13 +151,10 @@ class Bus:
         The current value of every slot.
     base : dict of int to float
         Master-owned slot → its value before any manipulation (its start value).
-    owner : list of str
-        The instance each slot belongs to.
     """
 
     def __init__(self, scenario: Scenario):
-        self.index: dict[tuple[str, str], int] = {}
-        self.owner: list[str] = []
+        self.index: dict[tuple[str, str], int] = {}  # in slot order
         self.outputs: dict[str, list[str]] = {}
         for name, inst in scenario.instances.items():
             self.outputs[name] = [v.name for v in inst.variables.values()
@@ -184,7 +182,6 @@ class Bus:
 
     def _add(self, instance: str, variable: str) -> int:
         slot = self.index[(instance, variable)] = len(self.index)
-        self.owner.append(instance)
         return slot
 
     def offset(self, instance: str) -> int:
@@ -264,30 +261,25 @@ class FixedStepAlgorithm:
     def __init__(self, scenario: Scenario, slaves: Mapping[str, SlaveProtocol],
                  order: list[str]):
         self.scenario = scenario
-        self.slaves = slaves
         self.order = order
         self.bus = Bus(scenario)
         gauss_seidel = scenario.algorithm == "gauss-seidel"
         self.ports = {name: Port(slaves[name], scenario, self.bus, gauss_seidel)
                       for name in order}
-        ports = [self.ports[name] for name in order]
-        self._ports = ports
+        ports = self._ports = list(self.ports.values())  # in the stepping order
         self._continuous = [p for p in ports if not p.sampled_data]
         self._jacobi_sampled = [p for p in ports if p.sampled_data and not p.publish_now]
         self._faults = False
         self._stepper = None
-        if all(hasattr(slaves[name], "fmi_functions") for name in order):
-            self._compiled = [(self.ports[name], slaves[name].fmi_functions) for name in order]
+        self._compiled = all(hasattr(p.slave, "fmi_functions") for p in ports)
 
     def _prepare_stepper(self) -> None:
         """The compiled stepper over the instances' FMI functions (after instantiation)."""
-        from . import _speedups
-
         specs = []
-        for port, functions in self._compiled:
-            specs.append((*functions(), port.ratio, float(port.step), port.publish_now,
-                          port.sampled_data and not port.publish_now, port.in_vr,
-                          port.in_src, port.in_buf, port.out_vr, port.out_buf,
+        for port in self._ports:
+            specs.append((*port.slave.fmi_functions(), port.ratio, float(port.step),
+                          port.publish_now, port.sampled_data and not port.publish_now,
+                          port.in_vr, port.in_src, port.in_buf, port.out_vr, port.out_buf,
                           port.out_slice.start))
         self._stepper = _speedups.prepare(specs, self.bus.values)
 
@@ -306,8 +298,6 @@ class FixedStepAlgorithm:
 
     def statistics(self) -> dict[str, tuple[float, int]]:
         """Instance → (wall time in its FMI calls while stepping (s), fmi2DoStep calls)."""
-        from . import _speedups
-
         compiled = _speedups.stats(self._stepper) if self._stepper is not None else \
             [(0.0, 0)] * len(self._ports)
         return {p.name: (p.fmu_time + c[0], p.calls + c[1])
@@ -320,14 +310,14 @@ class FixedStepAlgorithm:
         already gives every instance inputs consistent with the initial outputs.
         """
         sc = self.scenario
-        for name in self.order:
-            self.slaves[name].setup(sc.start_time, sc.stop_time)
-        for name in self.order:
-            self.slaves[name].exit_initialization()
+        for port in self._ports:
+            port.slave.setup(sc.start_time, sc.stop_time)
+        for port in self._ports:
+            port.slave.exit_initialization()
         for port in self._ports:
             port.slave.read_reals(port.out_vr, port.out_buf)
             self.bus.values[port.out_slice] = port.out_buf
-        if hasattr(self, "_compiled"):
+        if self._compiled:
             self._prepare_stepper()
 
     def do_step(self, k: int, t: float) -> None:

@@ -98,16 +98,6 @@ class Execution:
         """The current communication point t_k (s)."""
         return self.scenario.time_at(self.k)
 
-    @property
-    def done(self) -> bool:
-        """True once all the scenario's base steps have been taken (t_k is the stop time)."""
-        return self.k >= self.scenario.n_steps
-
-    def initialize(self) -> None:
-        """Initialise the instances (:meth:`FixedStepAlgorithm.initialize`), then :meth:`start`."""
-        self.algorithm.initialize()
-        self.start()
-
     def start(self) -> None:
         """Attach the manipulators and start the observers (the instances are initialised)."""
         for manipulator in self.manipulators:
@@ -279,7 +269,7 @@ def _run_statistics(execution: Execution, slaves, setup_time: float, loop_time: 
     stats = execution.algorithm.statistics()
     fmu_time = {name: time for name, (time, _) in stats.items()}
     fmu_total = sum(fmu_time.values())
-    simulated = execution.scenario.time_at(max(execution.k, 0)) - execution.scenario.start_time
+    simulated = execution.time - execution.scenario.start_time
     master = loop_time - fmu_total
     return {
         "wall_time_s": None, "setup_time_s": setup_time, "loop_time_s": loop_time,

@@ -97,33 +97,6 @@ class TableRecorder(Observer):
             summary.setdefault("files", []).append(self.path.name)
 
 
-class TableCollector(Observer):
-    """Keeps the recorded rows in memory (tests and short runs; memory grows with the run).
-
-    Attributes
-    ----------
-    time : ndarray
-        Recorded instants (s), after the run.
-    columns : dict of str to ndarray
-        ``instance.variable`` → values.
-    """
-
-    def __init__(self):
-        self._blocks: list[np.ndarray] = []
-        self.time = np.zeros(0)
-        self.columns: dict[str, np.ndarray] = {}
-
-    def recorded(self, rows: np.ndarray) -> None:
-        self._blocks.append(rows.copy())
-
-    def finished(self, execution: Execution, complete: bool) -> None:
-        names = execution.columns
-        table = np.concatenate(self._blocks) if self._blocks else np.zeros((0, len(names)))
-        self._blocks = []
-        self.time = table[:, 0].copy()
-        self.columns = {name: table[:, i].copy() for i, name in enumerate(names) if i}
-
-
 class Decimator(Observer):
     """Every ``every``-th recorded row of some columns: bounded copies for plots and campaigns.
 
@@ -168,6 +141,22 @@ class Decimator(Observer):
         self.columns = {name: table[:, i].copy() for i, name in enumerate(self._names) if i}
 
 
+class TableCollector(Decimator):
+    """Keeps every recorded row of every column in memory (tests and short runs; memory grows
+    with the run).
+
+    Attributes
+    ----------
+    time : ndarray
+        Recorded instants (s), after the run.
+    columns : dict of str to ndarray
+        ``instance.variable`` → values.
+    """
+
+    def __init__(self):
+        super().__init__(every=1)
+
+
 class NonFiniteGuard(Observer):
     """Stops the run at the first step whose bus holds a NaN or an infinity.
 
@@ -176,9 +165,7 @@ class NonFiniteGuard(Observer):
 
     def started(self, execution: Execution) -> None:
         bus = execution.algorithm.bus
-        self._names = [None] * len(bus.index)
-        for key, slot in bus.index.items():
-            self._names[slot] = key
+        self._names = list(bus.index)  # (instance, variable) of each slot: index is in slot order
         self._zeros = np.zeros(len(bus.index))
         self._origin = execution.scenario.origin
 
@@ -197,19 +184,15 @@ class ProgressBar(Observer):
 
     Parameters
     ----------
-    enabled : bool
-        False makes it silent.
     file : file object, optional
         Where the bar is drawn (default stderr).
     """
 
-    def __init__(self, enabled: bool = True, file=None):
-        self.enabled, self.file = enabled, file
+    def __init__(self, file=None):
+        self.file = file
         self.bar = None
 
     def started(self, execution: Execution) -> None:
-        if not self.enabled:
-            return
         from tqdm import tqdm
 
         sc = execution.scenario

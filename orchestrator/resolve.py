@@ -19,7 +19,7 @@ from types import MappingProxyType
 from quadcosim.errors import UserError
 
 from .fmu import FmuResolver, PathResolver, read_fmu
-from .parse import ScenarioDocument, field_name, parse_toml, with_overrides
+from .parse import ScenarioDocument, parse_toml, with_overrides
 from .structure import (
     ALGORITHMS,
     Connection,
@@ -448,5 +448,4 @@ def load_scenario(path: str | Path, overrides: Sequence[str] = (),
     return resolve_scenario(parse_toml(path), overrides, fmu_resolver, algorithm)
 
 
-__all__ = ["MAX_STEPS", "MULTIPLE_TOLERANCE", "field_name", "load_scenario",
-           "resolve_scenario"]
+__all__ = ["MAX_STEPS", "MULTIPLE_TOLERANCE", "load_scenario", "resolve_scenario"]
