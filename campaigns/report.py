@@ -12,20 +12,13 @@ from pathlib import Path
 import numpy as np
 
 from quadcosim.figures import save_figure
-from quadcosim.fileio import write_json_atomic
+from quadcosim.fileio import json_ready, write_json_atomic
 
 from .files import TRAJECTORIES_NAME, read_trajectories
 
 PERCENTILES = (5, 50, 95)
 WORST_PER_METRIC = 3
 MAX_SCATTER_METRICS = 6
-
-
-def _clean(value):
-    """JSON-safe: NaN and infinities become None."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 def rerun_command(plan, row: dict) -> str:
@@ -121,7 +114,7 @@ def summarise(plan, result) -> dict:
                                        if result.wall_time_s > 0 else None),
                 "mean_sample_wall_time_s": (float(np.mean([r["wall_time_s"] for r in ok]))
                                             if ok else None)}
-    return _json_ready({
+    return json_ready({
         "campaign": campaign.name, "source": campaign.source,
         "scenario": str(campaign.scenario_path), "overrides": campaign.overrides,
         "sampling": campaign.sampling, "seed": campaign.seed, "samples": campaign.samples,
@@ -146,14 +139,6 @@ def _previous_runs(out_dir: Path) -> list[dict]:
         return list(json.loads((Path(out_dir) / "campaign.json").read_text()).get("runs", []))
     except (OSError, ValueError):
         return []
-
-
-def _json_ready(obj):
-    if isinstance(obj, dict):
-        return {k: _json_ready(v) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [_json_ready(v) for v in obj]
-    return _clean(obj)
 
 
 def write_campaign_report(plan, result, plots: bool = True) -> tuple[dict, list[str]]:

@@ -36,7 +36,7 @@ import numpy as np
 
 from quadcosim import signals
 from quadcosim.errors import Interrupted, SimulationError, UserError
-from quadcosim.fileio import check_output_folder, write_json_atomic
+from quadcosim.fileio import check_output_folder, json_ready, write_json_atomic
 
 from .algorithm import FixedStepAlgorithm, stepping_order
 from .manipulators import Manipulator, ScenarioEvents
@@ -423,7 +423,7 @@ def _finish_run(scenario, out_dir, execution, slaves, recorder, collector, setup
         if complete and recorder is not None:
             recorder.commit()  # the table, then at once its summary (TableRecorder)
         try:
-            write_json_atomic(out_dir / name, _json_ready(summary))
+            write_json_atomic(out_dir / name, json_ready(summary))
         except OSError as exc:
             if complete:
                 raise SimulationError(f"{out_dir}: cannot write {name} "
@@ -461,19 +461,6 @@ def _finish_run(scenario, out_dir, execution, slaves, recorder, collector, setup
                                   f"({failures[0].strerror or failures[0]})")
         raise failures[0]
     return result
-
-
-def _json_ready(value):
-    """NaN and infinities become null (any JSON reader accepts the file); numpy → Python."""
-    if isinstance(value, float) and not np.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _json_ready(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_json_ready(v) for v in value]
-    if isinstance(value, np.generic):
-        return _json_ready(value.item())
-    return value
 
 
 __all__ = ["BLOCK_ROWS", "Execution", "RunResult", "locked_output_folder", "run"]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 from pathlib import Path
@@ -68,6 +69,29 @@ def write_json_atomic(path: Path, obj) -> None:
         JSON extension, which ``json.loads`` reads back).
     """
     write_text_atomic(path, json.dumps(obj, indent=2, allow_nan=True) + "\n")
+
+
+def json_ready(value):
+    """``value`` for any JSON reader: NaN and infinities become None, numpy scalars Python
+    numbers, tuples lists (in dicts and lists, at any depth).
+
+    Parameters
+    ----------
+    value : object
+        JSON-serialisable apart from those.
+    """
+    if isinstance(value, dict):
+        return {k: json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_ready(v) for v in value]
+    if type(value).__module__ == "numpy":  # numpy is loaded if there is one of its values
+        import numpy
+
+        if isinstance(value, numpy.generic):
+            value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
 
 
 def _writable_parent(path: Path, option: str) -> None:
