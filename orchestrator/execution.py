@@ -324,7 +324,7 @@ def run(scenario: Scenario, out: str | Path | None = None, *,
         SIGINT/SIGTERM; ``exc.result`` holds the partial RunResult.
     """
     wall_start = _time.perf_counter()
-    out_dir = Path(out) if out is not None else (scenario.out or Path("results") / scenario.name)
+    out_dir = scenario.output_folder(out)
     if write:
         check_output_folder(out_dir)
     return _run_in(scenario, out_dir if write else None, list(observers), list(manipulators),

@@ -264,6 +264,17 @@ class Scenario:
         """t_k (s), computed exactly as the execution does."""
         return self.start_time + k * self.base_step
 
+    def output_folder(self, out: str | Path | None = None) -> Path:
+        """The run's output folder: ``out`` if given, else the scenario's ``out``, else
+        ``results/<name>/`` (relative to the working directory).
+
+        Parameters
+        ----------
+        out : str or Path, optional
+            The folder the caller asks for (``--out``).
+        """
+        return Path(out) if out is not None else (self.out or Path("results") / self.name)
+
 
 __all__ = ["ALGORITHMS", "EVENT_ACTIONS", "Connection", "Event", "FmuDescription", "Instance",
            "ModelVariable", "Recording", "Scenario", "Value"]

@@ -65,7 +65,7 @@ def run(scenario: Scenario, out: str | Path | None = None, *, progress: bool = F
     write, collect, observers, **options
         As for :func:`quadcosim.orchestrator.run`.
     """
-    out_dir = Path(out) if out is not None else (scenario.out or Path("results") / scenario.name)
+    out_dir = scenario.output_folder(out)
     want_plots = scenario.recording.plots if plots is None else plots
     extra = paper_observers(scenario, out_dir if write else None, want_plots)
     return execution.run(scenario, out_dir, observers=[*extra, *observers], progress=progress,
