@@ -52,12 +52,13 @@ from quadcosim.models.discretise import expm
 from quadcosim.models.parameters import ESSPCParameters, HinfParameters
 
 from . import esspc_loops as es
-
-#: Criteria of the verdicts, as in the stability report.
-MIN_GAIN_MARGIN_DB = 6.0
-MIN_PHASE_MARGIN_DEG = 30.0
-MAX_SENSITIVITY_PEAK = 2.0
-MIN_TIME_SCALE_SEPARATION = 5.0
+from .criteria import (
+    MAX_SENSITIVITY_PEAK,
+    MIN_GAIN_MARGIN_DB,
+    MIN_PHASE_MARGIN_DEG,
+    MIN_TIME_SCALE_SEPARATION,
+    verdict,
+)
 
 #: Sub-steps per sample at which the kick response is evaluated between samples.
 SUBSTEPS = 20
@@ -418,11 +419,6 @@ def _slowest_attitude_frequency(hinf: HinfParameters) -> float:
     return float(min(abs(p) for p in att.analytic_poles(hinf)))
 
 
-def _verdict(name: str, passed: bool, criterion: str, value: str) -> dict:
-    return {"loop": name, "verdict": "PASS" if passed else "FAIL", "criterion": criterion,
-            "value": value}
-
-
 def verdicts(data: dict) -> list[dict]:
     """PASS/FAIL per loop as closed (stable; GM, PM, Ms as in the report) and the cascade.
 
@@ -441,7 +437,7 @@ def verdicts(data: dict) -> list[dict]:
                   and n["sensitivity_peak"] <= MAX_SENSITIVITY_PEAK)
         gm_text = "∞" if gm is None else f"{gm:.1f} dB"
         pm_text = "—" if pm is None else f"{pm:.1f}°"
-        out.append(_verdict(
+        out.append(verdict(
             f"{mode} {label} loop as closed (ZOH plant, reference filter"
             f"{', observer' if data['esspc']['disturbance_observer'] else ''})", passed,
             f"ρ < 1; GM ≥ {MIN_GAIN_MARGIN_DB:g} dB, PM ≥ {MIN_PHASE_MARGIN_DEG:g}°, "
@@ -449,7 +445,7 @@ def verdicts(data: dict) -> list[dict]:
             f"ρ = {n['spectral_radius']:.4f} (rate {n['dominant_rate_per_s']:.3f} 1/s), "
             f"GM {gm_text}, PM {pm_text}, Ms {n['sensitivity_peak']:.2f}"))
     d = data["design_model"]
-    out.append(_verdict(
+    out.append(verdict(
         f"{mode} cascade", d["separation"] >= MIN_TIME_SCALE_SEPARATION,
         f"slowest attitude natural frequency ≥ {MIN_TIME_SCALE_SEPARATION:g} × the x–y "
         "design loop's",

@@ -26,6 +26,14 @@ from quadcosim.models.metrics import tracking_metrics
 from . import attitude as att
 from . import enhanced, plots
 from . import esspc_loops as es
+from .criteria import (
+    MAX_SENSITIVITY_PEAK,
+    MIN_GAIN_MARGIN_DB,
+    MIN_PHASE_MARGIN_DEG,
+    MIN_STEP_SAFETY_FACTOR,
+    MIN_TIME_SCALE_SEPARATION,
+    verdict,
+)
 
 #: Dominant closed-loop rates at hover from the table "Choice of the E-SSPC sample time T" in
 #: docs/paper-notes.md (1/s, three decimals), cross-checked by the T sweep.
@@ -35,13 +43,6 @@ PAPER_NOTES_TABLE = {"T": [0.01, 0.05, 0.1, 0.2, 0.3, 0.5],
 
 #: Sample times (s) at which the report re-runs the in-process scenario for the tracking RMSE.
 RMSE_SAMPLE_TIMES = (0.05, 0.1, 0.2, 0.3, 0.5)
-
-#: Criteria of the verdicts (classical single-loop robustness rules of thumb).
-MIN_GAIN_MARGIN_DB = 6.0
-MIN_PHASE_MARGIN_DEG = 30.0
-MAX_SENSITIVITY_PEAK = 2.0
-MIN_STEP_SAFETY_FACTOR = 2.0
-MIN_TIME_SCALE_SEPARATION = 5.0
 
 
 @dataclass
@@ -92,11 +93,6 @@ class Report:
 
     data: dict
     figures: dict
-
-
-def _verdict(name: str, passed: bool, criterion: str, value: str) -> dict:
-    return {"loop": name, "verdict": "PASS" if passed else "FAIL", "criterion": criterion,
-            "value": value}
 
 
 def build_report(options: ReportOptions = ReportOptions()) -> Report:
@@ -247,7 +243,7 @@ def build_report(options: ReportOptions = ReportOptions()) -> Report:
         passed = (radius_ok and a.controllability_rank == a.plant.A.shape[0]
                   and (gm_db is None or gm_db >= MIN_GAIN_MARGIN_DB)
                   and pm >= MIN_PHASE_MARGIN_DEG and a.sensitivity_peak <= MAX_SENSITIVITY_PEAK)
-        verdicts.append(_verdict(
+        verdicts.append(verdict(
             f"E-SSPC {name}", passed,
             f"controllable; spectral radius < 1 at the operating point and along the run; "
             f"GM ≥ {MIN_GAIN_MARGIN_DB:g} dB, PM ≥ {MIN_PHASE_MARGIN_DEG:g}°, "
@@ -255,7 +251,7 @@ def build_report(options: ReportOptions = ReportOptions()) -> Report:
             f"ρ = {a.spectral_radius:.4f} (run worst {worst_run[name]['spectral_radius']:.4f}), "
             f"GM {gm_db:.1f} dB, PM {pm:.1f}°, Ms {a.sensitivity_peak:.2f}"))
     nominal = cases[0]
-    verdicts.append(_verdict(
+    verdicts.append(verdict(
         "H∞ attitude (continuous)",
         attitude_slowest < 0 and nominal.hinf_z <= options.gamma * (1 + 1e-6),
         f"all poles in Re s < 0 for nominal and ±20 % inertia; nominal ‖T_zω‖∞ ≤ γ = "
@@ -263,12 +259,12 @@ def build_report(options: ReportOptions = ReportOptions()) -> Report:
         f"slowest Re s = {attitude_slowest:.3f} 1/s; ‖T_zω‖∞ = "
         + ", ".join(f"{c.hinf_z:.4f} ({c.label})" for c in cases)))
     smallest = min(largest.values())
-    verdicts.append(_verdict(
+    verdicts.append(verdict(
         "H∞ attitude (sampled)", config.step * MIN_STEP_SAFETY_FACTOR <= smallest,
         f"run step × {MIN_STEP_SAFETY_FACTOR:g} ≤ largest stable step (worst inertia case)",
         f"h = {config.step * 1e3:g} ms, largest stable "
         + ", ".join(f"{v * 1e3:.3f} ms ({k})" for k, v in largest.items())))
-    verdicts.append(_verdict(
+    verdicts.append(verdict(
         "cascade / multi-rate", data["multi_rate"]["separation"] >= MIN_TIME_SCALE_SEPARATION,
         f"slowest attitude natural frequency ≥ {MIN_TIME_SCALE_SEPARATION:g} × the x–y loop's",
         f"{attitude_wn_slowest:.2f} rad/s vs {xy_wn:.3f} rad/s "
