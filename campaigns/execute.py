@@ -23,7 +23,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from quadcosim.errors import SimulationError, UserError
-from quadcosim.fileio import write_text_atomic
 
 from .files import (
     FIXED_COLUMNS,
@@ -31,8 +30,8 @@ from .files import (
     TRAJECTORIES_NAME,
     TableAppender,
     append_jsonl,
-    csv_line,
     read_samples,
+    write_table,
 )
 from .spec import Campaign, Sample
 from .worker import PLUGIN_NAME, FMUCachePlugin, run_sample, sha256
@@ -430,10 +429,7 @@ def _run_campaign_in(plan, out_dir, scheduler, security, connect_timeout, n_work
             done[row["sample"]] = row
         if retry_failed and len(done) < len(rows):
             # drop the failed rows now so that the re-run rows replace them
-            write_text_atomic(table_path, "".join(
-                [csv_line(columns, dict(zip(columns, columns)))]
-                + [csv_line(columns, r) for r in sorted(done.values(),
-                                                         key=lambda r: r["sample"])]))
+            write_table(table_path, columns, sorted(done.values(), key=lambda r: r["sample"]))
     todo = [s for s in plan.samples if s.index not in done]
 
     try:
@@ -468,8 +464,7 @@ def _run_and_report(plan, out_dir, table_path, traj_path, columns, todo, done, s
     result.rows = [latest[i] for i in sorted(latest)]
     result.failed = sum(r["status"] != "ok" for r in result.rows)
     # the finished table, in sample order, replaces the append-only one atomically
-    write_text_atomic(table_path, "".join([csv_line(columns, dict(zip(columns, columns)))]
-                                          + [csv_line(columns, r) for r in result.rows]))
+    write_table(table_path, columns, result.rows)
     result.files.append(TABLE_NAME)
     if traj_path.is_file():
         result.files.append(TRAJECTORIES_NAME)

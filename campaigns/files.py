@@ -47,6 +47,22 @@ def csv_line(columns: list[str], row: dict) -> str:
     return buffer.getvalue()
 
 
+def write_table(path: Path, columns: list[str], rows: list[dict]) -> None:
+    """Write a whole ``samples.csv`` atomically: the header, then one line per row.
+
+    Parameters
+    ----------
+    path : Path
+        ``samples.csv``.
+    columns : list of str
+        Column names, in order.
+    rows : list of dict
+        Column name → value, in the order they are written.
+    """
+    write_text_atomic(path, "".join([csv_line(columns, dict(zip(columns, columns))),
+                                     *(csv_line(columns, row) for row in rows)]))
+
+
 def _parse(value: str, column: str):
     if column in ("sample", "seed"):
         return int(value)
@@ -120,7 +136,7 @@ class TableAppender:
     def __init__(self, path: Path, columns: list[str]):
         self.path, self.columns = Path(path), columns
         if not self.path.is_file():
-            write_text_atomic(self.path, csv_line(columns, dict(zip(columns, columns))))
+            write_table(self.path, columns, [])
         else:
             self._repair()
         self.file = open(self.path, "a", encoding="utf-8")  # kept open: one row per write

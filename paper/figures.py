@@ -148,9 +148,7 @@ def plot_results(out_dir: Path, time: np.ndarray, columns: dict[str, np.ndarray]
 
     thrust = col(mpc, "U1")
     torques = {name: col(hinf, name) for name in ("tau_phi", "tau_theta", "tau_psi")}
-    disturbances = {name: col(plant, name) for name in
-                    ("dist_tau_phi", "dist_tau_theta", "dist_tau_psi", "dist_fx", "dist_fy",
-                     "dist_fz")}
+    disturbances = {name: col(plant, name) for name in DISTURBANCES}
     if thrust is not None or any(v is not None for v in torques.values()):
         fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
         if thrust is not None:
