@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from quadcosim.errors import UserError
+from quadcosim.models.metrics import CHANNEL_AXIS
 from quadcosim.orchestrator.parse import parse_toml, read_toml_file, toml_literal, with_overrides
 
 SAMPLING_METHODS = ("lhs", "monte-carlo")
@@ -49,7 +50,6 @@ ATTITUDE_KEYS = ("max_abs_error_after_2s_rad", "steady_state_error_phi_rad",
 EFFORT_KEYS = ("integral_U1_squared_N2s", "integral_tau_squared_N2m2s")
 DISTURBANCE_KEYS = ("start_s", "value", "peak_rad", "peak_deg", "time_of_peak_s",
                     "time_within_tolerance_s", "settling_time_2pct_s", "steady_state_error_rad")
-_DIST_AXIS = {"dist_tau_phi": "phi", "dist_tau_theta": "theta", "dist_tau_psi": "psi"}
 
 
 @dataclass(frozen=True)
@@ -292,11 +292,11 @@ def disturbance_labels(events: list, stop_time: float = math.inf) -> list[str]:
         The axis of each step; its second and later steps get ``#2``, ``#3`` …
     """
     steps = sorted((e for e in events if e.action == "set" and e.variable[0] == "plant"
-                    and e.variable[1] in _DIST_AXIS and e.time < stop_time),
+                    and e.variable[1] in CHANNEL_AXIS and e.time < stop_time),
                    key=lambda e: e.time)
     labels, seen = [], {}
     for e in steps:
-        axis = _DIST_AXIS[e.variable[1]]
+        axis = CHANNEL_AXIS[e.variable[1]]
         seen[axis] = seen.get(axis, 0) + 1
         labels.append(axis if seen[axis] == 1 else f"{axis}#{seen[axis]}")
     return labels

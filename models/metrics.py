@@ -19,7 +19,13 @@ from .parameters import DisturbanceStep
 from .trajectories import Trajectory
 
 ANGLES = ("phi", "theta", "psi")
-_CHANNEL_AXIS = {"dist_tau_phi": "phi", "dist_tau_theta": "theta", "dist_tau_psi": "psi"}
+#: The attitude axis each moment-disturbance channel acts on.
+CHANNEL_AXIS = {"dist_tau_phi": "phi", "dist_tau_theta": "theta", "dist_tau_psi": "psi"}
+#: Interval of the position metrics (s) and attitude band of the "back within" time (rad).
+DEFAULT_WINDOW, DEFAULT_TOLERANCE = (10.0, 40.0), 0.01
+#: Band of the 2 % settling time (fraction of the peak deviation), length of the tails
+#: averaged for steady-state errors (s), start of the settled attitude after the run's (s).
+SETTLE_FRACTION, TAIL_S, SETTLED_AFTER_S = 0.02, 1.0, 2.0
 
 
 def reference_positions(trajectory: Trajectory, time: np.ndarray) -> np.ndarray:
@@ -91,8 +97,8 @@ def position_metrics(time: np.ndarray, columns: Mapping[str, np.ndarray],
 
 
 def disturbance_response(time: np.ndarray, error: np.ndarray, start: float, end: float,
-                         tolerance: float = 0.01, settle_fraction: float = 0.02,
-                         tail: float = 1.0) -> dict:
+                         tolerance: float = DEFAULT_TOLERANCE,
+                         settle_fraction: float = SETTLE_FRACTION, tail: float = TAIL_S) -> dict:
     """Peak, settling and steady state of one attitude error after a disturbance step.
 
     Parameters
@@ -140,7 +146,8 @@ def disturbance_response(time: np.ndarray, error: np.ndarray, start: float, end:
 def tracking_metrics(time: np.ndarray, columns: Mapping[str, np.ndarray],
                      trajectory: Trajectory,
                      disturbances: Sequence[DisturbanceStep] = (),
-                     window: tuple[float, float] = (10.0, 40.0), tolerance: float = 0.01,
+                     window: tuple[float, float] = DEFAULT_WINDOW,
+                     tolerance: float = DEFAULT_TOLERANCE,
                      plant: str = "plant", mpc: str = "mpc", hinf: str = "hinf") -> dict:
     """All tracking metrics of a run, as a JSON-ready dict.
 
@@ -176,18 +183,18 @@ def tracking_metrics(time: np.ndarray, columns: Mapping[str, np.ndarray],
         window = (float(time[0]), float(time[-1]))
     att_err = {a: columns[f"{hinf}.{a}_d"] - columns[f"{plant}.{a}"] for a in ANGLES}
     result = {"position": position_metrics(time, columns, trajectory, window, plant)}
-    steps = sorted((d for d in disturbances if d.channel in _CHANNEL_AXIS
+    steps = sorted((d for d in disturbances if d.channel in CHANNEL_AXIS
                     and time[0] <= d.time < time[-1]), key=lambda d: d.time)
     responses = []
     for i, d in enumerate(steps):
         end = steps[i + 1].time if i + 1 < len(steps) else float(time[-1]) + 1e-9
-        axis = _CHANNEL_AXIS[d.channel]
+        axis = CHANNEL_AXIS[d.channel]
         response = disturbance_response(time, att_err[axis], d.time, end, tolerance)
         response.update(channel=d.channel, axis=axis, value=d.value)
         responses.append(response)
     result["disturbance_responses"] = responses
-    tail = time >= time[-1] - 1.0
-    settled = time >= min(time[0] + 2.0, time[-1])
+    tail = time >= time[-1] - TAIL_S
+    settled = time >= min(time[0] + SETTLED_AFTER_S, time[-1])
     result["attitude"] = {
         "max_abs_error_after_2s_rad": float(max(np.abs(att_err[a][settled]).max()
                                                 for a in ANGLES)),

@@ -22,7 +22,16 @@ from pathlib import Path
 import numpy as np
 
 from quadcosim.errors import UserError
-from quadcosim.models.metrics import ANGLES, reference_positions
+from quadcosim.models.metrics import (
+    ANGLES,
+    CHANNEL_AXIS,
+    DEFAULT_TOLERANCE,
+    DEFAULT_WINDOW,
+    SETTLE_FRACTION,
+    SETTLED_AFTER_S,
+    TAIL_S,
+    reference_positions,
+)
 from quadcosim.models.parameters import DisturbanceStep
 from quadcosim.models.trajectories import TrajectorySpec
 from quadcosim.orchestrator.observers import Observer
@@ -34,10 +43,6 @@ from .online import PairwiseSum
 TRAJECTORY_PARAMETERS = {"center_x": "traj_center_x", "center_y": "traj_center_y",
                          "z0": "traj_z0", "radius": "traj_radius", "omega": "traj_omega",
                          "climb_rate": "traj_climb_rate", "yaw": "traj_yaw"}
-_CHANNEL_AXIS = {"dist_tau_phi": "phi", "dist_tau_theta": "theta", "dist_tau_psi": "psi"}
-#: tracking_metrics' own constants (models.metrics): band of the 2 % settling time, length
-#: of the tails averaged for steady-state errors (s), start of the settled attitude (s).
-SETTLE_FRACTION, TAIL_S, SETTLED_AFTER_S = 0.02, 1.0, 2.0
 _SPILL_CHUNK = 65536
 
 
@@ -60,8 +65,8 @@ class Roles:
     plant: str = "plant"
     mpc: str = "mpc"
     hinf: str = "hinf"
-    window: tuple[float, float] = (10.0, 40.0)
-    tolerance: float = 0.01
+    window: tuple[float, float] = DEFAULT_WINDOW
+    tolerance: float = DEFAULT_TOLERANCE
 
 
 def roles(scenario: Scenario) -> Roles:
@@ -274,7 +279,7 @@ class TrackingMetrics(Observer):
             self.sum_norm2 = PairwiseSum(p1 - p0)
             self.sum_axis = [PairwiseSum(p1 - p0) for _ in range(3)]
         self.max_norm, self.max_axis, self.final_norm = -1.0, [-1.0] * 3, math.nan
-        steps = sorted((d for d in self.disturbances if d.channel in _CHANNEL_AXIS
+        steps = sorted((d for d in self.disturbances if d.channel in CHANNEL_AXIS
                         and t0 <= d.time < t_last), key=lambda d: d.time)
         self.responses = []
         for i, d in enumerate(steps):
@@ -288,7 +293,7 @@ class TrackingMetrics(Observer):
             last_rel = time_of(hi - 1) - d.time
             tail_from = _first(lo, hi, lambda j, s=d.time, c=last_rel - TAIL_S:
                                time_of(j) - s >= c)
-            self.responses.append(_Response(d, _CHANNEL_AXIS[d.channel], (lo, hi), tail_from,
+            self.responses.append(_Response(d, CHANNEL_AXIS[d.channel], (lo, hi), tail_from,
                                             d.time, time_of, r.tolerance))
         settled_from = min(t0 + SETTLED_AFTER_S, t_last)
         self.settled_from = _first(0, n, lambda j: time_of(j) >= settled_from)
