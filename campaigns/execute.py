@@ -22,7 +22,7 @@ import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from quadcosim.errors import SimulationError, UserError
+from quadcosim.errors import SimulationError, UserError, exception_line
 
 from .files import (
     FIXED_COLUMNS,
@@ -328,7 +328,7 @@ def _failure_reason(exc: BaseException) -> str:
     if isinstance(exc, KilledWorker):
         return (f"worker died while running the sample (killed or crashed; "
                 f"{exc.allowed_failures + 1} attempt(s))")
-    return " ".join(f"{type(exc).__name__}: {exc}".split())
+    return exception_line(exc)
 
 
 def _attribute_crashes(dask_scheduler, allowed_failures: int) -> None:
@@ -498,7 +498,7 @@ def _run_samples(plan: Plan, todo: list[Sample], table_path: Path, traj_path: Pa
                 _handshake(scheduler, connect_timeout, security)
                 client = Client(scheduler, timeout=connect_timeout, security=security)
             except Exception as exc:
-                reason = " ".join(f"{type(exc).__name__}: {exc}".split()).rstrip(":")
+                reason = exception_line(exc).rstrip(":")
                 what = f"cannot connect within {connect_timeout:g} s" if isinstance(
                     exc, (OSError, TimeoutError)) else \
                     "what answers there does not speak dask's protocol"  # a MemoryError …

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 from distributed.diagnostics.plugin import WorkerPlugin
 
+from quadcosim.errors import exception_line
 from quadcosim.fileio import write_bytes_atomic, write_text_atomic
 from quadcosim.models.metrics import reference_positions
 
@@ -215,7 +216,7 @@ def run_sample(scenario_data: dict, fmus: dict[str, str], extra_files: dict[str,
         result.update(status="ok", metrics=flat, trajectory=_trajectory(
             decimated, plant, reference_trajectory(scenario, metric_roles.mpc)))
     except Exception as exc:  # any failure of this sample is data, not a crash
-        result["reason"] = " ".join(f"{type(exc).__name__}: {exc}".split())
+        result["reason"] = exception_line(exc)
     finally:
         shutil.rmtree(work, ignore_errors=True)
         result["wall_time_s"] = time.perf_counter() - start

@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from quadcosim import signals
-from quadcosim.errors import Interrupted, SimulationError, UserError
+from quadcosim.errors import Interrupted, SimulationError, UserError, exception_line
 from quadcosim.fileio import check_output_folder, json_ready, write_json_atomic
 
 from .algorithm import FixedStepAlgorithm, stepping_order
@@ -401,16 +401,14 @@ def _finish_run(scenario, out_dir, execution, slaves, recorder, collector, setup
             observer.contribute(summary)
         except Exception as exc:  # noqa: PERF203 - each observer's failure is reported
             failures.append(exc)
-            summary.setdefault("observer_errors", []).append(
-                " ".join(f"{type(exc).__name__}: {exc}".split()))
+            summary.setdefault("observer_errors", []).append(exception_line(exc))
     result = RunResult(complete, summary, out_dir)
     if collector is not None:
         result.time, result.columns = collector.time, collector.columns
     if error is not None:
         summary["status"] = "incomplete"
         summary["error"] = " ".join(str(error).split()) if isinstance(
-            error, (UserError, SimulationError, Interrupted)) else \
-            " ".join(f"{type(error).__name__}: {error}".split())
+            error, (UserError, SimulationError, Interrupted)) else exception_line(error)
         if isinstance(error, Interrupted):
             summary["interrupted_at_s"] = execution.time
     else:

@@ -113,4 +113,15 @@ class Interrupted(BaseException):
         return 128 + int(self.signal_number)
 
 
-__all__ = ["Interrupted", "QuadcosimError", "SimulationError", "UserError"]
+def exception_line(exc: BaseException) -> str:
+    """``"TypeName: message"`` of an unexpected exception on one line (whitespace runs
+    collapsed): how a failure that is not one of ours is recorded as data.
+
+    Parameters
+    ----------
+    exc : BaseException
+    """
+    return " ".join(f"{type(exc).__name__}: {exc}".split())
+
+
+__all__ = ["Interrupted", "QuadcosimError", "SimulationError", "UserError", "exception_line"]
