@@ -246,7 +246,6 @@ class QuadcosimSlave(Fmi2Slave):
         self.start_time = 0.0
         self.time = 0.0
         self.initialised = False
-        self.in_initialisation_mode = False
         self._calculated_vrs = {vr for vr, v in enumerate(self._variables_by_vr)
                                 if v.causality in ("output", "calculatedParameter")}
         self.failure: str | None = None
@@ -303,7 +302,7 @@ class QuadcosimSlave(Fmi2Slave):
         if not self._vrs_by_type[kind].issuperset(vrs):
             self._wrong_type("Get", vrs, kind)
             return [_ZERO[kind]] * len(vrs)
-        if self.in_initialisation_mode and not self._calculated_vrs.isdisjoint(vrs):
+        if self._initialising[0] and not self._calculated_vrs.isdisjoint(vrs):
             # initial="calculated" values asked for in initialisation mode: compute them from
             # the parameters and inputs set so far (exitInitializationMode does it again)
             self._guard(self._compute_initial_values)
@@ -503,14 +502,12 @@ class QuadcosimSlave(Fmi2Slave):
     def enter_initialization_mode(self):
         """fmi2EnterInitializationMode: flags the mode for this class and for the status shim,
         which then leaves every get to Python (calculated values are computed on demand)."""
-        self.in_initialisation_mode = True
         self._initialising[0] = 1
 
     def exit_initialization_mode(self):
         """fmi2ExitInitializationMode: checks the parameters, builds the model (``_setup``),
         computes the calculated parameters and initial outputs; an earlier failure or a bad
         parameter is a logged fmi2Error and the instance stays uninitialised."""
-        self.in_initialisation_mode = False
         self._initialising[0] = 0
         if self.failure is not None:
             self._error(f"cannot initialise: {self.failure}")

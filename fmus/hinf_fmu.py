@@ -98,7 +98,6 @@ class HinfAttitudeController(SampledDataSlave):
                    "(IFAC 2008), eqs. 34-41, with nominal inertia, integral action and a "
                    "reference filter for eta_d and its derivatives; sampled-data.")
     VARIABLES = INPUTS + OUTPUTS + PARAMETERS + CALCULATED
-    DEFAULT_STEP = 1e-3
 
     def _setup(self) -> None:
         self._setup_sampling()

@@ -3,9 +3,13 @@
 from __future__ import annotations
 
 from ..models.kernels import quadrotor_plant
-from ..models.parameters import InitialState, QuadrotorParameters, RotorLimits
+from ..models.parameters import (
+    ROTOR_EFFICIENCY_CHANNELS,
+    InitialState,
+    QuadrotorParameters,
+    RotorLimits,
+)
 from ..models.plant import QuadrotorPlant as PlantModel
-from ..models.plant import RotorMixer
 from .base import QuadcosimSlave, Variable, real_inputs
 
 INPUTS = real_inputs((
@@ -76,7 +80,7 @@ CALCULATED = (
 
 
 def _efficiency(value) -> tuple[float, float, float, float]:
-    return tuple(value(f"rotor_efficiency_{i}") for i in range(1, 5))
+    return tuple(value(name) for name in ROTOR_EFFICIENCY_CHANNELS)
 
 
 def build_model(values) -> PlantModel:
@@ -114,7 +118,6 @@ class QuadrotorPlant(QuadcosimSlave):
                    "(IFAC 2008), eqs. 1-17, fixed-step RK4; inputs thrust, generalised moments "
                    "and disturbances; outputs the 12 states.")
     VARIABLES = INPUTS + OUTPUTS + ROTOR_OUTPUTS + PARAMETERS + CALCULATED
-    DEFAULT_STEP = 1e-3
 
     def _setup(self) -> None:
         self.model = build_model({var.name: self.value(var.name) for var in PARAMETERS})
@@ -125,8 +128,7 @@ class QuadrotorPlant(QuadcosimSlave):
 
     def _tunable_changed(self, name: str) -> None:
         if self.model.mixer is not None:
-            self.model.mixer = RotorMixer(self.model.params.l, self.model.mixer.limits,
-                                          _efficiency(self.value))
+            self.model.set_rotor_efficiency(_efficiency(self.value))
 
     def _compute_calculated_parameters(self) -> None:
         self.set_value("hover_thrust", self.model.params.m * self.model.params.g)

@@ -96,7 +96,6 @@ class WindDisturbance(SampledDataSlave):
                    "drag force for the plant's disturbance inputs dist_fx, dist_fy, dist_fz "
                    "(N, inertial frame) from the vehicle's velocity; sampled-data.")
     VARIABLES = INPUTS + OUTPUTS + PARAMETERS
-    DEFAULT_STEP = 1e-3
 
     def _setup(self) -> None:
         self._setup_sampling()

@@ -39,7 +39,6 @@ from .parameters import (
     RotorLimits,
     paper_disturbances,
 )
-from .plant import RotorMixer
 from .trajectories import Helix, Trajectory
 from .wind import WindModel, WindParameters
 
@@ -191,13 +190,12 @@ def _initial_disturbances() -> dict[str, float]:
             **dict.fromkeys(ROTOR_EFFICIENCY_CHANNELS, 1.0)}
 
 
-def _apply(event: DisturbanceStep, disturbance: dict, plant, config: ClosedLoopConfig) -> None:
-    """One disturbance step; a rotor fault replaces the mixer, as the plant FMU does when its
-    tunable efficiencies change."""
+def _apply(event: DisturbanceStep, disturbance: dict, plant) -> None:
+    """One disturbance step; a rotor fault changes the mixer's efficiencies, as the plant FMU
+    does when its tunable efficiencies change."""
     disturbance[event.channel] = event.value
     if event.channel in ROTOR_EFFICIENCY_CHANNELS:
-        plant.mixer = RotorMixer(config.plant.l, config.rotor_limits,
-                                 tuple(disturbance[c] for c in ROTOR_EFFICIENCY_CHANNELS))
+        plant.set_rotor_efficiency(tuple(disturbance[c] for c in ROTOR_EFFICIENCY_CHANNELS))
 
 
 def _run_python(config, plant, mpc, hinf, mpc_every: int, n_steps: int) -> np.ndarray:
@@ -213,7 +211,7 @@ def _run_python(config, plant, mpc, hinf, mpc_every: int, n_steps: int) -> np.nd
     for k in range(n_steps + 1):
         t = k * h
         while next_event < len(events) and events[next_event].time <= t + 1e-9 * h:
-            _apply(events[next_event], disturbance, plant, config)
+            _apply(events[next_event], disturbance, plant)
             next_event += 1
         s = plant.state
         if k < n_steps:
@@ -265,7 +263,7 @@ def _run_compiled(config, plant, mpc, hinf, mpc_every: int, n_steps: int) -> np.
     next_event = 0
     for start, end in zip(breaks, breaks[1:] + [n_steps + 1]):
         while next_event < len(events) and at[next_event] == start:
-            _apply(events[next_event], disturbance, plant, config)
+            _apply(events[next_event], disturbance, plant)
             next_event += 1
         held_disturbance[:] = tuple(disturbance[c] for c in DISTURBANCE_CHANNELS)
         if start == n_steps:  # the last row repeats the held outputs

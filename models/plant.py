@@ -206,6 +206,17 @@ class QuadrotorPlant:
         ddphi, ddtheta, ddpsi = solve_symmetric3(M, rhs)
         return (vx, vy, vz, ax, ay, az, dphi, dtheta, dpsi, ddphi, ddtheta, ddpsi)
 
+    def set_rotor_efficiency(self, efficiency: tuple[float, float, float, float]) -> None:
+        """Replace the rotors' thrust efficiencies (a rotor fault) in rotor mode, keeping the
+        mixer's arm length and limits.
+
+        Parameters
+        ----------
+        efficiency : 4 floats
+            Thrust efficiency of rotors 1–4, in [0, 1].
+        """
+        self.mixer = RotorMixer(self.mixer.arm_length, self.mixer.limits, efficiency)
+
     def step(self, h: float, U1: float, tau: tuple[float, float, float],
              dist_force: tuple[float, float, float] = (0.0, 0.0, 0.0),
              dist_torque: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> State:
