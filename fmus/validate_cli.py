@@ -67,7 +67,7 @@ def archive_checks(path: Path) -> tuple[list[str], object]:
     return problems, md
 
 
-def model_checks(path: Path, run: bool = True) -> list[str]:
+def model_checks(path: Path, run: bool = True, md=None) -> list[str]:
     """quadcosim's checks of one FMU (see module docstring); a list of problems.
 
     Parameters
@@ -76,10 +76,13 @@ def model_checks(path: Path, run: bool = True) -> list[str]:
         The ``.fmu`` file (it passed FMPy's validation).
     run : bool
         Also the runtime smoke test, which runs the FMU's code.
+    md : fmpy.model_description.ModelDescription, optional
+        Its model description, when the caller has read it already.
     """
-    from fmpy import read_model_description
+    if md is None:
+        from fmpy import read_model_description
 
-    md = read_model_description(str(path))
+        md = read_model_description(str(path))
     problems = []
     for v in md.modelVariables:
         if not v.description:
@@ -150,7 +153,7 @@ def main(args: argparse.Namespace) -> int:
         problems, md = archive_checks(path)
         if md is not None and not problems:
             problems = validate_fmu(str(path))
-            problems += [] if problems else model_checks(path, run=not args.no_run)
+            problems += [] if problems else model_checks(path, run=not args.no_run, md=md)
         if problems:
             failed += 1
             print(f"{path}: {len(problems)} problem(s)")
