@@ -31,6 +31,7 @@ import json
 import os
 import tempfile
 import zipfile
+from collections.abc import Mapping
 from pathlib import Path
 
 from quadcosim.errors import UserError
@@ -95,7 +96,7 @@ def _type_element(parent, variable, units_used: dict[str, object], unit_definiti
     return element
 
 
-def _connector_variables(inst, connected_inputs: set, mode: str):
+def _connector_variables(inst, connected_inputs: Mapping, mode: str):
     """The instance's variables that become connectors, in model-description order."""
     chosen = []
     for var in inst.variables.values():
@@ -250,7 +251,7 @@ def system_structure_xml(scenario, fmu_members: dict[Path, str], ssv_members: di
     root.set("generationTool", "quadcosim export-ssp")
     system = etree.SubElement(root, q("ssd", "System"), name=scenario.name)
     elements = etree.SubElement(system, q("ssd", "Elements"))
-    connected_inputs = {c.target for c in scenario.connections}
+    connected_inputs = scenario.connected_inputs
     units_used: dict[str, object] = {}
     for inst in scenario.instances.values():
         component = etree.SubElement(elements, q("ssd", "Component"), name=inst.name,

@@ -48,7 +48,7 @@ from quadcosim.errors import UserError
 from . import _speedups
 from ._speedups import do_step as _step_compiled
 from .slave import SlaveProtocol
-from .structure import Scenario
+from .structure import Scenario, event_parameters
 
 
 def stepping_order(scenario: Scenario) -> tuple[list[str], list[str]]:
@@ -162,9 +162,7 @@ class Bus:
             for var in self.outputs[name]:
                 self._add(name, var)
         connected = scenario.connected_inputs
-        event_params = {e.variable for e in scenario.events
-                        if scenario.instances[e.variable[0]].variables[e.variable[1]].causality
-                        == "parameter"}
+        event_params = set(event_parameters(scenario.instances, scenario.events))
         self.base: dict[int, float] = {}
         self.master_inputs: dict[str, list[str]] = {name: [] for name in scenario.instances}
         for name, inst in scenario.instances.items():

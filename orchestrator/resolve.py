@@ -29,6 +29,7 @@ from .structure import (
     ModelVariable,
     Recording,
     Scenario,
+    event_parameters,
 )
 
 SCHEMA_PATH = Path(__file__).with_name("scenario.schema.json")
@@ -248,7 +249,7 @@ def _resolve_events(doc: ScenarioDocument, instances: dict[str, Instance],
 
 
 def _recordable(instances: dict[str, Instance], connected: dict,
-                event_parameters: list[tuple[str, str]]) -> list[tuple[str, str]]:
+                changed_parameters: list[tuple[str, str]]) -> list[tuple[str, str]]:
     """Outputs, unconnected Real inputs and the tunable parameters that events change (the
     master's own signals), in this order."""
     recordable: list[tuple[str, str]] = []
@@ -259,7 +260,7 @@ def _recordable(instances: dict[str, Instance], connected: dict,
         recordable += [(inst.name, v.name) for v in inst.variables.values()
                        if v.type == "Real" and v.causality == "input"
                        and (inst.name, v.name) not in connected]
-    return recordable + [p for p in event_parameters if p not in recordable]
+    return recordable + [p for p in changed_parameters if p not in recordable]
 
 
 def _resolve_record(doc: ScenarioDocument, instances: dict[str, Instance], connected: dict,
@@ -402,10 +403,7 @@ def resolve_scenario(document: ScenarioDocument, overrides: Sequence[str] = (),
     if record_every is None or n_steps % record_every:
         raise UserError(f"{doc.where('record', 'interval')}: {interval} s is not an integer "
                         f"multiple of the base step {base_step} s that divides the run length")
-    event_parameters = [e.variable for e in events
-                        if instances[e.variable[0]].variables[e.variable[1]].causality
-                        == "parameter"]
-    recordable = _recordable(instances, connected, event_parameters)
+    recordable = _recordable(instances, connected, event_parameters(instances, events))
     recording = Recording(tuple(_resolve_record(doc, instances, connected, recordable)),
                           record_every, record.get("format", "csv"),
                           bool(record.get("plots", True)))

@@ -9,7 +9,7 @@ stays valid.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -205,6 +205,20 @@ class Recording:
         return ("time", *(".".join(v) for v in self.variables))
 
 
+def event_parameters(instances: Mapping[str, Instance],
+                     events: Sequence[Event]) -> list[tuple[str, str]]:
+    """The (instance, parameter) pairs that events change, in the events' order: with the
+    unconnected Real inputs, the signals the master itself owns (on the bus, recordable).
+
+    Parameters
+    ----------
+    instances : mapping of str to Instance
+    events : sequence of Event
+    """
+    return [e.variable for e in events
+            if instances[e.variable[0]].variables[e.variable[1]].causality == "parameter"]
+
+
 @dataclass(frozen=True)
 class Scenario:
     """A resolved, validated scenario (times in s).
@@ -277,4 +291,5 @@ class Scenario:
 
 
 __all__ = ["ALGORITHMS", "EVENT_ACTIONS", "Connection", "Event", "FmuDescription", "Instance",
+           "event_parameters",
            "ModelVariable", "Recording", "Scenario", "Value"]
