@@ -31,6 +31,8 @@ KNOWN_ANNOTATIONS = (MULTIRATE_ANNOTATION, SCENARIO_ANNOTATION)
 OSP_ANNOTATION = "com.opensimulationplatform"
 OSP_NAMESPACE = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 FMU_MIME_TYPE = "application/x-fmu-sharedlibrary"
+#: The SSP connector kinds we write and read, each the FMU causality of the same name.
+CONNECTOR_KINDS = ("input", "output", "parameter", "calculatedParameter")
 SSV_MIME_TYPE = "application/x-ssp-parameter-set"
 SCHEMA_FILES = {"ssd": "SystemStructureDescription.xsd",
                 "ssv": "SystemStructureParameterValues.xsd"}

@@ -38,6 +38,7 @@ from quadcosim.errors import UserError
 from quadcosim.fileio import check_output_file
 
 from .common import (
+    CONNECTOR_KINDS,
     FMU_MIME_TYPE,
     MULTIRATE_ANNOTATION,
     NS,
@@ -55,8 +56,6 @@ from .common import (
 CONNECTOR_MODES = ("all", "connected")
 # Zip timestamp of every member: a fixed date makes the archive reproducible.
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
-_KIND_OF_CAUSALITY = {"input": "input", "output": "output", "parameter": "parameter",
-                      "calculatedParameter": "calculatedParameter"}
 
 
 def _text(value) -> str:
@@ -100,8 +99,8 @@ def _connector_variables(inst, connected_inputs: Mapping, mode: str):
     """The instance's variables that become connectors, in model-description order."""
     chosen = []
     for var in inst.variables.values():
-        kind = _KIND_OF_CAUSALITY.get(var.causality)
-        if kind is None:
+        kind = var.causality
+        if kind not in CONNECTOR_KINDS:
             continue
         if mode == "connected" and kind == "input" and (inst.name, var.name) \
                 not in connected_inputs:

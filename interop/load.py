@@ -33,6 +33,7 @@ from quadcosim.orchestrator.parse import MAX_NESTING, ScenarioDocument, nesting_
 from quadcosim.orchestrator.resolve import resolve_scenario
 
 from .common import (
+    CONNECTOR_KINDS,
     FMU_MIME_TYPE,
     KNOWN_ANNOTATIONS,
     MULTIRATE_ANNOTATION,
@@ -51,8 +52,6 @@ from .common import (
 #: FMUs are streamed to disk.
 MAX_XML_BYTES = 16 * 2**20
 MAX_FMU_BYTES = 2**30
-_KIND_CAUSALITY = {"input": "input", "output": "output", "parameter": "parameter",
-                   "calculatedParameter": "calculatedParameter"}
 _NAME_PATTERN = re.compile(r"[^A-Za-z0-9_.+-]")
 
 
@@ -172,7 +171,7 @@ def _element_where(archive: _Archive, element, label: str) -> str:
 
 
 def _parameter_value(parameter, where: str):
-    """(value, SSV type) of one ``ssv:Parameter``."""
+    """The value of one ``ssv:Parameter``, as the Python value of its SSV type."""
     for kind in ("Real", "Integer", "Boolean", "String", "Enumeration", "Binary"):
         entry = parameter.find(q("ssv", kind))
         if entry is None:
@@ -182,19 +181,20 @@ def _parameter_value(parameter, where: str):
             value = float(text)
             if not math.isfinite(value):
                 raise UserError(f"{where}: expected a finite number, got {text!r}")
-            return value, kind
+            return value
         if kind == "Integer":
-            return int(text), kind
+            return int(text)
         if kind == "Boolean":
-            return text.strip() in ("true", "1"), kind
+            return text.strip() in ("true", "1")
         if kind == "String":
-            return text, kind
+            return text
         raise UserError(f"{where}: {kind} parameter values are not supported")
     raise UserError(f"{where}: no value")
 
 
-def _parameter_set(archive: _Archive, binding, component_name: str | None, ssd_where: str):
-    """(name, value, where) of a ParameterBinding's values, prefix applied."""
+def _parameter_set(archive: _Archive, binding, ssd_where: str):
+    """(name, value, place, where) of a ParameterBinding's values, prefix applied: ``place``
+    the parameter's file and line, ``where`` that and its name, for messages."""
     if binding.get("type", SSV_MIME_TYPE) != SSV_MIME_TYPE:
         raise UserError(f"{ssd_where}: parameter source type {binding.get('type')!r} is not "
                         f"supported (expected {SSV_MIME_TYPE})")
@@ -218,9 +218,9 @@ def _parameter_set(archive: _Archive, binding, component_name: str | None, ssd_w
     values = []
     for parameter in root.iterfind(f"{q('ssv', 'Parameters')}/{q('ssv', 'Parameter')}"):
         name = prefix + parameter.get("name")
-        where = f"{locate(parameter)}: Parameter {parameter.get('name')!r}"
-        value, _ = _parameter_value(parameter, where)
-        values.append((name, value, where))
+        place = locate(parameter)
+        where = f"{place}: Parameter {parameter.get('name')!r}"
+        values.append((name, _parameter_value(parameter, where), place, where))
     return values
 
 
@@ -230,7 +230,7 @@ def _check_connector(archive, inst_name, connector, variables, fmu_member):
     var = variables.get(name)
     if var is None:
         raise UserError(f"{where}: {fmu_member} has no variable {name!r}")
-    if _KIND_CAUSALITY.get(kind) != var.causality:
+    if kind not in CONNECTOR_KINDS or kind != var.causality:
         raise UserError(f"{where}: kind {kind!r} does not match the FMU variable's causality "
                         f"{var.causality!r}")
 
@@ -410,23 +410,23 @@ def parse_ssp(path: str | Path, extract_to: str | Path | None = None) -> Scenari
         for binding in component.iterfind(f"{q('ssd', 'ParameterBindings')}/"
                                           f"{q('ssd', 'ParameterBinding')}"):
             bwhere = _element_where(archive, binding, f"Component {name!r} ParameterBinding")
-            for pname, value, pwhere in _parameter_set(archive, binding, name, bwhere):
+            for pname, value, place, pwhere in _parameter_set(archive, binding, bwhere):
                 if pname not in variables:
                     raise UserError(f"{pwhere}: {member} has no variable {pname!r}")
                 data["instances"][name]["parameters"][pname] = value
-                places[("instances", name, "parameters", pname)] = pwhere.rsplit(": ", 1)[0]
+                places[("instances", name, "parameters", pname)] = place
 
     # A binding on the system itself names parameters hierarchically: "component.variable".
     for binding in system.iterfind(f"{q('ssd', 'ParameterBindings')}/"
                                    f"{q('ssd', 'ParameterBinding')}"):
         bwhere = _element_where(archive, binding, "System ParameterBinding")
-        for pname, value, pwhere in _parameter_set(archive, binding, None, bwhere):
+        for pname, value, place, pwhere in _parameter_set(archive, binding, bwhere):
             inst, _, var = pname.partition(".")
             if inst not in data["instances"] or var not in variables_of[inst]:
                 raise UserError(f"{pwhere}: no component variable {pname!r} (expected "
                                 f"'component.variable')")
             data["instances"][inst]["parameters"][var] = value
-            places[("instances", inst, "parameters", var)] = pwhere.rsplit(": ", 1)[0]
+            places[("instances", inst, "parameters", var)] = place
 
     connections = []
     for index, connection in enumerate(system.iterfind(f"{q('ssd', 'Connections')}/"
