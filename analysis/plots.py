@@ -6,7 +6,6 @@ returns the encoded image, so that the report writer can store it atomically or 
 
 from __future__ import annotations
 
-import io
 import math
 
 import matplotlib
@@ -17,7 +16,9 @@ import control  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-plt.rcParams.update({"figure.dpi": 110, "axes.grid": True, "grid.alpha": 0.3,
+from quadcosim.figures import DPI, figure_png  # noqa: E402
+
+plt.rcParams.update({"figure.dpi": DPI, "axes.grid": True, "grid.alpha": 0.3,
                      "font.size": 9, "axes.titlesize": 10, "legend.fontsize": 8})
 
 LOOP_TITLES = {"height": "height loop (eq. 22)", "xy": "x–y loop (eq. 23), x channel"}
@@ -26,11 +27,8 @@ CASE_COLOURS = {"nominal": "black", "inertia +20%": "tab:red", "inertia -20%": "
 
 
 def _png(fig) -> bytes:
-    buffer = io.BytesIO()
     fig.tight_layout()
-    fig.savefig(buffer, format="png")
-    plt.close(fig)
-    return buffer.getvalue()
+    return figure_png(fig)
 
 
 def esspc_pole_zero(loops: dict) -> bytes:

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
 import math
 import re
@@ -98,11 +99,6 @@ DESIGN_PATHS = (("helix", Helix()), ("figure-eight", FigureEight(1.5, 0.6, 1.5, 
 
 
 # --------------------------------------------------------------------------- measuring runs
-
-def _parameter(scenario, instance: str, name: str):
-    inst = scenario.instances[instance]
-    return inst.parameters.get(name, inst.variables[name].start)
-
 
 def commanded_rotor_thrusts(time, columns, arm_length: float, limits: RotorLimits,
                             every: int = 1) -> np.ndarray:
@@ -211,20 +207,21 @@ def run_case(relative: str) -> dict:
     from quadcosim.paper.run import run
 
     scenario = load(SCENARIOS / relative)
+    plant = scenario.instances["plant"]
     failed_at = None
     try:
         result = run(scenario, write=False, plots=False, collect=True)
     except SimulationError as exc:
         result = exc.result
         failed_at = float(result.time[-1])
-    rotor_mode = bool(_parameter(scenario, "plant", "rotor_mode"))
-    limits = (RotorLimits(thrust_min=_parameter(scenario, "plant", "thrust_min"),
-                          thrust_max=_parameter(scenario, "plant", "thrust_max"),
-                          yaw_coefficient=_parameter(scenario, "plant", "yaw_coefficient"))
+    rotor_mode = bool(plant.value("rotor_mode"))
+    limits = (RotorLimits(thrust_min=plant.value("thrust_min"),
+                          thrust_max=plant.value("thrust_max"),
+                          yaw_coefficient=plant.value("yaw_coefficient"))
               if rotor_mode else RotorLimits())
     metrics = result.summary.get("metrics") if failed_at is None else None
     figures = run_figures(result.time, result.columns, metrics,
-                          _parameter(scenario, "plant", "l"), limits, failed_at)
+                          plant.value("l"), limits, failed_at)
     return {"scenario": relative, "figures": figures, "time": result.time,
             "columns": result.columns}
 
@@ -449,25 +446,22 @@ def figures(runs: dict[str, dict]) -> dict[str, bytes]:
     dict of str to bytes
         File name in docs/tracking/ (``figure-eight.png`` …) → PNG content.
     """
-    import io
-
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from quadcosim.figures import figure_png
     from quadcosim.paper.metrics import reference_trajectory
     from quadcosim.paper.project import load
 
+    @functools.cache  # each scenario loaded once for all the figures
     def trajectory_of(relative):
         return reference_trajectory(load(SCENARIOS / relative))
 
     def png(fig) -> bytes:
-        buffer = io.BytesIO()
         fig.tight_layout()
-        fig.savefig(buffer, format="png", dpi=90)
-        plt.close(fig)
-        return buffer.getvalue()
+        return figure_png(fig, dpi=90)
 
     out = {}
     # figure-eight: path and error, paper vs enhanced

@@ -11,17 +11,19 @@ from .fileio import write_bytes_atomic
 DPI = 110
 
 
-def figure_png(fig) -> bytes:
-    """A matplotlib figure encoded as PNG at :data:`DPI`; the figure is closed.
+def figure_png(fig, dpi: float = DPI) -> bytes:
+    """A matplotlib figure encoded as PNG; the figure is closed.
 
     Parameters
     ----------
     fig : matplotlib.figure.Figure
+    dpi : float
+        Resolution (dots per inch), default :data:`DPI`.
     """
     import matplotlib.pyplot as plt
 
     buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=DPI)
+    fig.savefig(buffer, format="png", dpi=dpi)
     plt.close(fig)
     return buffer.getvalue()
 
