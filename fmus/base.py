@@ -41,7 +41,7 @@ from __future__ import annotations
 import ctypes
 import math
 from dataclasses import dataclass
-from xml.etree.ElementTree import Element, SubElement, fromstring
+from xml.etree.ElementTree import Element, SubElement
 
 from pythonfmu import Fmi2Slave
 from pythonfmu.default_experiment import DefaultExperiment
@@ -51,7 +51,8 @@ from pythonfmu.variables import Boolean, Integer, Real, String
 from ..models.parameters import ParameterError
 
 VERSION = "0.1.0"
-# The vendor annotation of a sampled-data controller (docs/fmus.md)
+# The vendor annotation of a sampled-data controller (quadcosim.annotations, which reads it;
+# the FMUs carry their own copy of its names, since they bundle no part of that package)
 VENDOR_TOOL = "quadcosim"
 SAMPLED_DATA_ELEMENT = "SampledData"
 #: The value reference at which the status shim asks for the shared values (once per
@@ -85,26 +86,6 @@ DECLARED_TYPES = {
     "kg/m3": ("Density", "Density"), "m2": ("Area", "Area"),
     "N.s/m": ("DampingCoefficient", "DampingCoefficient"),
 }
-
-
-def sample_period_parameter(model_description: bytes) -> str | None:
-    """The parameter holding the sample period of a sampled-data controller, read from the
-    ``SampledData`` vendor annotation of a modelDescription.xml (see the module docstring);
-    None for an FMU without it.
-
-    Parameters
-    ----------
-    model_description : bytes
-        The content of a modelDescription.xml.
-
-    Returns
-    -------
-    str or None
-        The name of that parameter (``sample_time`` for quadcosim's controllers).
-    """
-    element = fromstring(model_description).find(
-        f"VendorAnnotations/Tool[@name='{VENDOR_TOOL}']/{SAMPLED_DATA_ELEMENT}")
-    return None if element is None else element.get("periodParameter")
 
 
 _CAUSALITY = {"input": Fmi2Causality.input, "output": Fmi2Causality.output,

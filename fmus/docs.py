@@ -19,7 +19,7 @@ import re
 import zipfile
 from pathlib import Path
 
-from .base import SAMPLED_DATA_ELEMENT, VENDOR_TOOL, sample_period_parameter
+from quadcosim.annotations import SAMPLED_DATA_ELEMENT, VENDOR_TOOL, sample_period_parameter
 
 ROOT = Path(__file__).resolve().parent.parent
 DOC = ROOT / "docs" / "fmus.md"

@@ -12,14 +12,12 @@ from __future__ import annotations
 import zipfile
 from pathlib import Path
 from typing import Protocol
-from xml.etree import ElementTree
 
+from quadcosim.annotations import sample_period_parameter
 from quadcosim.errors import UserError
 
 from .structure import FmuDescription, ModelVariable
 
-#: The vendor annotation by which an FMU declares itself a sampled-data controller.
-ANNOTATION_TOOL = "quadcosim"
 #: What a unit's BaseUnit may say (FMI 2.0: exponents of the SI base units, factor, offset).
 BASE_UNIT_ATTRIBUTES = ("kg", "m", "s", "A", "K", "mol", "cd", "rad", "factor", "offset")
 
@@ -60,18 +58,6 @@ def _start_value(variable):
     return str(start)
 
 
-def _sample_period_parameter(path: Path) -> str | None:
-    """``periodParameter`` of the SampledData vendor annotation, if the FMU has one."""
-    with zipfile.ZipFile(path) as archive:
-        root = ElementTree.fromstring(archive.read("modelDescription.xml"))
-    for tool in root.iterfind("VendorAnnotations/Tool"):
-        if tool.get("name") == ANNOTATION_TOOL:
-            sampled = tool.find("SampledData")
-            if sampled is not None and sampled.get("periodParameter"):
-                return sampled.get("periodParameter")
-    return None
-
-
 def read_fmu(path: Path, where: str) -> FmuDescription:
     """The :class:`FmuDescription` of an FMI 2.0 co-simulation FMU, or a UserError.
 
@@ -86,7 +72,8 @@ def read_fmu(path: Path, where: str) -> FmuDescription:
 
     try:
         md = read_model_description(str(path), validate=False)
-        period_parameter = _sample_period_parameter(path)
+        with zipfile.ZipFile(path) as archive:
+            period_parameter = sample_period_parameter(archive.read("modelDescription.xml"))
     except zipfile.BadZipFile:
         raise UserError(f"{where}: not an FMU (not a zip archive): {path}") from None
     except KeyError:
@@ -127,4 +114,4 @@ def read_fmu(path: Path, where: str) -> FmuDescription:
                           sample_period_parameter=period_parameter, units=units)
 
 
-__all__ = ["ANNOTATION_TOOL", "FmuResolver", "PathResolver", "read_fmu"]
+__all__ = ["FmuResolver", "PathResolver", "read_fmu"]

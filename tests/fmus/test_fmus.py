@@ -61,7 +61,7 @@ def test_default_experiment_is_the_base_step_and_controllers_declare_their_sampl
 
     from fmpy import read_model_description
 
-    from quadcosim.fmus.base import sample_period_parameter
+    from quadcosim.annotations import sample_period_parameter
 
     for name, period in (("QuadrotorPlant", None), ("ESSPCController", "sample_time"),
                          ("HinfAttitudeController", "sample_time")):
