@@ -440,7 +440,7 @@ def _run_campaign_in(plan, out_dir, scheduler, security, connect_timeout, n_work
         if exc.errno is not None:  # a file: a full disk, a quota
             what = f"cannot write the campaign's files ({exc.strerror or exc})"
         else:  # distributed's CommClosedError and the like
-            what = f"lost the scheduler ({' '.join(f'{type(exc).__name__}: {exc}'.split())})"
+            what = f"lost the scheduler ({exception_line(exc)})"
         raise SimulationError(f"{out_dir}: {what}; the finished samples are in {table_path}, "
                               f"quadcosim sweep --resume goes on") from None
 
