@@ -12,12 +12,10 @@ import ast
 import sys
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[2]
-#: Folder of each sub-package (pyproject's package-dir); "core" is quadcosim's own modules.
-FOLDERS = {"core": "src/quadcosim", "models": "models", "fmus": "fmus",
-           "orchestrator": "orchestrator", "interop": "interop", "paper": "paper",
-           "analysis": "analysis", "campaigns": "campaigns"}
-#: What each package may import from the project (besides itself).
+from ..conftest import REPO, project_modules
+
+#: What each package may import from the project (besides itself); "core" is quadcosim's
+#: own modules (src/quadcosim), the others its sub-packages.
 ALLOWED = {
     "models": set(),  # bundled into the FMUs: the standard library and numpy only
     "fmus": {"models", "core"},
@@ -37,22 +35,21 @@ THIRD_PARTY_IN_MODELS = {"numpy", "daqp"}
 
 def _modules() -> dict[str, tuple[str, Path]]:
     """Dotted module name → (package, file)."""
-    found = {}
-    for package, folder in FOLDERS.items():
-        base = "quadcosim" if package == "core" else f"quadcosim.{package}"
-        for path in sorted((REPO / folder).glob("*.py")):
-            name = base if path.stem == "__init__" else f"{base}.{path.stem}"
-            found[name] = (package, path)
-    return found
+    return {name: (_package_of(name), path) for name, path in project_modules().items()}
 
 
 def _package_of(module: str) -> str | None:
     parts = module.split(".")
     if parts[0] != "quadcosim":
         return None
-    if len(parts) > 1 and parts[1] in FOLDERS and parts[1] != "core":
+    if len(parts) > 1 and parts[1] in ALLOWED and parts[1] != "core":
         return parts[1]
     return "core"
+
+
+def test_every_package_has_its_rule():
+    """A package pyproject.toml installs without a line in :data:`ALLOWED` fails here."""
+    assert {package for package, _ in _modules().values()} == set(ALLOWED)
 
 
 def _runtime_nodes(tree: ast.AST):

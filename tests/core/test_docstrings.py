@@ -26,30 +26,22 @@ from __future__ import annotations
 import importlib
 import inspect
 import re
-from pathlib import Path
 
 import pytest
 
 from quadcosim.cli import SUBCOMMANDS
 
-REPO = Path(__file__).resolve().parents[2]
-#: Source folder -> the import package it is installed as (pyproject.toml's package-dir).
-PACKAGES = {"models": "quadcosim.models", "fmus": "quadcosim.fmus",
-            "orchestrator": "quadcosim.orchestrator", "interop": "quadcosim.interop",
-            "paper": "quadcosim.paper", "analysis": "quadcosim.analysis",
-            "campaigns": "quadcosim.campaigns", "src/quadcosim": "quadcosim"}
+from ..conftest import project_modules
+
 #: Command-line glue documented by its --help (see the module docstring).
 SKIP = {"quadcosim.cli", "quadcosim.__main__",
         *(module for module, _ in SUBCOMMANDS.values())}
 
 
 def _modules():
-    """Every module of :data:`PACKAGES` except the command-line glue of :data:`SKIP`."""
-    for folder, package in PACKAGES.items():
-        for path in sorted((REPO / folder).glob("*.py")):
-            module_name = package if path.stem == "__init__" else f"{package}.{path.stem}"
-            if module_name not in SKIP:
-                yield module_name
+    """Every module of the project (pyproject.toml's packages) except the command-line glue
+    of :data:`SKIP`."""
+    return [name for name in project_modules() if name not in SKIP]
 
 
 def _documented(doc: str, name: str) -> bool:
