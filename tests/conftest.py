@@ -4,12 +4,14 @@
 where ``quadcosim run`` finds them; the content hash makes a second build a no-op), so the
 whole suite builds them at most once. ``simulate`` runs a scenario of the project the way
 ``quadcosim run`` loads it, in memory, with the table collected. ``project_modules`` lists
-the project's modules as pyproject.toml installs them.
+the project's modules as pyproject.toml installs them; ``copy_archive`` makes the altered
+FMUs and SSP archives of the tests of bad input.
 """
 
 from __future__ import annotations
 
 import tomllib
+import zipfile
 from pathlib import Path
 
 import pytest
@@ -35,6 +37,34 @@ def project_modules() -> dict[str, Path]:
         for path in sorted((REPO / folder).glob("*.py")):
             found[package if path.stem == "__init__" else f"{package}.{path.stem}"] = path
     return found
+
+
+def copy_archive(source: Path, target: Path, edit=None, drop=(), add=None) -> Path:
+    """A copy of the zip archive ``source`` (an FMU, an SSP) with members altered.
+
+    Parameters
+    ----------
+    source, target : Path
+        The archive and its copy (written).
+    edit : callable, optional
+        ``edit(name, data) -> bytes``: the new content of each member.
+    drop : collection of str
+        Members left out: a name, or a folder's prefix ending in ``/``.
+    add : dict of str to bytes, optional
+        Members added at the end.
+    """
+    def dropped(name: str) -> bool:
+        return any(name == d or (d.endswith("/") and name.startswith(d)) for d in drop)
+
+    with zipfile.ZipFile(source) as src, zipfile.ZipFile(target, "w") as dst:
+        for item in src.infolist():
+            if dropped(item.filename):
+                continue
+            data = src.read(item.filename)
+            dst.writestr(item, edit(item.filename, data) if edit else data)
+        for name, data in (add or {}).items():
+            dst.writestr(name, data)
+    return target
 
 
 def simulate(scenario, overrides=(), algorithm=None, **options):

@@ -7,6 +7,8 @@ import zipfile
 from quadcosim.cli import main
 from quadcosim.fmus import build
 
+from ..conftest import copy_archive
+
 
 def test_rebuild_is_skipped_when_sources_are_unchanged_and_done_when_they_change(
         tmp_path, monkeypatch):
@@ -43,14 +45,13 @@ def test_build_and_validate_commands(tmp_path, fmus, capsys):
 
 
 def broken_copy(source, target, old: bytes, new: bytes):
-    with zipfile.ZipFile(source) as src, zipfile.ZipFile(target, "w") as dst:
-        for item in src.infolist():
-            data = src.read(item)
-            if item.filename == "modelDescription.xml":
-                assert old in data
-                data = data.replace(old, new, 1)
-            dst.writestr(item, data)
-    return target
+    def edit(name: str, data: bytes) -> bytes:
+        if name != "modelDescription.xml":
+            return data
+        assert old in data
+        return data.replace(old, new, 1)
+
+    return copy_archive(source, target, edit=edit)
 
 
 def test_validate_reports_a_broken_fmu(tmp_path, fmus, capsys):

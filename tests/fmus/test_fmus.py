@@ -17,6 +17,7 @@ from quadcosim.models.closed_loop import simulate
 from quadcosim.models.esspc import ESSPCController as ESSPCModel
 from quadcosim.models.hinf import HinfAttitudeController as HinfModel
 from quadcosim.models.parameters import (
+    STATE_NAMES,
     ESSPCParameters,
     HinfParameters,
     InitialState,
@@ -25,7 +26,7 @@ from quadcosim.models.parameters import (
 from quadcosim.models.plant import QuadrotorPlant as PlantModel
 from quadcosim.models.trajectories import Helix
 
-STATE = ["x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "dphi", "dtheta", "dpsi"]
+STATE = list(STATE_NAMES)  # the plant's outputs, in their order
 FMU_NAMES = sorted(FMUS)
 
 

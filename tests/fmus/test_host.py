@@ -15,9 +15,9 @@ import pytest
 
 from quadcosim.fmus import build, docs
 from quadcosim.models.closed_loop import ClosedLoopConfig, simulate
-from quadcosim.models.parameters import paper_disturbances
+from quadcosim.models.parameters import STATE_NAMES, paper_disturbances
 
-STATE = ["x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "dphi", "dtheta", "dpsi"]
+STATE = list(STATE_NAMES)  # the plant's outputs, in their order
 
 
 def run(host, args, env, timeout=120):

@@ -24,14 +24,16 @@ from quadcosim.interop import export_ssp
 from quadcosim.models.esspc import ESSPCController as ESSPCModel
 from quadcosim.models.hinf import HinfAttitudeController as HinfModel
 from quadcosim.models.metrics import position_metrics
-from quadcosim.models.parameters import ESSPCParameters, HinfParameters
+from quadcosim.models.parameters import STATE_NAMES, ESSPCParameters, HinfParameters
 from quadcosim.models.plant import QuadrotorPlant as PlantModel
 from quadcosim.models.trajectories import Helix
 from quadcosim.paper.project import load
 
+from ..conftest import copy_archive
+
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "scenarios" / "paper.toml"
-STATE = ["x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "dphi", "dtheta", "dpsi"]
+STATE = list(STATE_NAMES)  # the plant's outputs, in their order
 STEPS = 40000  # the paper's 40 s at the base step of 1 ms
 
 
@@ -101,19 +103,19 @@ def with_step_size_hint(ssp: Path, component: str, step: float, out: Path) -> Pa
 
     ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
           "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon"}
-    with zipfile.ZipFile(ssp) as source, zipfile.ZipFile(out, "w") as target:
-        for item in source.infolist():
-            data = source.read(item)
-            if item.filename == "SystemStructure.ssd":
-                root = etree.fromstring(data)
-                element = root.find(f".//ssd:Component[@name='{component}']", ns)
-                annotations = etree.SubElement(element, f"{{{ns['ssd']}}}Annotations")
-                annotation = etree.SubElement(annotations, f"{{{ns['ssc']}}}Annotation",
-                                              type=OSP_ANNOTATION)
-                etree.SubElement(annotation, f"{{{OSP_NAMESPACE}}}StepSizeHint", value=str(step))
-                data = etree.tostring(root, xml_declaration=True, encoding="UTF-8")
-            target.writestr(item, data)
-    return out
+
+    def edit(name: str, data: bytes) -> bytes:
+        if name != "SystemStructure.ssd":
+            return data
+        root = etree.fromstring(data)
+        element = root.find(f".//ssd:Component[@name='{component}']", ns)
+        annotations = etree.SubElement(element, f"{{{ns['ssd']}}}Annotations")
+        annotation = etree.SubElement(annotations, f"{{{ns['ssc']}}}Annotation",
+                                      type=OSP_ANNOTATION)
+        etree.SubElement(annotation, f"{{{OSP_NAMESPACE}}}StepSizeHint", value=str(step))
+        return etree.tostring(root, xml_declaration=True, encoding="UTF-8")
+
+    return copy_archive(ssp, out, edit=edit)
 
 
 @pytest.fixture(scope="module")

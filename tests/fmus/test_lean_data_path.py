@@ -14,10 +14,11 @@ from fmpy.fmi1 import FMICallException
 
 from quadcosim.fmus.base import SHARED_VALUES_VR
 from quadcosim.models.kernels import ENVIRONMENT_VARIABLE
+from quadcosim.models.parameters import STATE_NAMES
 
 from ..conftest import SCENARIOS, simulate
 
-STATE = ["x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "dphi", "dtheta", "dpsi"]
+STATE = list(STATE_NAMES)  # the plant's outputs, in their order
 
 
 @pytest.mark.parametrize("scenario", ["paper.toml", "enhanced.toml"])

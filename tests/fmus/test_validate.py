@@ -3,21 +3,11 @@
 
 from __future__ import annotations
 
-import zipfile
-
 import pytest
 
 from quadcosim.cli import main
 
-
-def _copy(source, target, edit=None, drop=()):
-    with zipfile.ZipFile(source) as src, zipfile.ZipFile(target, "w") as dst:
-        for item in src.infolist():
-            if item.filename.startswith(drop):
-                continue
-            data = src.read(item.filename)
-            dst.writestr(item, edit(item.filename, data) if edit else data)
-    return target
+from ..conftest import copy_archive
 
 
 def _validate(capsys, *argv):
@@ -46,9 +36,9 @@ def test_a_broken_fmu_is_a_problem_line(case, expected, capsys, project_fmus, tm
     if case == "not a zip":
         path.write_text("this is not an FMU\n")
     elif case == "no description":
-        _copy(plant, path, drop=("modelDescription.xml",))
+        copy_archive(plant, path, drop=("modelDescription.xml",))
     elif case == "no binaries":
-        _copy(plant, path, drop=("binaries/",))
+        copy_archive(plant, path, drop=("binaries/",))
     else:
         def edit(name, data):
             if name != "modelDescription.xml":
@@ -57,14 +47,14 @@ def test_a_broken_fmu_is_a_problem_line(case, expected, capsys, project_fmus, tm
             start = text.index('guid="') + 6
             return (text[:start] + ("0" if text[start] != "0" else "1") + text[start + 1:]
                     ).encode()
-        _copy(plant, path, edit=edit)
+        copy_archive(plant, path, edit=edit)
     code, out = _validate(capsys, path)
     assert code == 1 and "1 problem(s)" in out and expected in out, out
 
 
 def test_no_run_does_not_load_the_binary(capsys, project_fmus, tmp_path):
     """A binary that cannot load: the static checks pass with --no-run, the run fails."""
-    path = _copy(project_fmus["QuadrotorPlant"], tmp_path / "bad-binary.fmu",
+    path = copy_archive(project_fmus["QuadrotorPlant"], tmp_path / "bad-binary.fmu",
                  edit=lambda name, data: b"not an ELF file" if name.endswith(
                      "QuadrotorPlant.so") else data)
     code, out = _validate(capsys, "--no-run", path)

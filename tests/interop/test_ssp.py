@@ -18,21 +18,10 @@ import pytest
 
 from quadcosim.errors import UserError
 
+from ..conftest import copy_archive
+
 HERE = Path(__file__).parent
 SHORT = HERE / "short.toml"
-
-
-def _copy_archive(source: Path, target: Path, edit=None, drop=(), add=None) -> Path:
-    """A copy of ``source`` with members dropped, added or edited (``edit(name, bytes)``)."""
-    with zipfile.ZipFile(source) as src, zipfile.ZipFile(target, "w") as dst:
-        for item in src.infolist():
-            if item.filename in drop:
-                continue
-            data = src.read(item.filename)
-            dst.writestr(item, edit(item.filename, data) if edit else data)
-        for name, data in (add or {}).items():
-            dst.writestr(name, data)
-    return target
 
 
 def _edit_ssd(old: str, new: str):
@@ -181,7 +170,7 @@ def test_unknown_annotation_is_a_warning(exported, tmp_path):
     extra = ('<ssd:Annotations><ssc:Annotation type="com.example.layout">'
              '<x:Layout xmlns:x="urn:example"/></ssc:Annotation></ssd:Annotations>'
              '</ssd:SystemStructureDescription>')
-    archive = _copy_archive(exported["all"], tmp_path / "annotated.ssp",
+    archive = copy_archive(exported["all"], tmp_path / "annotated.ssp",
                             edit=_edit_ssd("</ssd:SystemStructureDescription>", extra))
     with pytest.warns(SSPWarning, match="ignoring annotation type 'com.example.layout'"):
         scenario = scenario_from_ssp(archive)
@@ -198,7 +187,7 @@ def test_archive_without_quadcosim_annotations_still_loads(exported, tmp_path):
             return data
         return re.sub(rb"<ssd:Annotations>.*</ssd:Annotations>", b"", data, flags=re.S)
 
-    archive = _copy_archive(exported["all"], tmp_path / "plain.ssp", edit=strip)
+    archive = copy_archive(exported["all"], tmp_path / "plain.ssp", edit=strip)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         scenario = scenario_from_ssp(archive)
@@ -378,12 +367,12 @@ def test_not_a_zip(tmp_path, capsys):
 
 
 def test_missing_ssd(exported, tmp_path, capsys):
-    bad = _copy_archive(exported["all"], tmp_path / "no-ssd.ssp", drop={"SystemStructure.ssd"})
+    bad = copy_archive(exported["all"], tmp_path / "no-ssd.ssp", drop={"SystemStructure.ssd"})
     _expect_error(bad, "no SystemStructure.ssd in the archive", capsys=capsys)
 
 
 def test_connection_to_a_connector_that_does_not_exist(exported, tmp_path, capsys):
-    bad = _copy_archive(exported["all"], tmp_path / "bad-connection.ssp", edit=_edit_ssd(
+    bad = copy_archive(exported["all"], tmp_path / "bad-connection.ssp", edit=_edit_ssd(
         'endElement="plant" endConnector="U1"', 'endElement="plant" endConnector="U2"'))
     message = _expect_error(bad, "!/SystemStructure.ssd:", "mpc.U1 -> plant.U2",
                             "component 'plant' has no connector 'U2'", capsys=capsys)
@@ -391,13 +380,13 @@ def test_connection_to_a_connector_that_does_not_exist(exported, tmp_path, capsy
 
 
 def test_connector_that_is_not_an_fmu_variable(exported, tmp_path):
-    bad = _copy_archive(exported["all"], tmp_path / "bad-connector.ssp", edit=_edit_ssd(
+    bad = copy_archive(exported["all"], tmp_path / "bad-connector.ssp", edit=_edit_ssd(
         '<ssd:Connector name="U1" kind="input">', '<ssd:Connector name="U9" kind="input">'))
     _expect_error(bad, "Component 'plant' Connector 'U9'", "has no variable 'U9'")
 
 
 def test_fmu_missing_from_the_archive(exported, tmp_path, capsys):
-    bad = _copy_archive(exported["all"], tmp_path / "no-fmu.ssp",
+    bad = copy_archive(exported["all"], tmp_path / "no-fmu.ssp",
                         drop={"resources/ESSPCController.fmu"})
     _expect_error(bad, "Component 'mpc'", "'resources/ESSPCController.fmu'",
                   "FMU missing from the archive", capsys=capsys)
@@ -406,23 +395,23 @@ def test_fmu_missing_from_the_archive(exported, tmp_path, capsys):
 def test_source_escaping_the_archive(exported, tmp_path, capsys):
     (tmp_path / "inner").mkdir()
     (tmp_path / "x.fmu").write_bytes(b"outside the archive: must never be read")
-    bad = _copy_archive(exported["all"], tmp_path / "inner" / "slip.ssp", edit=_edit_ssd(
+    bad = copy_archive(exported["all"], tmp_path / "inner" / "slip.ssp", edit=_edit_ssd(
         'source="resources/QuadrotorPlant.fmu"', 'source="../x.fmu"'))
     _expect_error(bad, "Component 'plant'", "'../x.fmu' escapes the archive", capsys=capsys)
 
 
 def test_member_path_escaping_the_archive(exported, tmp_path, capsys):
-    bad = _copy_archive(exported["all"], tmp_path / "slip-member.ssp",
+    bad = copy_archive(exported["all"], tmp_path / "slip-member.ssp",
                         add={"../x.fmu": b"zip-slip"})
     _expect_error(bad, "!/../x.fmu", "escapes the archive", capsys=capsys)
 
 
 def test_parameter_set_missing_from_the_archive(exported, tmp_path):
-    bad = _copy_archive(exported["all"], tmp_path / "no-ssv.ssp", drop={"resources/mpc.ssv"})
+    bad = copy_archive(exported["all"], tmp_path / "no-ssv.ssp", drop={"resources/mpc.ssv"})
     _expect_error(bad, "Component 'mpc' ParameterBinding", "resources/mpc.ssv is missing")
 
 
 def test_ssd_not_valid_against_the_schema(exported, tmp_path):
-    bad = _copy_archive(exported["all"], tmp_path / "invalid.ssp", edit=_edit_ssd(
+    bad = copy_archive(exported["all"], tmp_path / "invalid.ssp", edit=_edit_ssd(
         'kind="input"', 'kind="sideways"'))
     _expect_error(bad, "!/SystemStructure.ssd:", "not valid against the SSP 1.0 schema")

@@ -42,6 +42,7 @@ from hypothesis import strategies as st
 from quadcosim.orchestrator.execution import STALE_FILES
 from quadcosim.orchestrator.tables import read_table
 
+from ..conftest import copy_archive
 from .conftest import (
     SHORT_SCENARIO,
     EarlierResult,
@@ -1084,10 +1085,8 @@ def test_generated_ssp_archives(workdir, capfd, ssp_base, tmp_path_factory, monk
                 members[name] = z.read(name)
         for member, kind, seed, name, value in case.edits:
             members[member] = edited_xml(members[member], kind, seed, name, value, outside)
-        buffer_path = workdir / f"case-{number}.ssp"
-        with zipfile.ZipFile(ssp_base) as src, zipfile.ZipFile(buffer_path, "w") as dst:
-            for item in src.infolist():
-                dst.writestr(item, members[item.filename])
+        buffer_path = copy_archive(ssp_base, workdir / f"case-{number}.ssp",
+                                   edit=lambda name, _: members[name])
         if case.damage is not None:
             buffer_path.write_bytes(damaged_archive(buffer_path.read_bytes(), *case.damage,
                                                     huge_ssd))
