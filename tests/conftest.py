@@ -5,7 +5,8 @@ where ``quadcosim run`` finds them; the content hash makes a second build a no-o
 whole suite builds them at most once. ``simulate`` runs a scenario of the project the way
 ``quadcosim run`` loads it, in memory, with the table collected. ``project_modules`` lists
 the project's modules as pyproject.toml installs them; ``copy_archive`` makes the altered
-FMUs and SSP archives of the tests of bad input.
+FMUs and SSP archives of the tests of bad input; ``assert_same_run`` compares two runs' tables
+bit for bit.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import tomllib
 import zipfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from quadcosim.fmus.build import DEFAULT_OUT, build_all
@@ -65,6 +67,19 @@ def copy_archive(source: Path, target: Path, edit=None, drop=(), add=None) -> Pa
         for name, data in (add or {}).items():
             dst.writestr(name, data)
     return target
+
+
+def assert_same_run(a, b) -> None:
+    """Two runs' tables (anything with ``time``, ``columns`` and ``[name]``) are the same bit
+    for bit: the instants, the columns in the same order, every value's 64 bits (so -0.0 is
+    not 0.0, and a NaN equals only the same NaN)."""
+    def bits(values) -> np.ndarray:
+        return np.ascontiguousarray(values, dtype=np.float64).view(np.uint64)
+
+    assert list(a.columns) == list(b.columns)
+    assert np.array_equal(bits(a.time), bits(b.time)), "time"
+    for name in a.columns:
+        assert np.array_equal(bits(a[name]), bits(b[name])), name
 
 
 def simulate(scenario, overrides=(), algorithm=None, **options):

@@ -8,7 +8,6 @@ import gc
 import math
 import weakref
 
-import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 
@@ -16,7 +15,7 @@ from quadcosim.fmus.base import SHARED_VALUES_VR
 from quadcosim.models.kernels import ENVIRONMENT_VARIABLE
 from quadcosim.models.parameters import STATE_NAMES
 
-from ..conftest import SCENARIOS, simulate
+from ..conftest import SCENARIOS, assert_same_run, simulate
 
 STATE = list(STATE_NAMES)  # the plant's outputs, in their order
 
@@ -32,10 +31,8 @@ def test_cosimulated_runs_with_the_kernels_equal_the_pure_python_fmus(
         runs[choice] = simulate(SCENARIOS / scenario)
         assert runs[choice].complete
     python, compiled = runs["python"], runs["compiled"]
-    assert list(python.columns) == list(compiled.columns) and len(python.columns) > 40
-    np.testing.assert_array_equal(python.time, compiled.time)
-    for name in python.columns:
-        assert np.array_equal(python[name], compiled[name]), name
+    assert len(python.columns) > 40
+    assert_same_run(python, compiled)
     assert python.summary["metrics"] == compiled.summary["metrics"]
 
 

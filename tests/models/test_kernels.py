@@ -27,6 +27,8 @@ from quadcosim.models.parameters import (
 from quadcosim.models.plant import QuadrotorPlant, RotorMixer
 from quadcosim.models.trajectories import FigureEight
 
+from ..conftest import assert_same_run
+
 REPO = Path(__file__).resolve().parents[2]
 
 
@@ -94,18 +96,11 @@ def test_hinf_law_is_bit_identical_with_and_without_saturation(params):
     assert compiled.get_state() == python.get_state()
 
 
-def _same(a, b) -> None:
-    np.testing.assert_array_equal(a.time, b.time)
-    assert list(a.columns) == list(b.columns)
-    for name in a.columns:
-        assert np.array_equal(a[name], b[name]), name  # every bit, every column
-
-
 @pytest.mark.parametrize("case", ["paper", "enhanced"])
 def test_whole_in_process_runs_are_bit_identical(case):
     config = ClosedLoopConfig() if case == "paper" else \
         ClosedLoopConfig(esspc=enhanced_esspc_parameters())
-    _same(simulate(config, compiled=False), simulate(config, compiled=True))
+    assert_same_run(simulate(config, compiled=False), simulate(config, compiled=True))
 
 
 def test_rotor_mode_with_a_fault_and_torque_limits_off_the_grid_is_bit_identical():
@@ -121,7 +116,7 @@ def test_rotor_mode_with_a_fault_and_torque_limits_off_the_grid_is_bit_identical
         trajectory=FigureEight(amplitude=1.0, omega=0.5, z=1.0),
         hinf=HinfParameters(torque_limits=True, anti_windup=True))
     python, compiled = simulate(config, compiled=False), simulate(config, compiled=True)
-    _same(python, compiled)
+    assert_same_run(python, compiled)
     assert compiled["plant.dist_fz"][-1] == -0.5 and compiled["plant.dist_fx"][10] == 0.0
     assert compiled["plant.dist_fx"][11] == 0.1
 

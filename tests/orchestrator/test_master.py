@@ -337,7 +337,7 @@ def test_compiled_stepper_gives_the_python_loops_bits(project_fmus, monkeypatch)
     first to the second mid-way."""
     from quadcosim.orchestrator.slave import Slave
 
-    from ..conftest import SCENARIOS, simulate
+    from ..conftest import SCENARIOS, assert_same_run, simulate
 
     overrides = ["stop_time=1.0"]
     faulty = ["stop_time=1.0", 'events=[{time = 0.5, variable = "plant.z", action = "bias", '
@@ -348,9 +348,7 @@ def test_compiled_stepper_gives_the_python_loops_bits(project_fmus, monkeypatch)
     python = simulate(SCENARIOS / "paper.toml", overrides)
     python_fault = simulate(SCENARIOS / "paper.toml", faulty)
     for a, b in ((compiled, python), (compiled_fault, python_fault)):
-        assert list(a.columns) == list(b.columns)
-        for name in a.columns:
-            np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+        assert_same_run(a, b)
         assert a.summary["run"]["steps"] == b.summary["run"]["steps"]
     assert not np.array_equal(compiled["mpc.U1"], compiled_fault["mpc.U1"])
 
