@@ -123,7 +123,7 @@ def minimal_host(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="session")
 def extracted(fmus, tmp_path_factory) -> dict[str, Path]:
-    """The three FMUs unzipped, one folder each."""
+    """Every project FMU unzipped once, one folder each, kept for the session."""
     root = tmp_path_factory.mktemp("extracted")
     return {name: extract_to(path, root / name) for name, path in fmus.items()}
 

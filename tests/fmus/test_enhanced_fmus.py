@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import extract, simulate_fmu
+from fmpy import simulate_fmu
 
 from quadcosim.fmus import esspc_fmu, hinf_fmu, plant_fmu, wind_fmu
 from quadcosim.models.closed_loop import ClosedLoopConfig, simulate
@@ -31,14 +31,6 @@ from .test_fmus import STATE, helix_inputs
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 ADAPTERS = {"QuadrotorPlant": plant_fmu, "ESSPCController": esspc_fmu,
             "HinfAttitudeController": hinf_fmu, "WindDisturbance": wind_fmu}
-
-
-@pytest.fixture(scope="module")
-def unzipped(fmus):
-    """Each FMU extracted once and kept: ``simulate_fmu`` on an .fmu file deletes its
-    extracted copy afterwards, and the FMUs' shared code package, imported from it, would
-    then be gone for the next FMU of the same build."""
-    return {name: extract(str(path)) for name, path in fmus.items()}
 
 
 def defaults(module) -> dict:
@@ -101,7 +93,7 @@ def test_build_model_maps_each_parameter_to_a_field_of_its_own(name):
         assert len(moved) == 1 and moved[0][1] == pytest.approx(new), (var.name, moved)
 
 
-def test_wind_fmu_alone_equals_the_model(unzipped):
+def test_wind_fmu_alone_equals_the_model(extracted):
     h, n = 1e-3, 3000
     params = dict(mean_wind_x=2.0, mean_wind_y=-1.0, sigma_u=0.8, sigma_v=0.6, sigma_w=0.3,
                   scale_length_u=12.0, scale_length_v=12.0, scale_length_w=3.0,
@@ -111,7 +103,7 @@ def test_wind_fmu_alone_equals_the_model(unzipped):
     table = np.zeros(n + 1, dtype=[("time", float), ("vx", float), ("vy", float), ("vz", float)])
     table["time"], table["vx"], table["vz"] = times, 0.5 * np.sin(times), 0.1
     outputs = ["dist_fx", "dist_fy", "dist_fz", "wind_x", "wind_y", "wind_z"]
-    result = simulate_fmu(unzipped["WindDisturbance"], stop_time=n * h, step_size=h,
+    result = simulate_fmu(str(extracted["WindDisturbance"]), stop_time=n * h, step_size=h,
                           output_interval=h, input=table, output=outputs,
                           start_values=params)
     model = wind_fmu.build_model({**defaults(wind_fmu), **params})
@@ -122,7 +114,7 @@ def test_wind_fmu_alone_equals_the_model(unzipped):
         np.testing.assert_allclose(got, [*air["force"], *air["wind"]], rtol=0, atol=1e-12)
 
 
-def test_enhanced_esspc_fmu_alone_equals_the_model(unzipped):
+def test_enhanced_esspc_fmu_alone_equals_the_model(extracted):
     T = 0.1
     n = 60
     table = helix_inputs(np.arange(n + 1) * T)
@@ -131,7 +123,7 @@ def test_enhanced_esspc_fmu_alone_equals_the_model(unzipped):
     start = {"sample_time": T, "N2_z": 14, "Nu_z": 14, "N2_xy": 14, "Nu_xy": 14,
              "feedforward_lead": 0.1, "disturbance_observer": True,
              "observer_time_constant": 0.3}
-    result = simulate_fmu(unzipped["ESSPCController"], stop_time=n * T, step_size=T,
+    result = simulate_fmu(str(extracted["ESSPCController"]), stop_time=n * T, step_size=T,
                           output_interval=T, input=table, output=outputs, start_values=start)
     model = ESSPCModel(enhanced, Helix())
     for k in range(n):
@@ -141,7 +133,7 @@ def test_enhanced_esspc_fmu_alone_equals_the_model(unzipped):
                                          out.ux, out.uy], rtol=0, atol=1e-12)
 
 
-def test_torque_limited_hinf_fmu_alone_equals_the_model(unzipped):
+def test_torque_limited_hinf_fmu_alone_equals_the_model(extracted):
     from quadcosim.models.hinf import HinfAttitudeController as HinfModel
 
     h, n = 1e-3, 1500
@@ -152,7 +144,7 @@ def test_torque_limited_hinf_fmu_alone_equals_the_model(unzipped):
     table["phi"] = 0.05 * np.sin(3 * table["time"])
     outputs = ["tau_phi", "tau_theta", "tau_psi", "int_e_psi"]
     start = {"torque_limits": True, "anti_windup": True, "tau_max_psi": 0.05}
-    result = simulate_fmu(unzipped["HinfAttitudeController"], stop_time=n * h, step_size=h,
+    result = simulate_fmu(str(extracted["HinfAttitudeController"]), stop_time=n * h, step_size=h,
                           output_interval=h, input=table, output=outputs, start_values=start)
     model = HinfModel(HinfParameters(torque_limits=True, anti_windup=True,
                                      tau_max=(0.7, 0.7, 0.05)), h)
