@@ -27,6 +27,7 @@ from quadcosim.models.metrics import position_metrics
 from quadcosim.models.parameters import STATE_NAMES, ESSPCParameters, HinfParameters
 from quadcosim.models.plant import QuadrotorPlant as PlantModel
 from quadcosim.models.trajectories import Helix
+from quadcosim.orchestrator.tables import read_table
 from quadcosim.paper.project import load
 
 from ..conftest import copy_archive
@@ -161,9 +162,8 @@ def paper_runs(tmp_path_factory, start_hostrun, clean_environment):
             for name in ("libcosim events", "ecos events", "libcosim", "ecos",
                          "libcosim mpc 0.2")}
     for name in ("jacobi events", "jacobi"):
-        with open(tmp / name.replace(" ", "-") / "results.csv") as f:
-            rows = list(csv.DictReader(f))
-        runs[name] = np.array([[float(r[f"plant.{s}"]) for s in STATE] for r in rows])
+        _, columns = read_table(tmp / name.replace(" ", "-") / "results.csv")
+        runs[name] = np.column_stack([columns[f"plant.{s}"] for s in STATE])
     with open(tmp / "cli" / "paper-no-events.csv") as f:
         runs["ecos command line"] = list(csv.DictReader(f, skipinitialspace=True))
     return runs, logs
