@@ -102,6 +102,33 @@ def write_toml(path: Path, data: dict) -> Path:
     return path
 
 
+#: The base scenario of the campaigns of these tests: the short loop for 2 s, measured whole.
+CAMPAIGN_BASE = {"name": "sampled", "stop_time": 2.0, "metrics": {"window": [0.0, 2.0]}}
+
+
+def write_campaign(folder: Path, name: str, samples: int, seed: int, parameters: dict,
+                   metrics=("position.rmse_3d_m",), base: dict = CAMPAIGN_BASE) -> Path:
+    """``folder/campaign.toml`` over ``folder/base.toml`` (:func:`short_scenario` with the
+    fields of ``base``); its path.
+
+    Parameters
+    ----------
+    folder : Path
+    name : str
+        The campaign's name.
+    samples, seed : int
+    parameters : dict
+        ``instance.parameter`` → distribution table.
+    metrics : sequence of str
+    base : dict
+        Top-level fields of the base scenario changed from :data:`SHORT_SCENARIO`.
+    """
+    write_toml(folder / "base.toml", short_scenario(**base))
+    return write_toml(folder / "campaign.toml", {
+        "name": name, "scenario": "base.toml", "samples": samples, "seed": seed,
+        "metrics": list(metrics), "parameters": parameters})
+
+
 @dataclass
 class Outcome:
     """What one command did."""

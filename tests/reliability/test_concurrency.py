@@ -19,7 +19,7 @@ import pytest
 
 from quadcosim.orchestrator.tables import read_table
 
-from .conftest import QUADCOSIM, short_scenario, snapshot, write_toml
+from .conftest import QUADCOSIM, short_scenario, snapshot, write_campaign, write_toml
 
 REFUSED = "another quadcosim run is writing there"
 
@@ -99,20 +99,16 @@ def test_two_runs_into_one_folder(long_scenario, tmp_path, round_):
     assert set(snapshot(out)) == {"results.csv", "summary.json"}  # no partial file left
 
 
-def write_campaign(folder: Path) -> Path:
+def campaign_of_8(folder: Path) -> Path:
     """A campaign of 8 samples of a 2 s run (some 3 s of samples on one worker)."""
-    write_toml(folder / "base.toml", short_scenario(name="sampled", stop_time=2.0,
-                                                    metrics={"window": [0.0, 2.0]}))
-    return write_toml(folder / "campaign.toml", {
-        "name": "together", "scenario": "base.toml", "samples": 8, "seed": 5,
-        "metrics": ["position.rmse_3d_m"],
-        "parameters": {"plant.Izz": {"distribution": "uniform", "relative": 0.2}}})
+    return write_campaign(folder, "together", 8, 5,
+                          {"plant.Izz": {"distribution": "uniform", "relative": 0.2}})
 
 
-def test_two_sweeps_into_one_folder(long_scenario, tmp_path):
+def test_two_sweeps_into_one_folder(project_fmus, tmp_path):
     from quadcosim.campaigns.files import read_samples
 
-    campaign = write_campaign(tmp_path)
+    campaign = campaign_of_8(tmp_path)
     out = tmp_path / "out"
     argv = ["sweep", campaign, "--out", out, "--workers", "1", "--no-plots", "--no-progress"]
     refused_and_winner(one_after_the_other(argv, argv, out, tmp_path))
@@ -124,7 +120,7 @@ def test_two_sweeps_into_one_folder(long_scenario, tmp_path):
 
 def test_a_run_and_a_sweep_into_one_folder(long_scenario, tmp_path):
     """The lock is the folder's, whatever the command."""
-    campaign = write_campaign(tmp_path)
+    campaign = campaign_of_8(tmp_path)
     out = tmp_path / "out"
     run = ["run", long_scenario, "--out", out, "--no-plots", "--no-progress"]
     sweep = ["sweep", campaign, "--out", out, "--workers", "1", "--no-plots",

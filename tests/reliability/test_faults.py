@@ -46,7 +46,7 @@ import pytest
 
 from quadcosim.orchestrator.tables import read_table
 
-from .conftest import QUADCOSIM, short_scenario, snapshot, unchanged, write_toml
+from .conftest import QUADCOSIM, short_scenario, snapshot, unchanged, write_campaign, write_toml
 
 KILLS_PER_SIGNAL = 20
 SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGKILL)
@@ -272,13 +272,11 @@ SWEEP_START_S, SWEEP_SAMPLE_S, SWEEP_FINISH_S = 1.6, 0.1, 0.6
 @pytest.fixture(scope="module")
 def sweep_setup(tmp_path_factory, project_fmus) -> tuple[Path, Path]:
     root = tmp_path_factory.mktemp("sweep-kills")
-    write_toml(root / "base.toml", short_scenario(
-        name="sampled", stop_time=2.0, metrics={"window": [0.0, 2.0]}))
-    campaign = write_toml(root / "campaign.toml", {
-        "name": "killed", "scenario": "base.toml", "samples": SWEEP_SAMPLES, "seed": 3,
-        "metrics": ["position.rmse_3d_m", "attitude.peak_error_deg"],
-        "parameters": {"plant.Ixx": {"distribution": "uniform", "relative": 0.2},
-                       "plant.m": {"distribution": "normal", "relative_std": 0.05}}})
+    campaign = write_campaign(
+        root, "killed", SWEEP_SAMPLES, 3,
+        {"plant.Ixx": {"distribution": "uniform", "relative": 0.2},
+         "plant.m": {"distribution": "normal", "relative_std": 0.05}},
+        metrics=["position.rmse_3d_m", "attitude.peak_error_deg"])
     return root, campaign
 
 

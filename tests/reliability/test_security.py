@@ -15,7 +15,7 @@ from pathlib import Path
 import psutil
 import pytest
 
-from .conftest import cli, short_scenario, write_toml
+from .conftest import cli, write_campaign
 
 
 def certificate_authority(folder: Path, name: str) -> dict[str, Path]:
@@ -58,11 +58,8 @@ def certificate_authority(folder: Path, name: str) -> dict[str, Path]:
 @pytest.fixture(scope="module")
 def campaign(tmp_path_factory, project_fmus) -> Path:
     root = tmp_path_factory.mktemp("security")
-    write_toml(root / "base.toml", short_scenario())
-    return write_toml(root / "campaign.toml", {
-        "name": "secure", "scenario": "base.toml", "samples": 2, "seed": 1,
-        "metrics": ["position.rmse_3d_m"],
-        "parameters": {"plant.Ixx": {"distribution": "uniform", "relative": 0.2}}})
+    return write_campaign(root, "secure", 2, 1,
+                          {"plant.Ixx": {"distribution": "uniform", "relative": 0.2}}, base={})
 
 
 @pytest.fixture(scope="module")
