@@ -13,12 +13,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
+
+from child import run_child
 
 SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "paper.toml"
 
@@ -29,12 +29,7 @@ def measure(stop_time: float, fmt: str, out: Path) -> dict:
                "--no-progress", "--out", str(out), "--set", f"stop_time={stop_time!r}"]
     if fmt != "csv":
         command += ["--set", f'record={{format = "{fmt}"}}']
-    start = time.perf_counter()
-    child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(child.pid, 0)
-    wall = time.perf_counter() - start
-    if status != 0:
-        raise SystemExit(f"run of {stop_time} s failed: {child.stderr.read().decode()}")
+    wall, usage = run_child(command)
     table = out / f"results.{fmt}"
     run = json.loads((out / "summary.json").read_text())["run"]
     return {"stop_time_s": stop_time, "format": fmt, "peak_rss_mb": usage.ru_maxrss / 1024,

@@ -26,15 +26,16 @@ from __future__ import annotations
 import argparse
 import ctypes
 import os
-import statistics
 import subprocess
 import sys
 import tempfile
 import textwrap
 import time
 from pathlib import Path
+from statistics import median
 
 import numpy as np
+from child import run_child
 
 from quadcosim.fmus import hinf_fmu, plant_fmu
 from quadcosim.models import kernels
@@ -49,10 +50,6 @@ ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "paper.toml"
 STEPS = 40_000  # 40 s at 1 ms
 SIMULATED = 40.0
-
-
-def median(values):
-    return statistics.median(values)
 
 
 def timed(fn, repeat: int):
@@ -119,13 +116,8 @@ def whole_process(repeat: int) -> tuple[float, float]:
         command = [sys.executable, "-m", "quadcosim", "run", str(SCENARIO), "--no-plots",
                    "--no-progress", "--out", out]
         for _ in range(repeat):
-            start = time.perf_counter()
-            child = subprocess.Popen(command, stdout=subprocess.DEVNULL,
-                                     stderr=subprocess.PIPE)
-            _, status, usage = os.wait4(child.pid, 0)
-            walls.append(time.perf_counter() - start)
-            if status != 0:
-                raise SystemExit(f"quadcosim run failed: {child.stderr.read().decode()}")
+            wall, usage = run_child(command)
+            walls.append(wall)
             cpus.append(usage.ru_utime + usage.ru_stime)
     return median(walls), median(cpus)
 
