@@ -37,11 +37,13 @@ def test_rebuild_is_skipped_when_sources_are_unchanged_and_done_when_they_change
         assert not any(n.startswith("binaries/win64") for n in names)
 
 
-def test_build_and_validate_commands(tmp_path, fmus, capsys):
+def test_build_command_writes_every_fmu(tmp_path, capsys):
+    """``quadcosim build --out`` writes each FMU there, and each passes the static checks
+    (the run checks of the project's FMUs are test_validate's)."""
     assert main(["build", "--out", str(tmp_path)]) == 0
-    assert main(["validate", *map(str, fmus.values())]) == 0
-    out = capsys.readouterr().out
-    assert out.count("no problems") == len(build.FMUS)
+    built = [tmp_path / f"{name}.fmu" for name in build.FMUS]
+    assert main(["validate", "--no-run", *map(str, built)]) == 0
+    assert capsys.readouterr().out.count("no problems") == len(build.FMUS)
 
 
 def broken_copy(source, target, old: bytes, new: bytes):
@@ -64,12 +66,6 @@ def test_validate_reports_a_broken_fmu(tmp_path, fmus, capsys):
     out = capsys.readouterr().out
     assert 'The unit "kg.m3" of variable "Ixx"' in out
     assert 'variable "U1" has no description' in out
-
-
-def test_validate_missing_file_is_a_one_line_error(tmp_path, capsys):
-    assert main(["validate", str(tmp_path / "nope.fmu")]) == 2
-    err = capsys.readouterr().err
-    assert err.strip().endswith("nope.fmu: no such FMU file") and len(err.splitlines()) == 1
 
 
 def test_instantiating_an_fmu_first_does_not_break_a_later_build(fmus, tmp_path):

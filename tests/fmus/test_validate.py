@@ -65,4 +65,5 @@ def test_no_run_does_not_load_the_binary(capsys, project_fmus, tmp_path):
 
 def test_a_missing_file_is_bad_input(capsys, tmp_path):
     assert main(["validate", str(tmp_path / "none.fmu")]) == 2
-    assert "none.fmu: no such FMU file" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert err.strip().endswith("none.fmu: no such FMU file") and len(err.splitlines()) == 1
