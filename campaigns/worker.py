@@ -177,9 +177,8 @@ def run_sample(scenario_data: dict, fmus: dict[str, str], extra_files: dict[str,
         from quadcosim.orchestrator.fmu import PathResolver
         from quadcosim.orchestrator.observers import Decimator
         from quadcosim.orchestrator.parse import ScenarioDocument
-        from quadcosim.orchestrator.resolve import resolve_scenario
         from quadcosim.paper.metrics import reference_trajectory, roles
-        from quadcosim.paper.project import absolute_paths
+        from quadcosim.paper.project import resolve
         from quadcosim.paper.run import run
 
         cache = _cache_root()
@@ -196,8 +195,7 @@ def run_sample(scenario_data: dict, fmus: dict[str, str], extra_files: dict[str,
         for rel, text in extra_files.items():
             write_text_atomic(work / rel, text)
         document = ScenarioDocument(data, Path(f"sample {sample['index']}"), work)
-        overrides = absolute_paths(document, overrides)
-        scenario = resolve_scenario(document, overrides, PathResolver())
+        scenario = resolve(document, overrides, resolver=PathResolver())
         metric_roles = roles(scenario)  # the instances the metrics and the trajectory are of
         plant = metric_roles.plant
         dt = scenario.base_step * scenario.recording.every

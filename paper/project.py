@@ -155,10 +155,25 @@ def load(path: str | Path, overrides: Sequence[str] = (), algorithm: str | None 
     resolver : FmuResolver, optional
         Default :class:`ProjectResolver` (builds the project's FMUs when needed).
     """
-    document = parse(path)
+    return resolve(parse(path), overrides, algorithm, resolver)
+
+
+def resolve(document: ScenarioDocument, overrides: Sequence[str] = (),
+            algorithm: str | None = None, resolver=None) -> Scenario:
+    """Resolve a parsed scenario with the project's rule for relative paths
+    (:func:`absolute_paths`): what :func:`load` does after parsing, for a document that was
+    not read from a file (a campaign's worker).
+
+    Parameters
+    ----------
+    document : ScenarioDocument
+        Changed in place by :func:`absolute_paths`.
+    overrides, algorithm, resolver
+        As for :func:`load`.
+    """
     overrides = absolute_paths(document, overrides)
     return resolve_scenario(document, overrides, resolver or ProjectResolver(), algorithm)
 
 
 __all__ = ["DEFAULT_SCENARIO", "PATH_PARAMETERS", "PROJECT_FMUS", "ProjectResolver",
-           "absolute_paths", "build_fmus", "default_scenario", "load", "parse"]
+           "absolute_paths", "build_fmus", "default_scenario", "load", "parse", "resolve"]
