@@ -260,6 +260,10 @@ class QuadcosimSlave(Fmi2Slave):
         vr = self._vr[name]
         return self._reals[vr] if self._is_real[vr] else self._values[vr]
 
+    def parameter_values(self) -> dict:
+        """Name → current value of every parameter: what each FMU's ``build_model`` takes."""
+        return {v.name: self.value(v.name) for v in self.VARIABLES if v.causality == "parameter"}
+
     def set_value(self, name: str, value) -> None:
         """Set a variable by name, without the checks of fmi2Set* (for the FMU's own outputs
         and calculated parameters).

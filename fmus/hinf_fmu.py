@@ -101,7 +101,7 @@ class HinfAttitudeController(SampledDataSlave):
 
     def _setup(self) -> None:
         self._setup_sampling()
-        self.model = build_model({var.name: self.value(var.name) for var in PARAMETERS})
+        self.model = build_model(self.parameter_values())
         self._advance = self.model.io_stepper(self._reals, self.vr("phi_ref"), self.vr("tau_phi"))
 
     def _compute_calculated_parameters(self) -> None:

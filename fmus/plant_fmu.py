@@ -120,7 +120,7 @@ class QuadrotorPlant(QuadcosimSlave):
     VARIABLES = INPUTS + OUTPUTS + ROTOR_OUTPUTS + PARAMETERS + CALCULATED
 
     def _setup(self) -> None:
-        self.model = build_model({var.name: self.value(var.name) for var in PARAMETERS})
+        self.model = build_model(self.parameter_values())
         self._out = self.vr("x")
         self._rotor_out = self.vr("rotor_thrust_1")
         self._advance = self.model.io_stepper(self._reals, self.vr("U1"), self._out,

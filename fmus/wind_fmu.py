@@ -99,7 +99,7 @@ class WindDisturbance(SampledDataSlave):
 
     def _setup(self) -> None:
         self._setup_sampling()
-        self.model = build_model({var.name: self.value(var.name) for var in PARAMETERS})
+        self.model = build_model(self.parameter_values())
         self._in = self.vr("vx")
         self._out = self.vr("dist_fx")
 
