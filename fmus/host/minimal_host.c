@@ -144,18 +144,30 @@ static void set(Fmu *f, const char *name, double value) {
     CHECK(f->SetReal(f->c, &r, 1, &value));
 }
 
-/* Copy the values of `names` of `from` into the same-named (or `to_names`) inputs of `to`. */
-static void connect(Fmu *from, const char **names, int n, Fmu *to, const char **to_names) {
+/* The outputs `names` of `from` feeding the same-named inputs of `to`; the value references
+   are looked up once, not at every step. */
+typedef struct {
+    Fmu *from, *to;
+    int n;
     fmi2ValueReference src[12], dst[12];
-    fmi2Real values[12];
-    Fmu *f = from;
+} Link;
+
+static Link link(Fmu *from, const char **names, int n, Fmu *to) {
+    Link l = {from, to, n, {0}, {0}};
     for (int i = 0; i < n; i++) {
-        src[i] = vr(from, names[i]);
-        dst[i] = vr(to, to_names ? to_names[i] : names[i]);
+        l.src[i] = vr(from, names[i]);
+        l.dst[i] = vr(to, names[i]);
     }
-    CHECK(f->GetReal(f->c, src, (size_t)n, values));
-    f = to;
-    CHECK(f->SetReal(f->c, dst, (size_t)n, values));
+    return l;
+}
+
+/* One exchange over a link: fmi2GetReal of `from`, fmi2SetReal of `to`. */
+static void transfer(const Link *l) {
+    fmi2Real values[12];
+    Fmu *f = l->from;
+    CHECK(f->GetReal(f->c, l->src, (size_t)l->n, values));
+    f = l->to;
+    CHECK(f->SetReal(f->c, l->dst, (size_t)l->n, values));
 }
 
 static int single(int argc, char **argv) {
@@ -185,11 +197,10 @@ static int single(int argc, char **argv) {
     return 0;
 }
 
-static void print_state(Fmu *plant, double t) {
-    fmi2ValueReference r[12];
+/* Print t and the plant's 12 states (value references `r`, looked up once). */
+static void print_state(Fmu *plant, const fmi2ValueReference *r, double t) {
     fmi2Real y[12];
     Fmu *f = plant;
-    for (int i = 0; i < 12; i++) r[i] = vr(plant, STATE[i]);
     CHECK(f->GetReal(f->c, r, 12, y));
     printf("%.17g", t);
     for (int i = 0; i < 12; i++) printf(" %.17g", y[i]);
@@ -227,23 +238,28 @@ static int loop(int argc, char **argv) {
         CHECK(f->ExitInitializationMode(f->c));
     }
     long n = lround(atof(argv[5]) / STEP);
-    print_state(&plant, 0.0);
+    fmi2ValueReference state[12];
+    for (int i = 0; i < 12; i++) state[i] = vr(&plant, STATE[i]);
+    const Link to_mpc = link(&plant, STATE, 12, &mpc), refs = link(&mpc, REFS, 3, &hinf),
+               attitude = link(&plant, ATTITUDE, 6, &hinf), thrust = link(&mpc, THRUST, 1, &plant),
+               torques = link(&hinf, TORQUES, 3, &plant);
+    print_state(&plant, state, 0.0);
     for (long k = 0; k < n; k++) {
         double t = k * STEP;
         for (int e = 0; e < n_events; e++)
             if (events[e].step == k) set(&plant, events[e].input, events[e].value);
-        connect(&plant, STATE, 12, &mpc, NULL);  /* the E-SSPC samples at t0 + kT itself */
+        transfer(&to_mpc);  /* the E-SSPC samples at t0 + kT itself */
         Fmu *f = &mpc;
         CHECK(f->DoStep(f->c, t, STEP, fmi2True));
-        connect(&mpc, REFS, 3, &hinf, NULL);
-        connect(&plant, ATTITUDE, 6, &hinf, NULL);
+        transfer(&refs);
+        transfer(&attitude);
         f = &hinf;
         CHECK(f->DoStep(f->c, t, STEP, fmi2True));
-        connect(&mpc, THRUST, 1, &plant, NULL);
-        connect(&hinf, TORQUES, 3, &plant, NULL);
+        transfer(&thrust);
+        transfer(&torques);
         f = &plant;
         CHECK(f->DoStep(f->c, t, STEP, fmi2True));
-        print_state(&plant, (k + 1) * STEP);
+        print_state(&plant, state, (k + 1) * STEP);
     }
     for (int i = 0; i < 3; i++) close_fmu(all[i]);
     return 0;
