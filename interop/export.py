@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import tempfile
 import zipfile
 from collections.abc import Mapping
@@ -56,6 +57,20 @@ from .common import (
 CONNECTOR_MODES = ("all", "connected")
 # Zip timestamp of every member: a fixed date makes the archive reproducible.
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+
+
+#: What XML 1.0 cannot hold: control characters (but tab, newline, carriage return), lone
+#: surrogates and U+FFFE/U+FFFF.
+_NOT_XML = re.compile("[^\t\n\r\x20-\ud7ff\ue000-\ufffd\U00010000-\U0010ffff]")
+
+
+def _xml_string(value: str, field: str) -> str:
+    """``value`` if an XML attribute can hold it, else a UserError naming ``field``."""
+    bad = _NOT_XML.search(value)
+    if bad is not None:
+        raise UserError(f"export-ssp: {field}: {value!r} holds {bad.group()!r}, a character "
+                        f"XML 1.0 cannot hold")
+    return value
 
 
 def _text(value) -> str:
@@ -221,7 +236,8 @@ def parameter_set_xml(name: str, parameters: dict, variables: dict) -> bytes:
         var_type = variables[pname].type
         kind = "Integer" if var_type == "Enumeration" else var_type
         parameter = etree.SubElement(params, q("ssv", "Parameter"), name=pname)
-        etree.SubElement(parameter, q("ssv", kind), value=_text(value))
+        etree.SubElement(parameter, q("ssv", kind),
+                         value=_xml_string(_text(value), f"instances.{name}.parameters.{pname}"))
     return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
 
 
@@ -246,7 +262,7 @@ def system_structure_xml(scenario, fmu_members: dict[Path, str], ssv_members: di
     root = etree.Element(q("ssd", "SystemStructureDescription"), nsmap=nsmap,
                          version=SSP_VERSION, name=scenario.name)
     if scenario.description:
-        root.set("description", scenario.description)
+        root.set("description", _xml_string(scenario.description, "description"))
     root.set("generationTool", "quadcosim export-ssp")
     system = etree.SubElement(root, q("ssd", "System"), name=scenario.name)
     elements = etree.SubElement(system, q("ssd", "Elements"))

@@ -42,8 +42,12 @@ MAX_STEPS = 10**10
 
 
 def _multiple_of(value: float, base: float) -> int | None:
-    """Integer n ≥ 1 with n·base = value (to MULTIPLE_TOLERANCE), else None."""
-    n = round(value / base)
+    """Integer n ≥ 1 with n·base = value (to MULTIPLE_TOLERANCE), else None (also when the
+    quotient overflows, a subnormal base say)."""
+    quotient = value / base
+    if not math.isfinite(quotient):
+        return None
+    n = round(quotient)
     if n < 1 or abs(n * base - value) > MULTIPLE_TOLERANCE * max(value, base):
         return None
     return n
@@ -352,6 +356,16 @@ def resolve_scenario(document: ScenarioDocument, overrides: Sequence[str] = (),
         raise UserError(f"{doc.where('step')}: no instance has a step, a sample period or a "
                         f"default step; give the base step 'step' (s)")
     base_step = float(base_step)
+    start_time = float(data.get("start_time", 0.0))
+    stop_time = float(data["stop_time"])
+    if stop_time <= start_time:
+        raise UserError(f"{doc.where('stop_time')}: expected stop_time > start_time = "
+                        f"{start_time} s")
+    steps = (stop_time - start_time) / base_step  # inf for a subnormal step
+    if not (math.isfinite(steps) and round(steps) <= MAX_STEPS):
+        raise UserError(f"{doc.where('stop_time')}: the run has {steps:.3g} base steps of "
+                        f"{base_step:g} s, more than the limit of {MAX_STEPS:.0e}; shorten "
+                        f"stop_time or lengthen step")
     for name, inst in list(instances.items()):
         step = own_steps[name] if own_steps[name] is not None else base_step
         ratio = _multiple_of(step, base_step)
@@ -361,19 +375,10 @@ def resolve_scenario(document: ScenarioDocument, overrides: Sequence[str] = (),
         instances[name] = Instance(name, inst.fmu, float(step), ratio, inst.sampled_data,
                                    inst.parameters)
 
-    start_time = float(data.get("start_time", 0.0))
-    stop_time = float(data["stop_time"])
-    if stop_time <= start_time:
-        raise UserError(f"{doc.where('stop_time')}: expected stop_time > start_time = "
-                        f"{start_time} s")
     n_steps = _multiple_of(stop_time - start_time, base_step)
     if n_steps is None:
         raise UserError(f"{doc.where('stop_time')}: the run length {stop_time - start_time} s "
                         f"is not an integer multiple of the base step {base_step} s")
-    if n_steps > MAX_STEPS:
-        raise UserError(f"{doc.where('stop_time')}: the run has {n_steps:.3g} base steps of "
-                        f"{base_step:g} s, more than the limit of {MAX_STEPS:.0e}; shorten "
-                        f"stop_time or lengthen step")
     for inst in instances.values():
         if n_steps % inst.ratio:
             raise UserError(f"{doc.where('instances', inst.name, 'step')}: the run length "

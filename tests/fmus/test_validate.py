@@ -55,8 +55,8 @@ def test_a_broken_fmu_is_a_problem_line(case, expected, capsys, project_fmus, tm
 def test_no_run_does_not_load_the_binary(capsys, project_fmus, tmp_path):
     """A binary that cannot load: the static checks pass with --no-run, the run fails."""
     path = copy_archive(project_fmus["QuadrotorPlant"], tmp_path / "bad-binary.fmu",
-                 edit=lambda name, data: b"not an ELF file" if name.endswith(
-                     "QuadrotorPlant.so") else data)
+                        edit=lambda name, data: b"not an ELF file" if name.endswith(
+                            "QuadrotorPlant.so") else data)
     code, out = _validate(capsys, "--no-run", path)
     assert code == 0, out
     code, out = _validate(capsys, path)

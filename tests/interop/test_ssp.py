@@ -111,6 +111,22 @@ def test_cli_export_is_deterministic(tmp_path, exported, capsys):
     assert out.read_bytes() == exported["all"].read_bytes()
 
 
+def test_export_refuses_text_xml_cannot_hold_with_the_field(tmp_path):
+    """A control character in the description or in a string parameter: one UserError that
+    names the field, and no archive (XML 1.0 cannot hold it)."""
+    from quadcosim.interop import export_ssp
+    from quadcosim.paper.project import load
+
+    for override, field in (("description=a\x07b", "description"),
+                            ("mpc.waypoints_file=way\x01.csv",
+                             "instances.mpc.parameters.waypoints_file")):
+        out = tmp_path / "refused.ssp"
+        with pytest.raises(UserError, match=rf"export-ssp: {re.escape(field)}: .* holds "
+                                            r"'\\x0[17]', a character XML 1.0 cannot hold"):
+            export_ssp(load(SHORT, [override]), out)
+        assert not out.exists()
+
+
 # --------------------------------------------------------------------------- round trip
 
 def test_round_trip_gives_the_same_scenario_and_the_same_run(exported):
@@ -171,7 +187,7 @@ def test_unknown_annotation_is_a_warning(exported, tmp_path):
              '<x:Layout xmlns:x="urn:example"/></ssc:Annotation></ssd:Annotations>'
              '</ssd:SystemStructureDescription>')
     archive = copy_archive(exported["all"], tmp_path / "annotated.ssp",
-                            edit=_edit_ssd("</ssd:SystemStructureDescription>", extra))
+                           edit=_edit_ssd("</ssd:SystemStructureDescription>", extra))
     with pytest.warns(SSPWarning, match="ignoring annotation type 'com.example.layout'"):
         scenario = scenario_from_ssp(archive)
     assert len(scenario.events) == 3
@@ -387,7 +403,7 @@ def test_connector_that_is_not_an_fmu_variable(exported, tmp_path):
 
 def test_fmu_missing_from_the_archive(exported, tmp_path, capsys):
     bad = copy_archive(exported["all"], tmp_path / "no-fmu.ssp",
-                        drop={"resources/ESSPCController.fmu"})
+                       drop={"resources/ESSPCController.fmu"})
     _expect_error(bad, "Component 'mpc'", "'resources/ESSPCController.fmu'",
                   "FMU missing from the archive", capsys=capsys)
 
@@ -402,7 +418,7 @@ def test_source_escaping_the_archive(exported, tmp_path, capsys):
 
 def test_member_path_escaping_the_archive(exported, tmp_path, capsys):
     bad = copy_archive(exported["all"], tmp_path / "slip-member.ssp",
-                        add={"../x.fmu": b"zip-slip"})
+                       add={"../x.fmu": b"zip-slip"})
     _expect_error(bad, "!/../x.fmu", "escapes the archive", capsys=capsys)
 
 

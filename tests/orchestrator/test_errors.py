@@ -55,6 +55,12 @@ def run_cli(capsys, scenario, out_dir, *extra) -> tuple[int, str]:
     ("not multiple", GOOD + "    step = 0.015\n",
      r"scenario.toml:\d+: instances.gain.step: step 0.015 s of gain is not an integer multiple "
      r"of the base step 0.01 s"),
+    ("subnormal step", GOOD.replace("step = 0.01", "step = 5e-324"),
+     r"scenario.toml:2: stop_time: the run has inf base steps of 4.94066e-324 s, more than "
+     r"the limit of 1e\+10; shorten stop_time or lengthen step"),
+    ("huge instance step", GOOD + "    step = 1e308\n",
+     r"scenario.toml:\d+: instances.gain.step: step 1e\+308 s of gain is not an integer "
+     r"multiple of the base step 0.01 s"),
     ("stop not multiple", GOOD.replace("stop_time = 1.0", "stop_time = 1.005"),
      r"scenario.toml:2: stop_time: the run length 1.005 s is not an integer multiple"),
     ("unknown field", GOOD.replace("step = 0.01", "step = 0.01\nstepp = 2"),

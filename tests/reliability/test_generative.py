@@ -886,6 +886,11 @@ class SspCase:
 
 @st.composite
 def ssp_cases(draw) -> SspCase:
+    out = draw(st.sampled_from(["earlier"] * 3 + ["fresh"] * 2 + ["none"] * 2))
+    if draw(st.sampled_from([False] * 19 + [True])):
+        # an archive that is valid but drives the plant to infinity: the run fails in the
+        # loop (exit 3); among the mutations below that is rare (a diverging event alone)
+        return SspCase([(SSD, "diverge-surely", 0, "time", "0.01")], None, out, ["--no-plots"])
     edits = draw(st.lists(xml_edit(), max_size=draw(st.sampled_from([0, 0, 1, 1, 2, 3]))))
     damage = draw(st.sampled_from([None] * 24 + ZIP_DAMAGE))
     damage = None if damage is None else (damage, draw(st.integers(0, 10**6)))
@@ -896,8 +901,7 @@ def ssp_cases(draw) -> SspCase:
         options.append("--no-plots")
     if draw(st.sampled_from([False] * 9 + [True])):
         options = ["--export", *options]  # re-export the archive instead of running it
-    return SspCase(edits, damage, draw(st.sampled_from(["earlier"] * 3 + ["fresh"] * 2
-                                                        + ["none"] * 2)), options)
+    return SspCase(edits, damage, out, options)
 
 
 def _seeded(seed: int):
@@ -950,13 +954,14 @@ def edited_xml(data: bytes, kind: str, seed: int, name: str, value: str, outside
         if scenario is not None:
             scenario.set("out", rng.choice([str(outside), "../outside", "~/outside",
                                             "sub/ok", "", "/", "../../.."]))
-    elif kind == "diverge":  # an event that drives the plant to infinity
+    elif kind in ("diverge", "diverge-surely"):  # an event that drives the plant to infinity
         event = next((e for e in elements if e.tag.endswith("}Event")), None)
         if event is not None:
+            surely = kind == "diverge-surely"  # a moment of 1e300 N·m: non-finite at once
             event.attrib.update({"time": "0.01", "action": "set",
-                                 "variable": rng.choice(["plant.dist_tau_phi",
-                                                         "plant.dist_fz", "hinf.phi"]),
-                                 "value": rng.choice(["1e300", "1e30"])})
+                                 "variable": "plant.dist_tau_phi" if surely else rng.choice(
+                                     ["plant.dist_tau_phi", "plant.dist_fz", "hinf.phi"]),
+                                 "value": "1e300" if surely else rng.choice(["1e300", "1e30"])})
     elif kind == "metrics":
         scenario = next((e for e in elements if e.tag.endswith("}Scenario")), None)
         if scenario is not None:
