@@ -275,8 +275,15 @@ def mutation(draw):
 
 
 def apply(data: dict, edit) -> None:
-    """Apply one mutation in place (a path through a non-table is replaced by tables)."""
+    """Apply one mutation in place (a path through a non-table is replaced by tables).
+
+    The value is copied: a drawn value may be an object of the strategies themselves (a
+    table of SHORT_SCENARIO, a list of the value pools), and a later edit must not change
+    it, or the next cases would be drawn from changed pools (hypothesis then reports an
+    inconsistent data generation, and the cases of a test depend on the tests before it).
+    """
     kind, path, value = edit
+    value = copy.deepcopy(value)
     target = data
     for part in path[:-1]:
         if isinstance(target, list):
@@ -375,6 +382,12 @@ def set_override(draw) -> str:
 
 @st.composite
 def scenario_cases(draw) -> ScenarioCase:
+    if draw(st.sampled_from([True] + [False] * 49)):
+        # a valid scenario whose event drives the plant to infinity: the run fails in the
+        # loop (exit 3), which the mutations below reach only now and then
+        return ScenarioCase([("append", ("events",), {
+            "time": 0.01, "variable": "plant.dist_tau_phi", "action": "set", "value": 1e300})],
+            "single", None, [], draw(st.sampled_from(["earlier", "fresh"])), ["--no-plots"])
     edits = draw(st.lists(mutation(), min_size=0, max_size=draw(st.sampled_from([1, 1, 2, 4]))))
     damage = draw(st.one_of(
         st.none(), st.none(), st.none(), st.none(),
@@ -887,7 +900,7 @@ class SspCase:
 @st.composite
 def ssp_cases(draw) -> SspCase:
     out = draw(st.sampled_from(["earlier"] * 3 + ["fresh"] * 2 + ["none"] * 2))
-    if draw(st.sampled_from([False] * 19 + [True])):
+    if draw(st.sampled_from([True] + [False] * 19)):
         # an archive that is valid but drives the plant to infinity: the run fails in the
         # loop (exit 3); among the mutations below that is rare (a diverging event alone)
         return SspCase([(SSD, "diverge-surely", 0, "time", "0.01")], None, out, ["--no-plots"])
