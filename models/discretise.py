@@ -1,5 +1,7 @@
 """Exact discretisation of linear time-invariant models with numpy alone (the FMUs carry no
 scipy): the matrix exponential, and the covariance of white noise integrated over a step.
+Their products and solves go through :mod:`.fixed_order`, so that the filters built from them
+have the same bits in every process, whatever BLAS kernel it picked.
 
 A continuous model ẋ = A x + G η driven by white noise η of intensity q (E[η(t) η(s)ᵀ] =
 q I δ(t − s)) sampled every h seconds is exactly x(k+1) = Φ x(k) + w(k), with Φ = e^{Ah} and
@@ -14,6 +16,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from .fixed_order import matmul, norm1, solve
 
 
 def expm(A: np.ndarray) -> np.ndarray:
@@ -33,15 +37,15 @@ def expm(A: np.ndarray) -> np.ndarray:
         e^A: A is scaled by 2^-s until its 1-norm is at most 0.25, the Taylor series is
         summed to degree 19, and the result squared s times.
     """
-    norm = np.linalg.norm(A, 1)
+    norm = norm1(A)
     squarings = max(0, int(math.ceil(math.log2(norm / 0.25)))) if norm > 0.25 else 0
     S = A / 2.0**squarings
     result, term = np.eye(A.shape[0]), np.eye(A.shape[0])
     for k in range(1, 20):
-        term = term @ S / k
+        term = matmul(term, S) / k
         result = result + term
     for _ in range(squarings):
-        result = result @ result
+        result = matmul(result, result)
     return result
 
 
@@ -74,11 +78,11 @@ def discrete_noise(A: np.ndarray, G: np.ndarray, intensity: float,
     n = A.shape[0]
     F = np.zeros((2 * n, 2 * n))
     F[:n, :n] = -A
-    F[:n, n:] = intensity * G @ G.T
+    F[:n, n:] = intensity * matmul(G, G.T)
     F[n:, n:] = A.T
     E = expm(F * h)
     phi = E[n:, n:].T
-    Q = phi @ E[:n, n:]
+    Q = matmul(phi, E[:n, n:])
     return phi, 0.5 * (Q + Q.T)
 
 
@@ -102,5 +106,5 @@ def stationary_covariance(A: np.ndarray, G: np.ndarray, intensity: float) -> np.
     n = A.shape[0]
     eye = np.eye(n)
     lhs = np.kron(eye, A) + np.kron(A, eye)
-    P = np.linalg.solve(lhs, -(intensity * G @ G.T).reshape(-1)).reshape(n, n)
+    P = solve(lhs, -(intensity * matmul(G, G.T)).reshape(-1)).reshape(n, n)
     return 0.5 * (P + P.T)

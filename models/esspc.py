@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .fixed_order import cholesky_solve, matmul, matvec
 from .parameters import ESSPCParameters, ParameterError
 from .trajectories import Trajectory
 
@@ -51,8 +52,38 @@ def height_error_model(T: float, m: float, phi: float, theta: float) -> tuple[np
         [[0], [T cθ cφ / m]] (m/s per N), acting on the thrust error Ũ1 (N).
     """
     A = np.array([[1.0, T], [0.0, 1.0]])
-    B = np.array([[0.0], [T / m * math.cos(theta) * math.cos(phi)]])
+    B = np.array([[0.0], [height_input_gain(T, m, phi, theta)]])
     return A, B
+
+
+def height_input_gain(T: float, m: float, phi: float, theta: float) -> float:
+    """b = T cθ cφ / m (m/s per N): eq. 22's input matrix is b (0, 1)ᵀ.
+
+    Parameters
+    ----------
+    T : float
+        Sample time (s).
+    m : float
+        Nominal mass (kg).
+    phi, theta : float
+        Current roll and pitch (rad).
+    """
+    return T / m * math.cos(theta) * math.cos(phi)
+
+
+def xy_input_gain(T: float, m: float, U1: float) -> float:
+    """b = T U1 / m (m/s): eq. 23's input matrix is b times a fixed pattern of ones.
+
+    Parameters
+    ----------
+    T : float
+        Sample time (s).
+    m : float
+        Nominal mass (kg).
+    U1 : float
+        Current thrust (N).
+    """
+    return T / m * U1
 
 
 def xy_error_model(T: float, m: float, U1: float) -> tuple[np.ndarray, ...]:
@@ -77,7 +108,7 @@ def xy_error_model(T: float, m: float, U1: float) -> tuple[np.ndarray, ...]:
     """
     A = np.array([[1.0, T, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0],
                   [0.0, 0.0, 1.0, T], [0.0, 0.0, 0.0, 1.0]])
-    b = T / m * U1
+    b = xy_input_gain(T, m, U1)
     B = np.array([[0.0, 0.0], [b, 0.0], [0.0, 0.0], [0.0, b]])
     return A, B
 
@@ -87,7 +118,9 @@ def prediction_matrices(A: np.ndarray, B: np.ndarray, N2: int,
     """Stacked predictions X = P x̃(k) + H Ũ of eq. 25.
 
     X stacks x̃(k+1) … x̃(k+N2); Ũ stacks ũ(k) … ũ(k+Nu−1) and the input is held at
-    ũ(k+Nu−1) after the control horizon. B is frozen at its value at k.
+    ũ(k+Nu−1) after the control horizon. B is frozen at its value at k. The products are
+    :func:`.fixed_order.matmul`'s, and the blocks of a held input are added in the order of
+    i: the same bits in every process.
 
     Parameters
     ----------
@@ -110,12 +143,12 @@ def prediction_matrices(A: np.ndarray, B: np.ndarray, N2: int,
     H = np.zeros((N2 * n, Nu * p))
     powers = [np.eye(n)]
     for _ in range(N2):
-        powers.append(A @ powers[-1])
+        powers.append(matmul(A, powers[-1]))
     for j in range(1, N2 + 1):
         P[(j - 1) * n:j * n] = powers[j]
         for i in range(j):  # input applied at k+i reaches x̃(k+j) through A^(j-1-i)
             column = min(i, Nu - 1)
-            H[(j - 1) * n:j * n, column * p:(column + 1) * p] += powers[j - 1 - i] @ B
+            H[(j - 1) * n:j * n, column * p:(column + 1) * p] += matmul(powers[j - 1 - i], B)
     return P, H
 
 
@@ -178,21 +211,143 @@ def constrained_moves(P: np.ndarray, H: np.ndarray, Q: np.ndarray, R: np.ndarray
     FloatingPointError
         DAQP reports no solution (exit flag < 1).
     """
+    HtQ = H.T @ Q
+    return bounded_qp(HtQ @ H + R, HtQ @ (P @ x0), lower, upper)
+
+
+def bounded_qp(G: np.ndarray, f: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """argmin ½ŨᵀGŨ + fᵀŨ subject to lower ≤ Ũ ≤ upper, by DAQP (dual active set, in C).
+
+    DAQP is imported only here, so the unconstrained default — and the FMUs using it — need
+    numpy alone. DAQP itself uses no BLAS.
+
+    Parameters
+    ----------
+    G : array of shape (k, k)
+        Symmetric positive-definite Hessian.
+    f : array of shape (k,)
+        Linear term.
+    lower, upper : arrays of shape (k,)
+        Bounds of Ũ.
+
+    Returns
+    -------
+    array of shape (k,)
+
+    Raises
+    ------
+    ParameterError
+        DAQP is not installed.
+    FloatingPointError
+        DAQP reports no solution (exit flag < 1).
+    """
     try:
         import daqp
     except ImportError:  # pragma: no cover - depends on the environment
         raise ParameterError("parameter 'constrained' needs the DAQP package: "
                              "pip install daqp") from None
-    HtQ = H.T @ Q
-    G = HtQ @ H + R
-    f = HtQ @ (P @ x0)
-    x, _, exitflag, _ = daqp.solve(np.ascontiguousarray(G), np.ascontiguousarray(f),
+    x, _, exitflag, _ = daqp.solve(np.ascontiguousarray(G, dtype=float),
+                                   np.ascontiguousarray(f, dtype=float),
                                    np.zeros((0, G.shape[0])),
                                    np.ascontiguousarray(upper, dtype=float),
                                    np.ascontiguousarray(lower, dtype=float))
     if exitflag < 1:
         raise FloatingPointError(f"the constrained E-SSPC QP failed (DAQP exit flag {exitflag})")
     return np.asarray(x)
+
+
+class HorizonProblem:
+    """The receding-horizon problem of one error model, solved at every sample (eqs. 24–27).
+
+    Both error models have a constant A and an input matrix B = b B₀ whose scale b alone
+    varies with the operating point (eq. 22: b = T cθ cφ / m; eq. 23: b = T U1 / m). So
+    H = b H₀ and, with the stacked diagonal weights q and r,
+
+        G = b² M + diag(r),   f = b F x̃(k),   M = H₀ᵀ diag(q) H₀,   F = H₀ᵀ diag(q) P,
+
+    M and F formed once. Every product and the solve are :mod:`.fixed_order`'s: the moves
+    have the same bits in every process (no BLAS kernel chooses their rounding). They equal
+    :func:`receding_horizon_moves` / :func:`constrained_moves` on (P, b H₀) to rounding.
+
+    Parameters
+    ----------
+    A : array of shape (n, n)
+        Transition matrix of the error model.
+    B0 : array of shape (n, p)
+        Input matrix for b = 1.
+    q_diag : sequence of n floats
+        Diagonal of the weight of one predicted error (Qz or Qxy).
+    r_diag : sequence of p floats
+        Diagonal of the weight of one input error (Rz or Rxy), > 0.
+    N2, Nu : int
+        Prediction and control horizons (samples).
+    """
+
+    def __init__(self, A, B0, q_diag, r_diag, N2: int, Nu: int):
+        P, H0 = prediction_matrices(np.asarray(A, dtype=float), np.asarray(B0, dtype=float),
+                                    N2, Nu)
+        q = np.tile(np.asarray(q_diag, dtype=float), N2)
+        self.r = np.tile(np.asarray(r_diag, dtype=float), Nu)
+        H0tQ = H0.T * q  # (H₀ᵀ diag(q))_ij = h_ji q_j: one rounding, as a C loop writes it
+        self.M = matmul(H0tQ, H0)
+        self.F = matmul(H0tQ, P)
+        self._diagonal = np.diag_indices(self.r.size)
+
+    def normal_equations(self, b: float, x0) -> tuple[np.ndarray, np.ndarray]:
+        """(G, f) of the QP ½ŨᵀGŨ + fᵀŨ at input scale b for the error x̃(k).
+
+        Parameters
+        ----------
+        b : float
+            Scale of the input matrix at this sample (see the class).
+        x0 : sequence of n floats
+            Current error x̃(k).
+
+        Returns
+        -------
+        G : array of shape (Nu·p, Nu·p)
+        f : array of shape (Nu·p,)
+        """
+        G = (b * b) * self.M
+        G[self._diagonal] += self.r
+        return G, b * matvec(self.F, x0)
+
+    def moves(self, b: float, x0) -> np.ndarray:
+        """The unconstrained minimiser Ũ = −G⁻¹ f (eq. 26/27 with zero error references).
+
+        Parameters
+        ----------
+        b : float
+            Scale of the input matrix at this sample.
+        x0 : sequence of n floats
+            Current error x̃(k).
+
+        Returns
+        -------
+        array of shape (Nu·p,)
+            Only its first p entries are applied.
+        """
+        G, f = self.normal_equations(b, x0)
+        return cholesky_solve(G, -f)
+
+    def bounded_moves(self, b: float, x0, lower, upper) -> np.ndarray:
+        """The minimiser subject to lower ≤ Ũ ≤ upper (:func:`bounded_qp`).
+
+        Parameters
+        ----------
+        b : float
+            Scale of the input matrix at this sample.
+        x0 : sequence of n floats
+            Current error x̃(k).
+        lower, upper : arrays of shape (Nu·p,)
+            Bounds of the stacked input errors.
+
+        Returns
+        -------
+        array of shape (Nu·p,)
+        """
+        G, f = self.normal_equations(b, x0)
+        return bounded_qp(G, f, lower, upper)
 
 
 def stacked_weights(q_diag, r_diag, N2: int, Nu: int) -> tuple[np.ndarray, np.ndarray]:
@@ -444,8 +599,12 @@ class ESSPCController:
         self.params = params.validate()
         self.trajectory = trajectory
         p = params
-        self._Qz, self._Rz = stacked_weights(p.Qz, [p.Rz], p.N2_z, p.Nu_z)
-        self._Qxy, self._Rxy = stacked_weights(p.Qxy, p.Rxy, p.N2_xy, p.Nu_xy)
+        T = p.sample_time
+        self._height = HorizonProblem(height_error_model(T, p.m, 0.0, 0.0)[0], [[0.0], [1.0]],
+                                      p.Qz, [p.Rz], p.N2_z, p.Nu_z)
+        self._xy = HorizonProblem(xy_error_model(T, p.m, 0.0)[0],
+                                  [[0.0, 0.0], [1.0, 0.0], [0.0, 0.0], [0.0, 1.0]],
+                                  p.Qxy, p.Rxy, p.N2_xy, p.Nu_xy)
         self.observer = (DisturbanceObserver(p.m, p.g, p.observer_time_constant)
                          if p.disturbance_observer else None)
 
@@ -508,15 +667,14 @@ class ESSPCController:
         # Height loop (eq. 22, 26).
         tilt = math.cos(theta) * math.cos(phi)
         U1_ref = p.m * (p.g + azd) / tilt
-        A, B = height_error_model(p.sample_time, p.m, phi, theta)
-        P, H = prediction_matrices(A, B, p.N2_z, p.Nu_z)
-        error = np.array([z - zd, vz - vzd])
+        b = height_input_gain(p.sample_time, p.m, phi, theta)
+        error = (z - zd, vz - vzd)
         if p.constrained:
             ones = np.ones(p.Nu_z)
-            moves = constrained_moves(P, H, self._Qz, self._Rz, error,
-                                      (p.U1_min - U1_ref) * ones, (p.U1_max - U1_ref) * ones)
+            moves = self._height.bounded_moves(b, error, (p.U1_min - U1_ref) * ones,
+                                               (p.U1_max - U1_ref) * ones)
         else:
-            moves = receding_horizon_moves(P, H, self._Qz, self._Rz, error)
+            moves = self._height.moves(b, error)
         U1 = float(moves[0]) + U1_ref
         if self.observer is not None:
             self.observer.hold(U1, (phi, theta, psi))
@@ -524,17 +682,15 @@ class ESSPCController:
         # of the hover thrust keeps u_ref = m a / U1 defined when the height loop asks for
         # (near) free fall.
         thrust = max(U1, 0.1 * p.m * p.g)
-        A, B = xy_error_model(p.sample_time, p.m, thrust)
-        P, H = prediction_matrices(A, B, p.N2_xy, p.Nu_xy)
+        b = xy_input_gain(p.sample_time, p.m, thrust)
         ux_ref, uy_ref = p.m * axd / thrust, p.m * ayd / thrust
-        error = np.array([x - xd, vx - vxd, y - yd, vy - vyd])
+        error = (x - xd, vx - vxd, y - yd, vy - vyd)
         if p.constrained:
             bound = math.sin(p.max_tilt)
             reference = np.tile([ux_ref, uy_ref], p.Nu_xy)
-            moves = constrained_moves(P, H, self._Qxy, self._Rxy, error, -bound - reference,
-                                      bound - reference)
+            moves = self._xy.bounded_moves(b, error, -bound - reference, bound - reference)
         else:
-            moves = receding_horizon_moves(P, H, self._Qxy, self._Rxy, error)
+            moves = self._xy.moves(b, error)
         ux, uy = float(moves[0]) + ux_ref, float(moves[1]) + uy_ref
         phi_ref, theta_ref = tilt_from_virtual_inputs(ux, uy, psi, p.max_tilt)
         return ESSPCOutput(U1, phi_ref, theta_ref, ref.yaw, xd, yd, zd, U1_ref, ux_ref, uy_ref,

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .fixed_order import tridiagonal_solve
 from .parameters import ParameterError
 
 
@@ -278,20 +279,24 @@ class Waypoints(Trajectory):
 
 
 def _clamped_spline_second_derivatives(t: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """Second derivatives at the knots of the cubic spline with zero end slopes."""
+    """Second derivatives at the knots of the cubic spline with zero end slopes.
+
+    The knots' equations form a diagonally dominant tridiagonal system, solved by the Thomas
+    algorithm in :mod:`.fixed_order` (no LAPACK: the same bits in every process).
+    """
     n = t.size
     h = np.diff(t)
-    A = np.zeros((n, n))
+    lower, diagonal, upper = np.zeros(n), np.zeros(n), np.zeros(n)
     rhs = np.zeros((n, p.shape[1]))
     slope = np.diff(p, axis=0) / h[:, None]
-    A[0, 0], A[0, 1] = h[0] / 3, h[0] / 6
+    diagonal[0], upper[0] = h[0] / 3, h[0] / 6
     rhs[0] = slope[0]
-    A[-1, -2], A[-1, -1] = h[-1] / 6, h[-1] / 3
+    lower[-1], diagonal[-1] = h[-1] / 6, h[-1] / 3
     rhs[-1] = -slope[-1]
     for i in range(1, n - 1):
-        A[i, i - 1], A[i, i], A[i, i + 1] = h[i - 1] / 6, (h[i - 1] + h[i]) / 3, h[i] / 6
+        lower[i], diagonal[i], upper[i] = h[i - 1] / 6, (h[i - 1] + h[i]) / 3, h[i] / 6
         rhs[i] = slope[i] - slope[i - 1]
-    return np.linalg.solve(A, rhs)
+    return tridiagonal_solve(lower, diagonal, upper, rhs)
 
 
 

@@ -42,6 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .discretise import discrete_noise, stationary_covariance
+from .fixed_order import matvec, symmetric_eigen
 from .parameters import ParameterError, _positive, _require
 
 FEET = 0.3048  # m per ft
@@ -329,12 +330,12 @@ class WindModel:
         """Back to the start: the random stream from the seed, a stationary initial state."""
         self._random = _BoxMuller(self.params.seed)
         n = self._random.normals(5)
-        self.states = [S_P @ np.array(n[a:b]) for (_, _, S_P, _), (a, b)
+        self.states = [matvec(S_P, n[a:b]) for (_, _, S_P, _), (a, b)
                        in zip(self._filters, self._NORMALS)]
 
     def turbulence(self) -> tuple[float, float, float]:
         """(u_g, v_g, w_g) at the current sample (m/s)."""
-        return tuple(float((C @ x)[0]) for (_, _, _, C), x in zip(self._filters, self.states))
+        return tuple(float(matvec(C, x)[0]) for (_, _, _, C), x in zip(self._filters, self.states))
 
     def sample(self, t: float, velocity) -> dict:
         """Wind (m/s) and drag force (N) at t_k for the vehicle velocity (m/s); advances.
@@ -362,7 +363,7 @@ class WindModel:
         air = tuple(wind[i] - velocity[i] for i in range(3))
         force = drag_force(air, p.air_density, p.drag_area, p.linear_drag)
         n = self._random.normals(5)
-        self.states = [phi @ x + S_Q @ np.array(n[a:b]) for (phi, S_Q, _, _), x, (a, b)
+        self.states = [matvec(phi, x) + matvec(S_Q, n[a:b]) for (phi, S_Q, _, _), x, (a, b)
                        in zip(self._filters, self.states, self._NORMALS)]
         return {"wind": wind, "force": force, "turbulence": turb}
 
@@ -386,6 +387,8 @@ class WindModel:
 
 def _psd_square_root(S: np.ndarray) -> np.ndarray:
     """A square root R of a positive-semidefinite S (S = R Rᵀ, R = V Λ^½ from S = V Λ Vᵀ):
-    robust for the nearly singular noise covariance of a short step, and zero for σ = 0."""
-    values, vectors = np.linalg.eigh(S)
+    robust for the nearly singular noise covariance of a short step, and zero for σ = 0.
+    The eigenvectors are :func:`.fixed_order.symmetric_eigen`'s, signs included: the same in
+    every process, so a seed draws the same wind everywhere."""
+    values, vectors = symmetric_eigen(S)
     return vectors * np.sqrt(np.clip(values, 0.0, None))
