@@ -87,6 +87,7 @@ def runs(minimal_host, extracted, clean_environment, tmp_path_factory):
                 "inprocess": np.load(folder / "inprocess.npy"),
                 "master": np.column_stack([time] + [columns[f"plant.{s}"] for s in STATE]),
                 "master csv": (folder / "master" / "results.csv").read_bytes(),
+                "metrics": json.loads((folder / "master" / "summary.json").read_text())["metrics"],
                 "C host": np.loadtxt(host.stdout.splitlines()),
                 "libcosim": np.load(folder / "libcosim.npy")}
 
@@ -117,10 +118,12 @@ def test_every_host_gives_the_same_bits_under_every_setting(runs, host):
         assert np.array_equal(bits(r[host]), bits(reference)), f"{host} under {name}"
 
 
-def test_the_master_writes_the_same_results_file_under_every_setting(runs):
+def test_the_master_writes_the_same_results_and_metrics_under_every_setting(runs):
     files = {name: r["master csv"] for name, r in runs.items()}
     assert len(set(files.values())) == 1, [name for name, f in files.items()
                                           if f != files["default"]]
+    metrics = {name: json.dumps(r["metrics"], sort_keys=True) for name, r in runs.items()}
+    assert len(set(metrics.values())) == 1, metrics
 
 
 def test_in_process_master_and_c_host_are_the_same_run(runs):
