@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import re
 import sys
 import tempfile
 import time
@@ -20,7 +21,7 @@ import traceback
 import warnings
 from pathlib import Path
 
-from . import signals
+from . import __version__, signals
 from .errors import Interrupted, QuadcosimError
 
 # name -> (module, one-line help)
@@ -58,13 +59,30 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {one_line(message)} (see {self.prog} --help)\n")
 
 
+#: reStructuredText inline markup of the docstrings: ``literal``, :role:`target`, *emphasis*
+_MARKUP = re.compile(r"``(.+?)``|:[a-z:]+:`~?(.+?)`|(?<![\w*])\*(\S.*?)\*(?![\w*])")
+
+
+def plain_text(text: str) -> str:
+    """``text`` without its reStructuredText inline markup, for a terminal (``--help``).
+
+    Parameters
+    ----------
+    text : str
+        A docstring's paragraph.
+    """
+    return _MARKUP.sub(lambda m: next(g for g in m.groups() if g is not None), text)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = OneLineParser(prog="quadcosim", description=__doc__.splitlines()[0])
+    parser = OneLineParser(prog="quadcosim", description=plain_text(__doc__.splitlines()[0]))
+    parser.add_argument("--version", action="version", version=f"quadcosim {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     sub.required = True
     for name, (module_name, help_text) in SUBCOMMANDS.items():
         module = importlib.import_module(module_name)
-        p = sub.add_parser(name, help=help_text, description=module.__doc__.split("\n\n")[0]
+        p = sub.add_parser(name, help=help_text,
+                           description=plain_text(module.__doc__.split("\n\n")[0])
                            if module.__doc__ else help_text)
         module.add_arguments(p)
         p.set_defaults(_main=module.main)

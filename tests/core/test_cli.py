@@ -20,6 +20,33 @@ def test_every_subcommand_exists_and_has_help(name, capsys):
     assert "usage: quadcosim " + name in capsys.readouterr().out
 
 
+def test_version_is_the_installed_one(capsys):
+    from importlib.metadata import version
+
+    import quadcosim
+
+    with pytest.raises(SystemExit) as info:
+        main(["--version"])
+    assert info.value.code == 0
+    assert capsys.readouterr().out == f"quadcosim {quadcosim.__version__}\n"
+    assert version("quadcosim") == quadcosim.__version__
+
+
+@pytest.mark.parametrize("argv", [[]] + [[name] for name in sorted(SUBCOMMANDS)])
+def test_help_is_plain_text_without_docstring_markup(argv, capsys):
+    with pytest.raises(SystemExit):
+        main([*argv, "--help"])
+    out = capsys.readouterr().out
+    assert "``" not in out and ":func:" not in out and ":class:" not in out, out
+
+
+def test_plain_text_drops_each_kind_of_markup():
+    from quadcosim.cli import plain_text
+
+    assert plain_text("``quadcosim run``: see :func:`~a.b` and :class:`C`, *not* a*b") == \
+        "quadcosim run: see a.b and C, not a*b"
+
+
 def test_help_imports_neither_numpy_nor_fmpy():
     """Building the whole parser (every sub-command's options) stays light."""
     code = ("import sys\nfrom quadcosim.cli import build_parser\nbuild_parser()\n"
