@@ -31,7 +31,8 @@ def bench_campaign(samples: int, stop_time: float):
                    (("psi", 0.5), ("phi", 1.0), ("theta", 1.0)))]
     return load_campaign(
         scenario=ROOT / "scenarios" / "paper.toml", samples=samples, seed=1, name="bench",
-        overrides=[f"stop_time={stop_time!r}", f"events={toml_literal(events)}"],
+        overrides=[f"stop_time={stop_time!r}", f"events={toml_literal(events)}",
+                   f"metrics={toml_literal({'window': [0.0, stop_time]})}"],  # the whole run
         parameters={f"plant.{p}": {"distribution": "uniform", "relative": 0.2}
                     for p in ("Ixx", "Iyy", "Izz")},
         metrics=["position.rmse_3d_m", "attitude.peak_error_deg"])

@@ -142,8 +142,13 @@ def format_summary(summary: dict) -> str:
     lines.append(f"{'metric':44s} {'p5':>11s} {'p50':>11s} {'p95':>11s} {'max':>11s}")
     for name, stats in summary["metrics"].items():
         cells = [stats.get(k) for k in ("p5", "p50", "p95", "max")]
+        reason = stats.get("unavailable_reason")
+        if reason and not stats.get("n") and not stats.get("non_finite"):
+            lines.append(f"{name:44s} unavailable: {reason}")
+            continue
         lines.append(f"{name:44s} " + " ".join(f"{c:11.4g}" if c is not None else f"{'-':>11s}"
-                                               for c in cells))
+                                               for c in cells)
+                     + (f"  ({stats['unavailable']} unavailable: {reason})" if reason else ""))
     for item in summary["failure_reasons"]:
         lines.append(f"failed x{item['count']}: {item['reason']}")
     return "\n".join(lines)

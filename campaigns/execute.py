@@ -129,7 +129,7 @@ def table_row(plan: Plan, sample: Sample, result: dict) -> dict:
         The sample the result is for (its index, key and parameter values).
     result : dict
         What :func:`quadcosim.campaigns.worker.run_sample` returned; a metric it lacks
-        (a failed sample) is NaN.
+        (a failed sample) is NaN, one its run does not cover None (an empty cell).
     """
     row = {"sample": sample.index, "key": sample.key, "seed": plan.campaign.seed,
            "status": result["status"], "reason": result.get("reason", ""),
@@ -137,7 +137,8 @@ def table_row(plan: Plan, sample: Sample, result: dict) -> dict:
            "worker": result.get("worker", "")}
     row.update(sample.values)
     for metric in plan.campaign.metrics:
-        row[metric] = float(result.get("metrics", {}).get(metric, math.nan))
+        value = result.get("metrics", {}).get(metric, math.nan)
+        row[metric] = None if value is None else float(value)
     return row
 
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 import csv
 import io
 import json
-import math
 import os
 from pathlib import Path
 
@@ -68,7 +67,7 @@ def _parse(value: str, column: str):
         return int(value)
     if column in ("key", "status", "reason", "worker"):
         return value
-    return float(value) if value != "" else math.nan
+    return float(value) if value != "" else None  # a metric the run did not cover
 
 
 def read_samples(path: Path) -> tuple[list[str], list[dict]]:

@@ -51,27 +51,58 @@ def rerun_command(plan, row: dict) -> str:
     return shlex.join(parts)
 
 
-def metric_statistics(values: np.ndarray) -> dict:
-    """p5, p50, p95, min, max, mean of the finite values, and how many were not finite.
+def metric_statistics(values) -> dict:
+    """p5, p50, p95, min, max, mean of the finite values, and how many were not finite or
+    not measured.
 
     Parameters
     ----------
-    values : array
-        One metric over the successful samples (the metric's unit).
+    values : sequence of float or None
+        One metric over the successful samples (the metric's unit); None where the sample's
+        run did not cover the metric's window.
 
     Returns
     -------
     dict
-        ``n`` and ``non_finite`` (counts); ``p5``, ``p50``, ``p95``, ``min``, ``max`` and
-        ``mean`` only if some value is finite.
+        ``n``, ``non_finite`` (NaN or infinite, e.g. a settling time never reached) and
+        ``unavailable`` (None) counts; ``p5``, ``p50``, ``p95``, ``min``, ``max`` and
+        ``mean``, None when no value is finite.
     """
-    finite = values[np.isfinite(values)]
-    stats = {"n": int(finite.size), "non_finite": int(values.size - finite.size)}
+    measured = np.array([v for v in values if v is not None], dtype=float)
+    finite = measured[np.isfinite(measured)]
+    stats = {"n": int(finite.size), "non_finite": int(measured.size - finite.size),
+             "unavailable": len(values) - int(measured.size)}
     if finite.size:
         stats.update({f"p{q}": float(np.percentile(finite, q)) for q in PERCENTILES})
         stats.update(min=float(finite.min()), max=float(finite.max()),
                      mean=float(finite.mean()))
+    else:
+        stats.update(dict.fromkeys([*(f"p{q}" for q in PERCENTILES), "min", "max", "mean"]))
     return stats
+
+
+def unavailable_reason(campaign, metric: str, count: int, total: int) -> str:
+    """Why ``count`` of ``total`` successful samples have no value of ``metric``.
+
+    Parameters
+    ----------
+    campaign : Campaign
+        Its ``unavailable`` (the reasons known at load).
+    metric : str
+        The flattened metric name.
+    count, total : int
+        Samples without the metric, successful samples.
+
+    Returns
+    -------
+    str
+        The reason known at load (the runs do not cover the metric's window), else that
+        the run of ``count`` samples did not (a sampled event time moved the step out).
+    """
+    if metric in campaign.unavailable:
+        return campaign.unavailable[metric]
+    return (f"the run of {count} of {total} samples does not cover its window (a sampled "
+            f"event time outside the run)")
 
 
 def summarise(plan, result) -> dict:
@@ -90,8 +121,9 @@ def summarise(plan, result) -> dict:
         JSON-ready (NaN and infinities as None): the campaign's definition, counts of
         finished, ok and failed samples, failure reasons, the failed samples and the
         ``WORST_PER_METRIC`` worst of each metric with a command that reruns them,
-        :func:`metric_statistics` per metric, this call's statistics (``run``) and the
-        history of calls (``runs``).
+        :func:`metric_statistics` per metric (with ``unavailable_reason`` when some sample
+        has no value: :func:`unavailable_reason`), this call's statistics (``run``) and
+        the history of calls (``runs``).
     """
     campaign = plan.campaign
     rows = result.rows
@@ -100,9 +132,11 @@ def summarise(plan, result) -> dict:
     metrics = {}
     worst = {}
     for metric in campaign.metrics:
-        values = np.array([r[metric] for r in ok], dtype=float)
-        metrics[metric] = metric_statistics(values)
-        ranked = sorted((r for r in ok if math.isfinite(r[metric])),
+        stats = metrics[metric] = metric_statistics([r[metric] for r in ok])
+        if stats["unavailable"] or (metric in campaign.unavailable and not ok):
+            stats["unavailable_reason"] = unavailable_reason(campaign, metric,
+                                                             stats["unavailable"], len(ok))
+        ranked = sorted((r for r in ok if r[metric] is not None and math.isfinite(r[metric])),
                         key=lambda r: r[metric], reverse=True)[:WORST_PER_METRIC]
         worst[metric] = [{"sample": r["sample"], "key": r["key"], "value": r[metric],
                           "parameters": {p.name: r[p.name] for p in campaign.parameters},
@@ -171,6 +205,11 @@ def write_campaign_report(plan, result, plots: bool = True) -> tuple[dict, list[
 
 # --------------------------------------------------------------------------- plots
 
+def _floats(values: list) -> np.ndarray:
+    """A metric's values as floats, NaN where it was not measured (None)."""
+    return np.array([math.nan if v is None else v for v in values], dtype=float)
+
+
 def write_plots(plan, result) -> list[str]:
     """Histograms and ECDFs, metric vs parameter scatter, trajectory envelope.
 
@@ -201,9 +240,11 @@ def write_plots(plan, result) -> list[str]:
     metrics = campaign.metrics
     fig, axes = plt.subplots(len(metrics), 2, figsize=(10, 2.4 * len(metrics)), squeeze=False)
     for i, metric in enumerate(metrics):
-        values = np.array([r[metric] for r in ok], dtype=float)
+        values = _floats([r[metric] for r in ok])
         values = values[np.isfinite(values)]
         hist, ecdf = axes[i]
+        if metric in campaign.unavailable:
+            hist.set_title(f"unavailable: {campaign.unavailable[metric]}", fontsize=7)
         if values.size:
             hist.hist(values, bins=min(30, max(5, values.size // 5)), color="C0")
             x = np.sort(values)
@@ -227,7 +268,8 @@ def write_plots(plan, result) -> list[str]:
     for i, metric in enumerate(shown):
         for j, p in enumerate(params):
             ax = axes[i][j]
-            ax.scatter([r[p.name] for r in ok], [r[metric] for r in ok], s=6, color="C0")
+            ax.scatter([r[p.name] for r in ok], _floats([r[metric] for r in ok]), s=6,
+                       color="C0")
             failed = [r for r in result.rows if r["status"] != "ok"]
             for r in failed:
                 ax.axvline(r[p.name], color="C3", lw=0.6, alpha=0.6)

@@ -153,6 +153,10 @@ class Campaign:
     events : list of dict
         The base scenario's ``events`` array as written (file order, after ``extends`` and
         the overrides), which :func:`sample_overrides` rewrites for sampled event fields.
+    unavailable : dict of str to str
+        Metric of ``metrics`` → why no run of the campaign can measure it (its window lies
+        outside the runs, :func:`unavailable_metrics`); only a default metric can be here,
+        a requested one is refused at load.
     """
 
     name: str
@@ -168,6 +172,7 @@ class Campaign:
     source: str = "command line"
     scenario: object = field(default=None, repr=False)  # the loaded base Scenario
     events: list = field(default_factory=list, repr=False)  # base events, file order
+    unavailable: dict = field(default_factory=dict)
 
     def draw(self) -> list[Sample]:
         """The sampling plan: ``samples`` points, reproducible from ``seed``."""
@@ -276,15 +281,15 @@ def sample_overrides(values: dict, events: list[dict]) -> list[str]:
 
 def disturbance_labels(events: list, stop_time: float = math.inf) -> list[str]:
     """Labels ``phi``, ``psi``, ``phi#2`` … of the disturbance steps that the tracking
-    metrics measure (``set`` events on ``plant.dist_tau_*`` before ``stop_time`` (s)), in
-    time order.
+    metrics report (``set`` events on ``plant.dist_tau_*``), in time order.
 
     Parameters
     ----------
     events : sequence of Event
         A resolved scenario's events (``quadcosim.orchestrator.structure.Event``).
     stop_time : float
-        Events at or after it are not counted (s).
+        Events at or after it are not counted (s). The catalogue counts every step: the
+        metrics of one after the run's end are reported unavailable.
 
     Returns
     -------
@@ -309,7 +314,8 @@ def metric_catalogue(scenario) -> list[str]:
     ----------
     scenario : Scenario
         The base scenario; its moment-disturbance events add the ``disturbance.<label>.*``
-        names (:func:`disturbance_labels`).
+        names (:func:`disturbance_labels`), also of a step after the run's end (whose
+        metrics the run cannot measure: :func:`unavailable_metrics`).
 
     Returns
     -------
@@ -319,7 +325,7 @@ def metric_catalogue(scenario) -> list[str]:
     names = [f"position.{k}" for k in POSITION_KEYS]
     names += [f"attitude.{k}" for k in ATTITUDE_KEYS]
     names += [f"effort.{k}" for k in EFFORT_KEYS]
-    for label in disturbance_labels(scenario.events, scenario.stop_time):
+    for label in disturbance_labels(scenario.events):
         names += [f"disturbance.{label}.{k}" for k in DISTURBANCE_KEYS]
     return names
 
@@ -331,7 +337,8 @@ def default_metrics(scenario) -> list[str]:
     ----------
     scenario : Scenario
         The base scenario; each of its moment-disturbance steps adds its peak (deg) and
-        2 % settling time (s).
+        2 % settling time (s). A metric the runs cannot cover stays in the set and is
+        reported unavailable (:func:`unavailable_metrics`).
 
     Returns
     -------
@@ -339,13 +346,13 @@ def default_metrics(scenario) -> list[str]:
         Flattened metric names, a subset of :func:`metric_catalogue`.
     """
     names = ["position.rmse_3d_m", "position.max_3d_m", "attitude.peak_error_deg"]
-    for label in disturbance_labels(scenario.events, scenario.stop_time):
+    for label in disturbance_labels(scenario.events):
         names += [f"disturbance.{label}.peak_deg", f"disturbance.{label}.settling_time_2pct_s"]
     names += [f"effort.{k}" for k in EFFORT_KEYS]
     return names
 
 
-def flatten_metrics(metrics: dict) -> dict[str, float]:
+def flatten_metrics(metrics: dict) -> dict[str, float | None]:
     """``tracking_metrics`` output as flat ``group.key`` → float (see :func:`metric_catalogue`).
 
     Parameters
@@ -355,17 +362,20 @@ def flatten_metrics(metrics: dict) -> dict[str, float]:
 
     Returns
     -------
-    dict of str to float
+    dict of str to float or None
         The numbers of the ``position``, ``attitude`` and ``effort`` groups, each
         disturbance response as ``disturbance.<label>.<key>``, and the derived
-        ``attitude.peak_error_rad`` / ``_deg`` (the largest response peak; NaN without
-        disturbance steps).
+        ``attitude.peak_error_rad`` / ``_deg`` (the largest response peak). None: a metric
+        the run does not cover (its window, or no measured response for the peak).
     """
-    flat: dict[str, float] = {}
+    def number(value) -> bool:
+        return value is None or (isinstance(value, (int, float)) and not isinstance(value, bool))
+
+    flat: dict[str, float | None] = {}
     for group in ("position", "attitude", "effort"):
         for key, value in metrics.get(group, {}).items():
-            if isinstance(value, (int, float)) and not isinstance(value, bool):
-                flat[f"{group}.{key}"] = float(value)
+            if number(value):
+                flat[f"{group}.{key}"] = None if value is None else float(value)
     seen: dict[str, int] = {}
     peaks = []
     for response in metrics.get("disturbance_responses", []):
@@ -373,12 +383,93 @@ def flatten_metrics(metrics: dict) -> dict[str, float]:
         seen[axis] = seen.get(axis, 0) + 1
         label = axis if seen[axis] == 1 else f"{axis}#{seen[axis]}"
         for key in DISTURBANCE_KEYS:
-            flat[f"disturbance.{label}.{key}"] = float(response[key])
-        peaks.append(float(response["peak_rad"]))
-    peak = max(peaks) if peaks else math.nan
+            value = response[key]
+            flat[f"disturbance.{label}.{key}"] = None if value is None else float(value)
+        if response["peak_rad"] is not None:
+            peaks.append(float(response["peak_rad"]))
+    peak = max(peaks) if peaks else None
     flat["attitude.peak_error_rad"] = peak
-    flat["attitude.peak_error_deg"] = math.degrees(peak)
+    flat["attitude.peak_error_deg"] = None if peak is None else math.degrees(peak)
     return flat
+
+
+def unavailable_metrics(scenario, events: list[dict] | None = None,
+                        parameters: list[UncertainParameter] = ()) -> dict[str, str]:
+    """The metrics no run of a campaign can measure, and why: their window lies outside
+    the runs (docs/campaigns.md).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The base scenario (overrides applied): its start and stop time, its ``[metrics]``
+        window and its moment-disturbance steps.
+    events : list of dict, optional
+        Its ``events`` array in file order (:attr:`Campaign.events`), needed to see which
+        step times are sampled; default: the resolved events, none sampled.
+    parameters : list of UncertainParameter
+        The uncertain parameters: a step whose ``events[i].time`` is sampled is measurable
+        when its range (uniform: [low, high]; normal: unbounded) meets the run.
+
+    Returns
+    -------
+    dict of str to str
+        Flattened metric name (of :func:`metric_catalogue`) → one sentence naming the
+        run's end (or start) and the window it does not cover.
+    """
+    from quadcosim.models import metrics as batch
+    from quadcosim.models.parameters import DisturbanceStep
+    from quadcosim.paper.metrics import roles
+
+    start, stop = scenario.start_time, scenario.time_at(scenario.n_steps)
+    gaps: dict[str, str] = {}
+    window = roles(scenario).window
+    if batch.window_gap(start, stop, window):
+        gaps.update(dict.fromkeys((f"position.{k}" for k in batch.POSITION_KEYS),
+                                  batch.window_gap(start, stop, window)))
+    if batch.settled_gap(start, stop):
+        gaps["attitude.max_abs_error_after_2s_rad"] = batch.settled_gap(start, stop)
+    if batch.tail_gap(start, stop):
+        gaps.update(dict.fromkeys((f"attitude.{k}" for k in batch.STEADY_STATE_KEYS),
+                                  batch.tail_gap(start, stop)))
+    if events is None:
+        events = [{"time": e.time, "variable": ".".join(e.variable), "action": e.action,
+                   "value": e.value} for e in scenario.events]
+    ranges = {}
+    for p in parameters:
+        match = _EVENT_NAME.match(p.name)
+        if match and match.group(2) == "time":
+            ranges[int(match.group(1))] = (p.low, p.high) if p.distribution == "uniform" \
+                else (-math.inf, math.inf)
+    steps = sorted(((float(e.get("time", 0.0)), i, e) for i, e in enumerate(events)
+                    if e.get("action") == "set" and isinstance(e.get("variable"), str)
+                    and e["variable"].partition(".")[0] == "plant"
+                    and e["variable"].partition(".")[2] in CHANNEL_AXIS),
+                   key=lambda item: item[0])
+    seen: dict[str, int] = {}
+    measurable = 0
+    for time, index, e in steps:
+        channel = e["variable"].partition(".")[2]
+        axis = CHANNEL_AXIS[channel]
+        seen[axis] = seen.get(axis, 0) + 1
+        label = axis if seen[axis] == 1 else f"{axis}#{seen[axis]}"
+        if index in ranges:
+            low, high = ranges[index]
+            gap = "" if high >= start and low < stop else \
+                (f"the run [{start:g}, {stop:g}] s never holds the response to the {channel} "
+                 f"step, whose time is sampled in [{low:g}, {high:g}] s")
+        else:
+            gap = batch.step_gap(start, stop, DisturbanceStep(time, channel, 0.0))
+        if gap:
+            gaps.update(dict.fromkeys((f"disturbance.{label}.{k}"
+                                       for k in batch.RESPONSE_KEYS), gap))
+        else:
+            measurable += 1
+    if not measurable:
+        why = "no moment disturbance step (a set event on plant.dist_tau_*) is inside the " \
+            f"run [{start:g}, {stop:g}] s" if steps else \
+            "the scenario has no moment disturbance step (a set event on plant.dist_tau_*)"
+        gaps.update({"attitude.peak_error_rad": why, "attitude.peak_error_deg": why})
+    return gaps
 
 
 # --------------------------------------------------------------------------- loading
@@ -610,13 +701,19 @@ def load_campaign(path: str | Path | None = None, *, scenario: str | Path | None
                         f"[parameters.\"plant.Ixx\"] table or --param)")
 
     catalogue = metric_catalogue(base)
-    chosen = metrics if metrics else data.get("metrics", default_metrics(base))
+    requested = metrics if metrics else data.get("metrics")
+    chosen = requested if requested is not None else default_metrics(base)
     if not isinstance(chosen, list) or not chosen:
         raise UserError(f"{source}: metrics: expected a non-empty array of metric names")
+    gaps = unavailable_metrics(base, events, uncertain)
     for index, metric in enumerate(chosen):
         if metric not in catalogue:
             raise UserError(f"{source}: metrics[{index}]: unknown metric {metric!r} "
                             f"(available: {', '.join(catalogue)})")
+        if requested is not None and metric in gaps:
+            where = "--metric" if metrics else f"{source}: metrics[{index}]"
+            raise UserError(f"{where}: {metric} is not measured by the runs of "
+                            f"{scenario_path}: {gaps[metric]}")
 
     campaign_name = name or data.get("name") or (path.stem if path else scenario_path.stem)
     if not isinstance(campaign_name, str) or not re.match(r"^[A-Za-z0-9_.+-]+$",
@@ -627,4 +724,5 @@ def load_campaign(path: str | Path | None = None, *, scenario: str | Path | None
     return Campaign(name=campaign_name, scenario_path=scenario_path, overrides=all_overrides,
                     parameters=uncertain, samples=n, sampling=method, seed=the_seed,
                     metrics=list(chosen), trajectory_rate_hz=rate, out=out, source=source,
-                    scenario=base, events=events)
+                    scenario=base, events=events,
+                    unavailable={m: gaps[m] for m in chosen if m in gaps})

@@ -208,7 +208,8 @@ def run_sample(scenario_data: dict, fmus: dict[str, str], extra_files: dict[str,
             result["reason"] = f"no metrics: {outcome.summary.get('metrics_skipped')}"
             return result
         flat = flatten_metrics(metrics)
-        if not math.isfinite(flat.get("position.rmse_3d_m", math.nan)):
+        rmse = flat.get("position.rmse_3d_m", math.nan)  # None: the run does not cover it
+        if rmse is not None and not math.isfinite(rmse):
             result["reason"] = "diverged: non-finite position error"
             return result
         result.update(status="ok", metrics=flat, trajectory=_trajectory(

@@ -8,7 +8,9 @@ quantities and the bounded tails it needs, so its memory does not grow with the 
 gives exactly — to the last bit — the floats that the batch reference
 :func:`quadcosim.models.metrics.tracking_metrics` computes from the whole table (sums through
 :class:`~quadcosim.paper.online.PairwiseSum`; each disturbance window's error is spilled to a
-temporary file for the settling time, whose band is known only at the window's end).
+temporary file for the settling time, whose band is known only at the window's end). A
+metric whose window the run does not cover is None with the reason, as the batch reference
+gives it (its module docstring): which ones is known before the first row.
 """
 
 from __future__ import annotations
@@ -29,8 +31,16 @@ from quadcosim.models.metrics import (
     DEFAULT_WINDOW,
     SETTLE_FRACTION,
     SETTLED_AFTER_S,
+    STEADY_STATE_KEYS,
     TAIL_S,
+    attitude_gaps,
     reference_positions,
+    settled_gap,
+    step_gap,
+    tail_gap,
+    unavailable_position,
+    unavailable_response,
+    window_gap,
 )
 from quadcosim.models.parameters import DisturbanceStep
 from quadcosim.models.trajectories import TrajectorySpec
@@ -267,34 +277,41 @@ class TrackingMetrics(Observer):
         time_of = self.time_of = lambda j: sc.time_at(j * every)
         t0, t_last = time_of(0), time_of(n - 1)
         self._col = {name: execution.columns.index(name) for name in needed_columns(r)}
-        window = r.window if t_last >= r.window[0] else (t0, t_last)
-        window = (max(window[0], t0), min(window[1], t_last))
-        if window[0] >= window[1]:  # a run shorter than the window: measure all of it
-            window = (t0, t_last)
-        self.window = window
+        self.t0, self.t_last = t0, t_last
+        window = self.window = r.window
+        self.position_gap = window_gap(t0, t_last, window)
         p0 = _first(0, n, lambda j: time_of(j) >= window[0] - 1e-12)
         p1 = _first(p0, n, lambda j: time_of(j) > window[1] + 1e-12)
-        self.position_rows = (p0, p1)
-        if p1 > p0:
+        if not self.position_gap and p1 <= p0:
+            self.position_gap = (f"no recorded sample in the window [{window[0]:g}, "
+                                 f"{window[1]:g}] s")
+        self.position_rows = (p0, p1) if not self.position_gap else (0, 0)
+        if not self.position_gap:
             self.sum_norm2 = PairwiseSum(p1 - p0)
             self.sum_axis = [PairwiseSum(p1 - p0) for _ in range(3)]
         self.max_norm, self.max_axis, self.final_norm = -1.0, [-1.0] * 3, math.nan
-        steps = sorted((d for d in self.disturbances if d.channel in CHANNEL_AXIS
-                        and t0 <= d.time < t_last), key=lambda d: d.time)
+        moment = sorted((d for d in self.disturbances if d.channel in CHANNEL_AXIS),
+                        key=lambda d: d.time)
+        inside = [i for i, d in enumerate(moment) if not step_gap(t0, t_last, d)]
+        # in time order: a _Response, or the reason there is none
+        self.outcomes: list = [step_gap(t0, t_last, d) for d in moment]
         self.responses = []
-        for i, d in enumerate(steps):
-            end = steps[i + 1].time if i + 1 < len(steps) else float(t_last) + 1e-9
+        for k, i in enumerate(inside):
+            d = moment[i]
+            end = moment[inside[k + 1]].time if k + 1 < len(inside) else float(t_last) + 1e-9
             lo = _first(0, n, lambda j, s=d.time: time_of(j) >= s - 1e-12)
             hi = _first(lo, n, lambda j, e=end: time_of(j) >= e - 1e-12)
             if hi <= lo:
-                self.skipped = (f"no recorded row in the response window of the "
-                                f"{d.channel} step at {d.time:g} s")
+                self.outcomes[i] = (f"no recorded sample in the response window "
+                                    f"[{d.time:g}, {end:g}) s")
                 continue
             last_rel = time_of(hi - 1) - d.time
             tail_from = _first(lo, hi, lambda j, s=d.time, c=last_rel - TAIL_S:
                                time_of(j) - s >= c)
-            self.responses.append(_Response(d, CHANNEL_AXIS[d.channel], (lo, hi), tail_from,
-                                            d.time, time_of, r.tolerance))
+            self.outcomes[i] = _Response(d, CHANNEL_AXIS[d.channel], (lo, hi), tail_from,
+                                         d.time, time_of, r.tolerance)
+            self.responses.append(self.outcomes[i])
+        self.steps = moment
         settled_from = min(t0 + SETTLED_AFTER_S, t_last)
         self.settled_from = _first(0, n, lambda j: time_of(j) >= settled_from)
         self.tail_from = _first(0, n, lambda j: time_of(j) >= t_last - TAIL_S)
@@ -358,29 +375,37 @@ class TrackingMetrics(Observer):
             for response in self.responses:
                 response.spill.close()
             return
-        if self.skipped:
-            return
         if self.n < 2:
             self.skipped = "no rows"
             return
-        p0, p1 = self.position_rows
-        if p1 <= p0:
-            self.skipped = f"metric window {self.window} s contains no recorded sample"
-            return
-        position = {"window_s": [float(self.window[0]), float(self.window[1])],
-                    "rmse_3d_m": float(np.sqrt(self.sum_norm2.mean())),
-                    "max_3d_m": self.max_norm}
-        for i, axis in enumerate("xyz"):
-            position[f"rmse_{axis}_m"] = float(np.sqrt(self.sum_axis[i].mean()))
-            position[f"max_{axis}_m"] = self.max_axis[i]
-        position["final_error_m"] = self.final_norm
+        if self.position_gap:
+            position = unavailable_position(self.window, self.position_gap)
+        else:
+            position = {"window_s": [float(self.window[0]), float(self.window[1])],
+                        "rmse_3d_m": float(np.sqrt(self.sum_norm2.mean())),
+                        "max_3d_m": self.max_norm}
+            for i, axis in enumerate("xyz"):
+                position[f"rmse_{axis}_m"] = float(np.sqrt(self.sum_axis[i].mean()))
+                position[f"max_{axis}_m"] = self.max_axis[i]
+            position["final_error_m"] = self.final_norm
+        t0, t_last = self.t0, self.t_last
+        attitude = {"max_abs_error_after_2s_rad": None if settled_gap(t0, t_last) else
+                    max(self.max_attitude[a] for a in ANGLES)}
+        if tail_gap(t0, t_last):
+            attitude.update(dict.fromkeys(STEADY_STATE_KEYS))
+        else:
+            attitude.update({f"steady_state_error_{a}_rad":
+                             float(np.mean(np.concatenate(self.attitude_tail[a])))
+                             for a in ANGLES})
+        if attitude_gaps(t0, t_last):
+            attitude["unavailable"] = attitude_gaps(t0, t_last)
         self.metrics = {
             "position": position,
-            "disturbance_responses": [response.result() for response in self.responses],
-            "attitude": {
-                "max_abs_error_after_2s_rad": max(self.max_attitude[a] for a in ANGLES),
-                **{f"steady_state_error_{a}_rad":
-                   float(np.mean(np.concatenate(self.attitude_tail[a]))) for a in ANGLES}},
+            "disturbance_responses": [
+                outcome.result() if isinstance(outcome, _Response) else
+                unavailable_response(step, outcome)
+                for step, outcome in zip(self.steps, self.outcomes)],
+            "attitude": attitude,
             "effort": {"integral_U1_squared_N2s": self.effort_U1.total(),
                        "integral_tau_squared_N2m2s": self.effort_tau.total()},
         }

@@ -20,6 +20,9 @@ from quadcosim.cli import main
      "'plant.Ixy' is not a Real parameter"),
     (["--param", "plant.Ixx=uniform(relative=0.2)", "--samples", "2", "--metric", "rmse"],
      "unknown metric 'rmse'"),
+    (["--param", "plant.Ixx=uniform(relative=0.2)", "--samples", "2", "--set", "stop_time=0.8",
+      "--metric", "position.rmse_3d_m"],
+     "--metric: position.rmse_3d_m is not measured by the runs of "),
 ])
 def test_bad_input_exits_2_with_one_line(short_scenario, capsys, args, message):
     assert main(["sweep", "--scenario", str(short_scenario), *args]) == 2
@@ -52,3 +55,35 @@ def test_sweep_end_to_end_and_rerun_of_the_worst_sample(tmp_path, short_scenario
     single = json.loads((tmp_path / "rerun" / "summary.json").read_text())
     psi = next(r for r in single["metrics"]["disturbance_responses"] if r["axis"] == "psi")
     assert psi["peak_deg"] == worst["value"]  # exactly the campaign's number
+
+
+def test_a_short_campaign_reports_what_its_runs_do_not_cover(tmp_path, short_scenario, capsys):
+    """The default metrics of a 0.8 s run of the short scenario: the position window [0.5, 2]
+    s and the step at 1 s lie outside the runs, so those metrics are unavailable with the
+    reason (campaign.json null, samples.csv empty, printed); the others are measured."""
+    out = tmp_path / "sweep"
+    assert main(["sweep", "--scenario", str(short_scenario), "--samples", "2", "--set",
+                 "stop_time=0.8", "--param", "plant.Ixx=uniform(relative=0.2)", "--workers",
+                 "1", "--out", str(out), "--no-plots", "--no-progress"]) == 0
+    printed = capsys.readouterr().out
+    text = (out / "campaign.json").read_text()
+    assert "NaN" not in text
+    metrics = json.loads(text)["metrics"]
+    window = "the run ends at 0.8 s, inside the window [0.5, 2] s"
+    step = "the run ends at 0.8 s, before the response to the dist_tau_phi step at 1 s"
+    for name, reason in [("position.rmse_3d_m", window), ("position.max_3d_m", window),
+                         ("disturbance.phi.peak_deg", step),
+                         ("disturbance.phi.settling_time_2pct_s", step)]:
+        assert metrics[name] == {"n": 0, "non_finite": 0, "unavailable": 2, "p5": None,
+                                 "p50": None, "p95": None, "min": None, "max": None,
+                                 "mean": None, "unavailable_reason": reason}
+        assert f"{name:44s} unavailable: {reason}" in printed.splitlines()
+    measured = metrics["disturbance.psi.peak_deg"]
+    assert measured["n"] == 2 and measured["unavailable"] == 0
+    assert "unavailable_reason" not in measured
+    columns, rows = read_samples(out / "samples.csv")
+    lines = (out / "samples.csv").read_text().splitlines()
+    at = columns.index("position.rmse_3d_m")
+    assert all(line.split(",")[at] == "" for line in lines[1:])  # an empty cell, not nan
+    assert all(r["status"] == "ok" and r["position.rmse_3d_m"] is None for r in rows)
+    assert all(r["disturbance.psi.peak_deg"] > 0 for r in rows)

@@ -149,11 +149,73 @@ def test_metric_catalogue_matches_a_real_run(short_scenario):
                                                   flat["disturbance.phi.peak_deg"])
 
 
-def test_disturbances_after_the_stop_time_have_no_metrics(short_scenario):
+def test_metrics_after_the_stop_time_are_reported_unavailable(short_scenario):
+    """A 0.8 s run of the short scenario (window [0.5, 2] s, steps at 0.5 and 1 s) cannot
+    measure the position metrics nor the response to the step at 1 s: the default set keeps
+    them, with the reason, and the rest is measured."""
     campaign = load_campaign(scenario=short_scenario, parameters=INERTIA, samples=2,
                              overrides=["stop_time=0.8"])
     assert "disturbance.psi.peak_deg" in campaign.metrics
-    assert not any(m.startswith("disturbance.phi.") for m in campaign.metrics)
+    assert "disturbance.phi.peak_deg" in campaign.metrics
+    assert campaign.unavailable == {
+        "position.rmse_3d_m": "the run ends at 0.8 s, inside the window [0.5, 2] s",
+        "position.max_3d_m": "the run ends at 0.8 s, inside the window [0.5, 2] s",
+        "disturbance.phi.peak_deg":
+            "the run ends at 0.8 s, before the response to the dist_tau_phi step at 1 s",
+        "disturbance.phi.settling_time_2pct_s":
+            "the run ends at 0.8 s, before the response to the dist_tau_phi step at 1 s"}
+
+
+def test_every_metric_a_run_cannot_measure(short_scenario):
+    from quadcosim.campaigns.spec import UncertainParameter, unavailable_metrics
+    from quadcosim.paper.project import load
+
+    full = load(short_scenario)
+    assert unavailable_metrics(full) == {
+        "attitude.max_abs_error_after_2s_rad":
+            "the run ends at 2 s, with nothing after its first 2 s (left out)"}
+    short = load(short_scenario, ["stop_time=0.4"])
+    gaps = unavailable_metrics(short)
+    assert set(gaps) == {*(m for m in metric_catalogue(short) if m.startswith("position.")),
+                         "attitude.max_abs_error_after_2s_rad", "attitude.peak_error_rad",
+                         "attitude.peak_error_deg",
+                         *(f"attitude.steady_state_error_{a}_rad" for a in ("phi", "theta", "psi")),
+                         *(f"disturbance.{label}.{k}" for label in ("psi", "phi") for k in (
+                             "peak_rad", "peak_deg", "time_of_peak_s", "time_within_tolerance_s",
+                             "settling_time_2pct_s", "steady_state_error_rad"))}
+    assert gaps["attitude.peak_error_deg"] == \
+        "no moment disturbance step (a set event on plant.dist_tau_*) is inside the run " \
+        "[0, 0.4] s"
+    # a sampled step time that can fall inside the run is measured by some samples
+    events = [{"time": 0.5, "variable": "plant.dist_tau_psi", "action": "set", "value": 0.5},
+              {"time": 1.0, "variable": "plant.dist_tau_phi", "action": "set", "value": 1.0}]
+    sometimes = UncertainParameter("events[0].time", "uniform", 0.5, low=0.2, high=0.8)
+    never = UncertainParameter("events[1].time", "uniform", 1.0, low=0.6, high=1.2)
+    gaps = unavailable_metrics(short, events, [sometimes, never])
+    assert "disturbance.psi.peak_deg" not in gaps and "attitude.peak_error_deg" not in gaps
+    assert gaps["disturbance.phi.peak_deg"] == (
+        "the run [0, 0.4] s never holds the response to the dist_tau_phi step, whose time is "
+        "sampled in [0.6, 1.2] s")
+
+
+def test_a_requested_metric_the_runs_cannot_measure_is_refused(tmp_path, short_scenario):
+    path = write_campaign(tmp_path, f"""
+scenario = "{short_scenario}"
+overrides = ["stop_time=0.8"]
+samples = 2
+metrics = ["effort.integral_U1_squared_N2s", "disturbance.phi.peak_deg"]
+[parameters."plant.Ixx"]
+distribution = "uniform"
+relative = 0.2
+""")
+    with pytest.raises(UserError) as error:
+        load_campaign(path)
+    assert str(error.value) == (
+        f"{path}: metrics[1]: disturbance.phi.peak_deg is not measured by the runs of "
+        f"{short_scenario}: the run ends at 0.8 s, before the response to the dist_tau_phi "
+        f"step at 1 s")
+    # measured with the stop time the scenario has
+    assert load_campaign(path, overrides=["stop_time=2"]).unavailable == {}
 
 
 def test_base_scenario_must_be_toml(tmp_path):

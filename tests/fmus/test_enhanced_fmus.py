@@ -207,7 +207,8 @@ def test_a_waypoint_scenario_runs_from_any_working_directory(tmp_path, monkeypat
     """The slalom's waypoints_file is relative to its scenario file: the orchestrator hands
     the FMU an absolute path, and the metrics read the same file."""
     monkeypatch.chdir(tmp_path)
-    outcome = simulate_file(SCENARIOS / "tracking" / "slalom-enhanced.toml", ["stop_time=1.0"])
+    outcome = simulate_file(SCENARIOS / "tracking" / "slalom-enhanced.toml",
+                            ["stop_time=1.0", "metrics={window=[0.0, 1.0]}"])
     csv = (SCENARIOS / "tracking" / "slalom.csv").resolve()
     assert outcome.summary["instances"]["mpc"]["parameters"]["waypoints_file"] == str(csv)
     assert outcome.summary["metrics"]["position"]["rmse_3d_m"] < 1.0

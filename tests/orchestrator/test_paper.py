@@ -18,10 +18,12 @@ import numpy as np
 import pytest
 
 from quadcosim.cli import main as quadcosim
+from quadcosim.fileio import json_ready
 from quadcosim.models.closed_loop import simulate
-from quadcosim.models.metrics import tracking_metrics
+from quadcosim.models.metrics import POSITION_KEYS, tracking_metrics
 from quadcosim.orchestrator.tables import read_table
 from quadcosim.paper.inprocess import closed_loop_config
+from quadcosim.paper.metrics import disturbance_steps, reference_trajectory, roles
 from quadcosim.paper.project import load
 from quadcosim.paper.run import run
 
@@ -93,6 +95,53 @@ def test_tracking_metrics_from_results_csv_reproduce_inprocess(cosim, inprocess)
         position = cosim[label][2]["metrics"]["position"]
         assert round(position["rmse_3d_m"], 4) == 0.0197
         assert round(position["max_3d_m"], 4) == 0.0512
+
+
+SHORT_RUNS = {
+    2.0: ("the run ends at 2 s, before the window [10, 40] s starts", [], ["psi", "phi", "theta"]),
+    12.0: ("the run ends at 12 s, inside the window [10, 40] s", ["psi"], ["phi", "theta"]),
+}
+
+
+@pytest.mark.parametrize("stop", SHORT_RUNS)
+def test_a_short_run_reports_what_it_does_not_cover_as_unavailable(project_fmus, tmp_path,
+                                                                   capsys, stop):
+    """A run that ends before the position window [10, 40] s, or inside it, has no position
+    metrics (null, with the reason; never a number over a part of the window), nor a
+    response to a step after its end; the online metrics stay the batch reference's."""
+    position_reason, measured, unmeasured = SHORT_RUNS[stop]
+    out = tmp_path / "short"
+    assert quadcosim(["run", str(REPO / "scenarios" / "paper.toml"), "--set",
+                      f"stop_time={stop:g}", "--out", str(out), "--no-plots",
+                      "--no-progress"]) == 0
+    printed = capsys.readouterr().out
+    text = (out / "summary.json").read_text()
+    assert "NaN" not in text and "Infinity" not in text
+    metrics = json.loads(text)["metrics"]
+    position = metrics["position"]
+    assert position["window_s"] == [10.0, 40.0] and position["rmse_3d_m"] is None
+    assert all(position[k] is None for k in POSITION_KEYS)
+    assert position["unavailable"] == position_reason
+    assert f"position over [10, 40] s unavailable: {position_reason}" in printed
+    responses = {r["axis"]: r for r in metrics["disturbance_responses"]}
+    assert list(responses) == ["psi", "phi", "theta"]  # every step, in time order
+    for axis in measured:
+        assert responses[axis]["peak_deg"] > 0 and "unavailable" not in responses[axis]
+    for axis in unmeasured:
+        r = responses[axis]
+        assert r["peak_deg"] is None and r["settling_time_2pct_s"] is None
+        assert r["unavailable"] == (f"the run ends at {stop:g} s, before the response to the "
+                                    f"{r['channel']} step at {r['start_s']:g} s")
+        assert f"{axis} response to the step at {r['start_s']:g} s unavailable" in printed
+    assert (metrics["attitude"]["max_abs_error_after_2s_rad"] is None) == (stop <= 2.0)
+    assert metrics["effort"]["integral_U1_squared_N2s"] > 0
+    # the metrics computed while the run went are the batch reference on its table
+    scenario = load(REPO / "scenarios" / "paper.toml", [f"stop_time={stop:g}"])
+    r = roles(scenario)
+    time, columns = read_table(out / "results.csv")
+    batch = tracking_metrics(time, columns, reference_trajectory(scenario, r.mpc),
+                             disturbance_steps(scenario, r.plant), r.window, r.tolerance)
+    assert metrics == json.loads(json.dumps(json_ready(batch)))
 
 
 def test_results_folder_has_table_summary_and_plots(cosim):
