@@ -38,7 +38,6 @@ import importlib.metadata
 import importlib.util
 import io
 import json
-import os
 import py_compile
 import shutil
 import subprocess
@@ -52,6 +51,7 @@ from xml.etree import ElementTree
 
 from ..errors import UserError
 from ..fileio import write_bytes_atomic
+from ..places import user_folder
 
 FMUS_DIR = Path(__file__).resolve().parent
 SHIM_DIR = FMUS_DIR / "shim"
@@ -69,8 +69,7 @@ def _default_out() -> Path:
     root = FMUS_DIR.parent
     if (root / "pyproject.toml").is_file() and (root / "models").is_dir():
         return root / "build" / "fmus"
-    cache = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(cache) / "quadcosim" / "fmus"
+    return user_folder("XDG_CACHE_HOME", ".cache") / "fmus"
 
 
 DEFAULT_OUT = _default_out()

@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 
+from quadcosim.places import results_root
+
 #: The master algorithms (docs/scenarios.md): Gauss–Seidel in an order, or Jacobi.
 ALGORITHMS = ("gauss-seidel", "jacobi")
 #: Event actions (see :mod:`.manipulators`).
@@ -280,14 +282,15 @@ class Scenario:
 
     def output_folder(self, out: str | Path | None = None) -> Path:
         """The run's output folder: ``out`` if given, else the scenario's ``out``, else
-        ``results/<name>/`` (relative to the working directory).
+        ``<name>/`` in :func:`quadcosim.places.results_root` (``results/`` of a project
+        folder, else the user's data folder).
 
         Parameters
         ----------
         out : str or Path, optional
             The folder the caller asks for (``--out``).
         """
-        return Path(out) if out is not None else (self.out or Path("results") / self.name)
+        return Path(out) if out is not None else (self.out or results_root() / self.name)
 
 
 __all__ = ["ALGORITHMS", "EVENT_ACTIONS", "Connection", "Event", "FmuDescription", "Instance",

@@ -13,12 +13,15 @@ from pathlib import Path
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("scenario", nargs="?", type=Path, default=None,
-                        help="scenario file (TOML) or SSP archive (.ssp); default "
-                             "scenarios/paper.toml")
+    parser.add_argument("scenario", nargs="?", default=None,
+                        help="scenario file (TOML), SSP archive (.ssp), or the name of a "
+                             "packaged scenario ('quadcosim scenarios'); default "
+                             "scenarios/paper.toml of the working folder, else the packaged "
+                             "paper scenario")
     parser.add_argument("--out", type=Path, metavar="DIR",
                         help="output folder (default: the scenario's 'out', else "
-                             "results/<scenario name>/)")
+                             "results/<scenario name>/, in the user's data folder outside a "
+                             "project folder)")
     parser.add_argument("--set", dest="overrides", action="append", default=[],
                         metavar="INST.VAR=VALUE",
                         help="override a parameter or an unconnected input's start value "
@@ -59,10 +62,11 @@ def print_report(result) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from .project import default_scenario, load
+    from .catalogue import default_scenario, find
+    from .project import load
     from .run import run
 
-    scenario = load(args.scenario if args.scenario is not None else default_scenario(),
+    scenario = load(find(args.scenario) if args.scenario is not None else default_scenario(),
                     args.overrides, args.algorithm)
     result = run(scenario, out=args.out, progress=not args.no_progress and sys.stderr.isatty(),
                  plots=False if args.no_plots else None)

@@ -123,12 +123,13 @@ def main(args: argparse.Namespace) -> int:
     from quadcosim.models.closed_loop import simulate
     from quadcosim.models.metrics import tracking_metrics, tracking_table
 
+    from .catalogue import find
     from .metrics import disturbance_steps, roles
-    from .project import REPOSITORY, load
+    from .project import load
 
     if args.json:
         check_output_file(args.json, "--json")
-    paths = args.scenarios or [REPOSITORY / "scenarios" / name for name in DEFAULT_SCENARIOS]
+    paths = [find(p) for p in args.scenarios or DEFAULT_SCENARIOS]
     cases = {}
     for path in paths:
         scenario = load(path)

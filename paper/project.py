@@ -6,7 +6,7 @@
   anything else is a file path, relative to the scenario.
 - :func:`load` — a TOML scenario or an SSP archive (by suffix), resolved with it, with the
   paths rule of the project's parameters applied (below).
-- :func:`default_scenario` — ``scenarios/paper.toml``.
+- the packaged scenarios, found by name: :mod:`quadcosim.paper.catalogue`.
 
 Relative paths in parameters (``mpc.waypoints_file``): one written in a scenario file is
 relative to that file's folder; one given with ``--set`` is relative to the working folder.
@@ -31,7 +31,6 @@ PROJECT_FMUS = tuple(FMUS)
 #: Parameters of the project's FMUs that name files (the paths rule of the module docstring).
 PATH_PARAMETERS = ("waypoints_file",)
 REPOSITORY = Path(__file__).resolve().parent.parent
-DEFAULT_SCENARIO = Path("scenarios") / "paper.toml"
 
 
 def build_fmus(out_dir: Path | None = None) -> dict[str, Path]:
@@ -76,14 +75,6 @@ class ProjectResolver:
             hint = "" if spec.endswith(".fmu") else \
                 f"; a project FMU is one of {', '.join(PROJECT_FMUS)}"
             raise UserError(f"{exc}{hint}") from None
-
-
-def default_scenario() -> Path:
-    """``scenarios/paper.toml`` in the working folder if there is one, else the repository's."""
-    if DEFAULT_SCENARIO.is_file():
-        return DEFAULT_SCENARIO
-    candidate = REPOSITORY / DEFAULT_SCENARIO
-    return candidate if candidate.is_file() else DEFAULT_SCENARIO
 
 
 def parse(path: str | Path) -> ScenarioDocument:
@@ -175,5 +166,5 @@ def resolve(document: ScenarioDocument, overrides: Sequence[str] = (),
     return resolve_scenario(document, overrides, resolver or ProjectResolver(), algorithm)
 
 
-__all__ = ["DEFAULT_SCENARIO", "PATH_PARAMETERS", "PROJECT_FMUS", "ProjectResolver",
-           "absolute_paths", "build_fmus", "default_scenario", "load", "parse", "resolve"]
+__all__ = ["PATH_PARAMETERS", "PROJECT_FMUS", "ProjectResolver",
+           "absolute_paths", "build_fmus", "load", "parse", "resolve"]

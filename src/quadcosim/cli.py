@@ -35,6 +35,10 @@ SUBCOMMANDS = {
     "report": ("quadcosim.analysis.cli", "write the linear stability report of a scenario"),
     "sweep": ("quadcosim.campaigns.cli", "run a robustness campaign on Dask"),
     "export-ssp": ("quadcosim.paper.ssp_cli", "export a scenario as an SSP archive"),
+    "scenarios": ("quadcosim.paper.scenarios_cli",
+                  "list the packaged scenarios and campaigns"),
+    "init": ("quadcosim.paper.init_cli",
+             "copy the packaged scenarios into a folder for editing"),
 }
 
 

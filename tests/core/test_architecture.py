@@ -25,6 +25,7 @@ ALLOWED = {
     "paper": {"models", "fmus", "orchestrator", "interop", "core"},
     "analysis": {"models", "orchestrator", "paper", "core"},
     "campaigns": {"models", "orchestrator", "paper", "core"},
+    "scenarios": set(),  # data: the packaged scenario files
 }
 #: The command line is the composition root: it may import every package (lazily).
 COMPOSITION_ROOT = "quadcosim.cli"
