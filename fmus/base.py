@@ -1,7 +1,10 @@
-"""The common shape of quadcosim's FMUs: a declarative variable table over a ``models`` object.
+"""The pythonfmu flavour of quadcosim's FMUs: a declarative variable table over a ``models``
+object.
 
-Every FMU class lists its variables once (:class:`Variable`: name, causality, variability, unit,
-description, start) and implements three hooks:
+Every FMU class takes its variables from the tables of :mod:`.variables` (:class:`Variable`:
+name, causality, variability, unit, description, start, range; the native FMUs of
+``fmus/native`` generate their model descriptions from the same tables) and implements three
+hooks:
 
 ``_setup()``
     build the model from the parameter values (raise ``ParameterError`` naming the parameter);
@@ -13,7 +16,7 @@ description, start) and implements three hooks:
 The base class turns that into an FMI 2.0 slave that never raises: problems are logged with
 status fmi2Error (the status shim in ``fmus/shim`` turns a logged error into the return status
 fmi2Error) and the instance refuses to go on. It also writes the parts of
-``modelDescription.xml`` that pythonfmu does not: units and declared types, calculated
+``modelDescription.xml`` that pythonfmu does not: units, declared types and ranges, calculated
 parameters, ``ModelStructure`` with dependencies, ``DefaultExperiment``, and for a
 sampled-data controller the vendor annotation that names its sample-period parameter::
 
@@ -40,7 +43,6 @@ from __future__ import annotations
 
 import ctypes
 import math
-from dataclasses import dataclass
 from xml.etree.ElementTree import Element, SubElement
 
 from pythonfmu import Fmi2Slave
@@ -49,43 +51,29 @@ from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variabil
 from pythonfmu.variables import Boolean, Integer, Real, String
 
 from ..models.parameters import ParameterError
+from .variables import (  # noqa: F401 - Variable, real_inputs, held_outputs: the adapters'
+    AUTHOR,
+    COPYRIGHT,
+    DECLARED_TYPES,
+    DEFAULT_STEP,
+    DEFAULT_STOP,
+    LICENSE,
+    LOG_CATEGORIES,
+    SAMPLED_DATA_ELEMENT,
+    UNITS,
+    VENDOR_TOOL,
+    VERSION,
+    Variable,
+    held_outputs,
+    real_inputs,
+)
 
-VERSION = "0.1.0"
-# The vendor annotation of a sampled-data controller (quadcosim.annotations, which reads it;
-# the FMUs carry their own copy of its names, since they bundle no part of that package)
-VENDOR_TOOL = "quadcosim"
-SAMPLED_DATA_ELEMENT = "SampledData"
 #: The value reference at which the status shim asks for the shared values (once per
 #: instance, right after instantiation or reset; fmus/shim/fmi2_status_shim.c), the answer's
 #: first word and format version, and the flags of each value reference in it.
 SHARED_VALUES_VR = 0x7FFFFFFF
 SHARED_VALUES_TAG, SHARED_VALUES_VERSION = "quadcosim-shared-values", 1
 SHARED_REAL, SHARED_REAL_INPUT = 1, 2
-
-# unit name -> SI base-unit exponents (FMI 2.0 BaseUnit attributes)
-UNITS = {
-    "m": {"m": 1}, "m/s": {"m": 1, "s": -1}, "m/s2": {"m": 1, "s": -2},
-    "rad": {"rad": 1}, "rad/s": {"rad": 1, "s": -1}, "rad/s2": {"rad": 1, "s": -2},
-    "rad.s": {"rad": 1, "s": 1},
-    "N": {"kg": 1, "m": 1, "s": -2}, "N.m": {"kg": 1, "m": 2, "s": -2},
-    "kg": {"kg": 1}, "kg.m2": {"kg": 1, "m": 2}, "s": {"s": 1},
-    "1/s": {"s": -1}, "1/s2": {"s": -2}, "1": {},
-    "kg/m3": {"kg": 1, "m": -3}, "m2": {"m": 2}, "N.s/m": {"kg": 1, "s": -1},
-}
-# unit name -> (declared type name, quantity)
-DECLARED_TYPES = {
-    "m": ("Position", "Length"), "m/s": ("Velocity", "Velocity"),
-    "m/s2": ("Acceleration", "Acceleration"), "rad": ("Angle", "Angle"),
-    "rad/s": ("AngularVelocity", "AngularVelocity"),
-    "rad/s2": ("AngularAcceleration", "AngularAcceleration"),
-    "rad.s": ("AngleIntegral", "AngleIntegral"),
-    "N": ("Force", "Force"), "N.m": ("Torque", "Torque"), "kg": ("Mass", "Mass"),
-    "kg.m2": ("MomentOfInertia", "MomentOfInertia"), "s": ("Time", "Time"),
-    "1/s": ("Rate", "Frequency"), "1/s2": ("RateSquared", "FrequencySquared"),
-    "1": ("Dimensionless", "Dimensionless"),
-    "kg/m3": ("Density", "Density"), "m2": ("Area", "Area"),
-    "N.s/m": ("DampingCoefficient", "DampingCoefficient"),
-}
 
 
 _CAUSALITY = {"input": Fmi2Causality.input, "output": Fmi2Causality.output,
@@ -94,81 +82,6 @@ _CAUSALITY = {"input": Fmi2Causality.input, "output": Fmi2Causality.output,
 _VARIABILITY = {"continuous": Fmi2Variability.continuous, "discrete": Fmi2Variability.discrete,
                 "fixed": Fmi2Variability.fixed, "tunable": Fmi2Variability.tunable}
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
-
-
-@dataclass(frozen=True)
-class Variable:
-    """One FMI variable of an FMU.
-
-    Attributes
-    ----------
-    name : str
-        FMI name, as listed in the interface tables of docs/fmus.md.
-    causality : str
-        ``input``, ``output``, ``parameter`` or ``calculatedParameter``.
-    variability : str
-        ``continuous``, ``discrete``, ``fixed`` or ``tunable``.
-    description : str
-        One line for the modelDescription.
-    start : float, int, bool or str, optional
-        Start value (required for inputs and parameters).
-    unit : str, optional
-        Key of :data:`UNITS` (Reals only).
-    type : str
-        ``Real``, ``Integer``, ``Boolean`` or ``String``.
-    depends_on : tuple of str, optional
-        For outputs and calculated parameters: the knowns (parameters, inputs) the initial value
-        depends on; ``None`` means all of them.
-    """
-
-    name: str
-    causality: str
-    variability: str
-    description: str
-    start: float | int | bool | str | None = None
-    unit: str | None = None
-    type: str = "Real"
-    depends_on: tuple[str, ...] | None = None
-
-
-def real_inputs(names_units_descriptions, variability="continuous", start=0.0):
-    """Input variables from (name, unit, description) triples.
-
-    Parameters
-    ----------
-    names_units_descriptions : iterable of (str, str, str)
-        FMI name, unit (a key of :data:`UNITS`) and one-line description of each input.
-    variability : str
-        ``continuous`` or ``discrete``, for every input.
-    start : float
-        Start value of every input, in its unit.
-
-    Returns
-    -------
-    tuple of Variable
-        Real inputs, in the order given.
-    """
-    return tuple(Variable(n, "input", variability, d, start, u)
-                 for n, u, d in names_units_descriptions)
-
-
-def held_outputs(names_units_descriptions):
-    """Discrete outputs of a sampled-data controller from (name, unit, description) triples.
-
-    Parameters
-    ----------
-    names_units_descriptions : iterable of (str, str, str)
-        FMI name, unit (a key of :data:`UNITS`) and one-line description of each output; the
-        description gets the note that the value is held between sample instants.
-
-    Returns
-    -------
-    tuple of Variable
-        Real outputs, in the order given.
-    """
-    return tuple(Variable(n, "output", "discrete",
-                          d + "; held between sample instants, changes only in fmi2DoStep",
-                          unit=u) for n, u, d in names_units_descriptions)
 
 
 class QuadcosimSlave(Fmi2Slave):
@@ -182,28 +95,18 @@ class QuadcosimSlave(Fmi2Slave):
     """
 
     VARIABLES: tuple[Variable, ...] = ()
-    # DefaultExperiment: the communication step a standard single-rate master should use,
-    # the base step of the loop; a sampled-data controller samples at its own sample time
-    # inside it (stepped at the sample time, a master would publish its outputs one period
-    # late, docs/fmus.md)
-    DEFAULT_STEP = 1e-3
-    DEFAULT_STOP = 40.0
+    # DefaultExperiment (fmus/variables.py says why 1 ms)
+    DEFAULT_STEP = DEFAULT_STEP
+    DEFAULT_STOP = DEFAULT_STOP
     # The parameter holding the sample period, written as the SampledData vendor annotation
     # (None: not a sampled-data controller)
     SAMPLE_PERIOD_PARAMETER: str | None = None
-    author = "quadcosim developers"
-    license = "MIT"
+    author = AUTHOR
+    license = LICENSE
     version = VERSION
-    copyright = "quadcosim developers"
+    copyright = COPYRIGHT
 
-    log_categories = {
-        "logStatusWarning": "Messages with status fmi2Warning.",
-        "logStatusError": "Messages with status fmi2Error: bad parameters, non-finite inputs, "
-                          "wrong step sizes, failures of the model.",
-        "logStatusFatal": "Messages with status fmi2Fatal.",
-        "logEvents": "Life-cycle events: initialisation, sample instants of controllers.",
-        "logAll": "All messages.",
-    }
+    log_categories = dict(LOG_CATEGORIES)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -644,6 +547,9 @@ class QuadcosimSlave(Fmi2Slave):
             if var.unit:
                 real.set("declaredType", DECLARED_TYPES[var.unit][0])
                 real.set("unit", var.unit)
+            for bound in ("min", "max"):
+                if getattr(var, bound) is not None:
+                    real.set(bound, repr(float(getattr(var, bound))))
         structure = root.find("ModelStructure")
         for child in list(structure):
             structure.remove(child)

@@ -59,7 +59,8 @@ SHIM_SOURCES = (SHIM_DIR / "fmi2_status_shim.c", SHIM_DIR / "python_runtime.c")
 SHIM_HEADER = SHIM_DIR / "python_runtime.h"
 # Describes an interpreter (run at build time, and by the shim for QUADCOSIM_FMU_PYTHON)
 PYTHON_PROBE = SHIM_DIR / "python_environment.py"
-ADAPTER_FILES = ("base.py", "plant_fmu.py", "esspc_fmu.py", "hinf_fmu.py", "wind_fmu.py")
+ADAPTER_FILES = ("variables.py", "base.py", "plant_fmu.py", "esspc_fmu.py", "hinf_fmu.py",
+                 "wind_fmu.py")
 
 
 def _default_out() -> Path:
