@@ -23,10 +23,10 @@ errors the slaves log are returned as fmi2Error, so that it serves fmi2GetReal/f
 Real variables from the slave's values without entering Python (``fmus/base.py``), and so that
 a host without Python loads the FMU: the shim then brings up the build's interpreter, which
 ``resources/quadcosim_python.txt`` describes (see ``fmus/shim/python_runtime.c`` and
-docs/hosts.md). The models' C kernels (``models/native/quadrotor_kernels.c``) are compiled here
-too, with the flags that keep them bit-identical to the Python models
-(:data:`quadcosim.models.kernels.COMPILE_FLAGS`), into the bundle's ``models/`` where
-``models/kernels.py`` loads them: the FMU carries them, whatever the host.
+docs/hosts.md). The models' C kernels (``models/native/``, :data:`KERNEL_SOURCES`) are
+compiled here too, into one library, with the flags that keep them bit-identical to the
+Python models (:data:`quadcosim.models.kernels.COMPILE_FLAGS`), into the bundle's ``models/``
+where ``models/kernels.py`` loads them: the FMU carries them, whatever the host.
 ``documentation/index.html`` is generated from the model description (``fmus/docs.py``).
 Only linux64 binaries are shipped: the shim and the kernels are built on this platform.
 """
@@ -147,15 +147,21 @@ def _models_dir() -> Path:
     return Path(models.__file__).resolve().parent
 
 
-def _kernel_source() -> Path:
-    return _models_dir() / "native" / "quadrotor_kernels.c"
+#: The models' C kernels in models/native/, compiled into one library (as pyproject.toml's
+#: ``sources`` of ``quadcosim.models._kernels``); their headers are there too.
+KERNEL_SOURCES = ("quadrotor_kernels.c", "wind_kernel.c")
+
+
+def _kernel_sources() -> list[Path]:
+    return [_models_dir() / "native" / name for name in KERNEL_SOURCES]
 
 
 def source_files() -> list[Path]:
     """Every file whose content goes into the FMUs, and this build procedure itself."""
     files = sorted(_models_dir().glob("*.py")) + [FMUS_DIR / f for f in ADAPTER_FILES]
     documentation = sorted((FMUS_DIR / "documentation").glob("*.html"))
-    return files + [_kernel_source(), *SHIM_SOURCES, SHIM_HEADER, PYTHON_PROBE,
+    headers = sorted((_models_dir() / "native").glob("*.h"))
+    return files + [*_kernel_sources(), *headers, *SHIM_SOURCES, SHIM_HEADER, PYTHON_PROBE,
                     FMUS_DIR / "docs.py", Path(__file__).resolve(), *documentation]
 
 
@@ -228,8 +234,8 @@ def _compiler() -> str:
     compiler = shutil.which("cc") or shutil.which("gcc")
     if compiler is None:
         raise UserError("building the FMUs needs a C compiler for the status shim "
-                        f"({SHIM_SOURCES[0]}) and the models' kernels ({_kernel_source()}): "
-                        "install gcc")
+                        f"({SHIM_SOURCES[0]}) and the models' kernels "
+                        f"({_kernel_sources()[0].parent}): install gcc")
     return compiler
 
 
@@ -258,8 +264,9 @@ def _compile_kernels(work: Path) -> Path:
     from ..models.kernels import COMPILE_FLAGS
 
     out = work / "kernels.so"
+    sources = _kernel_sources()
     _compile([_compiler(), "-shared", "-fPIC", "-Wall", *COMPILE_FLAGS, "-o", str(out),
-              str(_kernel_source()), "-lm"], _kernel_source().parent)
+              *map(str, sources), "-lm"], sources[0].parent)
     return out
 
 

@@ -6,7 +6,9 @@
 which stay the readable reference (tested over whole runs, docs/performance.md).
 :class:`CompiledPlant` and :class:`CompiledHinf` are those models with their state in the
 kernels' structures and their steps in C; everything else (construction, checks, the API) is
-the Python classes'.
+the Python classes'. ``models/native/wind_kernel.c`` (with its header ``wind_kernel.h``, which
+the native FMUs share) is :mod:`.wind` likewise, its construction and seeded random stream
+included: :class:`CompiledWind`.
 
 Where the library comes from: ``pip install`` builds it as ``_kernels<EXT_SUFFIX>`` beside
 this file (a setuptools extension of pyproject.toml, plain C without the Python API), and
@@ -16,22 +18,25 @@ only slower. ``QUADCOSIM_KERNELS=python`` in the environment asks for the pure-P
 everywhere (in-process and inside the FMUs), ``QUADCOSIM_KERNELS=compiled`` requires the
 kernels (a ParameterError when they cannot be loaded).
 
-This module needs the standard library only (ctypes); models/ stays importable with numpy
-alone.
+This module needs the standard library (ctypes) and numpy only, as models/ does.
 """
 
 from __future__ import annotations
 
 import ctypes
 import math
+import operator
 import os
 import sysconfig
 from functools import cache
 from pathlib import Path
 
+import numpy as np
+
 from .hinf import HinfAttitudeController
 from .parameters import ParameterError
 from .plant import QuadrotorPlant, RotorAllocation, RotorMixer
+from .wind import WindModel, WindParameters
 
 #: The environment variable that chooses the implementation: ``python``, ``compiled`` or
 #: ``auto`` (the default: compiled when the library is there).
@@ -48,6 +53,9 @@ COMPILE_FLAGS = ("-O2", "-ffp-contract=off", "-fno-fast-math", "-fno-builtin-sin
                  "-fno-builtin-cos")
 #: Must equal QC_ABI_VERSION of the source: the structures below mirror the C ones.
 ABI_VERSION = 1
+#: Must equal QC_WIND_ABI_VERSION of wind_kernel.h (the wind kernel's own version, so that
+#: it and quadrotor_kernels.c's QC_ABI_VERSION are bumped independently).
+WIND_ABI_VERSION = 1
 #: Columns of one in-process row without wind (qc_closed_loop_run's ROW).
 LOOP_ROW = 32
 
@@ -75,6 +83,22 @@ class HinfStruct(ctypes.Structure):
         (n, ctypes.c_int) for n in ("torque_limits", "anti_windup", "initialised", "unused")]
 
 
+class WindStruct(ctypes.Structure):
+    """ctypes mirror of ``qc_wind`` (wind_kernel.h)."""
+
+    _fields_ = [(n, ctypes.c_double * 3) for n in ("mean", "sigma", "scale_length")] + [
+        (n, ctypes.c_double) for n in ("airspeed", "gust_start", "gust_duration")] + [
+        ("gust_amplitude", ctypes.c_double * 3), ("air_density", ctypes.c_double),
+        ("drag_area", ctypes.c_double * 3), ("linear_drag", ctypes.c_double * 3),
+        ("step", ctypes.c_double)] + [
+        (n, ctypes.c_double * 4 * 3) for n in ("phi", "sq", "sp")] + [
+        ("c", ctypes.c_double * 2 * 3), ("axes", ctypes.c_double * 3 * 3)] + [
+        (n, ctypes.c_uint64 * 2) for n in ("seed_state", "seed_inc")] + [
+        ("x", ctypes.c_double * 2 * 3)] + [
+        (n, ctypes.c_uint64 * 2) for n in ("rng_state", "rng_inc")] + [
+        ("order", ctypes.c_int * 3), ("unused", ctypes.c_int)]
+
+
 def _declare(lib: ctypes.CDLL) -> None:
     # every pointer as c_void_p, passed as an int address: the cheapest ctypes conversion
     pointer, double, long = ctypes.c_void_p, ctypes.c_double, ctypes.c_long
@@ -88,6 +112,19 @@ def _declare(lib: ctypes.CDLL) -> None:
         "qc_hinf_compute_io": (ctypes.c_int, [pointer, pointer, pointer]),
         "qc_closed_loop_run": (ctypes.c_int, [pointer, pointer, pointer, pointer, long, long,
                                               double, pointer, pointer]),
+        # wind_kernel.c
+        "qc_wind_abi_version": (ctypes.c_int, []),
+        "qc_wind_size": (ctypes.c_size_t, []),
+        "qc_pcg64_seed": (None, [pointer, ctypes.c_size_t, pointer, pointer]),
+        "qc_pcg64_raw": (None, [pointer, pointer, pointer, ctypes.c_size_t]),
+        "qc_hypot": (double, [double, double]),
+        "qc_wind_check": (ctypes.c_char_p, [pointer, pointer]),
+        "qc_wind_seed": (None, [pointer, pointer, ctypes.c_size_t]),
+        "qc_wind_build": (ctypes.c_int, [pointer]),
+        "qc_wind_reset": (None, [pointer]),
+        "qc_wind_turbulence": (None, [pointer, pointer]),
+        "qc_wind_sample": (None, [pointer, double, pointer, pointer]),
+        "qc_wind_sample_io": (ctypes.c_int, [pointer, double, pointer, pointer]),
     }
     for name, (restype, argtypes) in signatures.items():
         function = getattr(lib, name)
@@ -105,8 +142,10 @@ def _load() -> tuple[ctypes.PyDLL | None, str]:
         _declare(lib)
     except (OSError, AttributeError) as exc:
         return None, f"{LIBRARY} cannot be loaded: {exc}"
-    found = (lib.qc_abi_version(), lib.qc_plant_size(), lib.qc_hinf_size())
-    wanted = (ABI_VERSION, ctypes.sizeof(PlantStruct), ctypes.sizeof(HinfStruct))
+    found = (lib.qc_abi_version(), lib.qc_plant_size(), lib.qc_hinf_size(),
+             lib.qc_wind_abi_version(), lib.qc_wind_size())
+    wanted = (ABI_VERSION, ctypes.sizeof(PlantStruct), ctypes.sizeof(HinfStruct),
+              WIND_ABI_VERSION, ctypes.sizeof(WindStruct))
     if found != wanted:
         return None, (f"{LIBRARY} was built from another version of {SOURCE.name} "
                       f"(ABI, structure sizes {found}, expected {wanted}): reinstall quadcosim")
@@ -430,6 +469,203 @@ def closed_loop_run(plant: CompiledPlant, hinf: CompiledHinf, mpc, disturbance, 
         raise RuntimeError(f"qc_closed_loop_run returned {status}")
 
 
-__all__ = ["ABI_VERSION", "COMPILE_FLAGS", "CompiledHinf", "CompiledPlant", "ENVIRONMENT_VARIABLE",
-           "LIBRARY", "LOOP_ROW", "SOURCE", "closed_loop_run", "hinf_controller", "library",
-           "quadrotor_plant", "status", "substeps_usable", "use_compiled"]
+def wind_model(params: WindParameters, step: float,
+               compiled: bool | None = None) -> WindModel:
+    """A :class:`~.wind.WindModel`, on the kernels as :func:`use_compiled` decides.
+
+    Parameters
+    ----------
+    params : WindParameters
+        The wind.
+    step : float
+        Sample step h (s).
+    compiled : bool or None
+        See :func:`use_compiled`.
+    """
+    cls = CompiledWind if use_compiled(compiled) else WindModel
+    return cls(params, step)
+
+
+def _seed_words(seed: int):
+    """The 32-bit words of an integer seed ≥ 0, least significant first (0 is one word 0), as
+    numpy's SeedSequence takes it apart."""
+    words = [seed & 0xFFFFFFFF]
+    seed >>= 32
+    while seed:
+        words.append(seed & 0xFFFFFFFF)
+        seed >>= 32
+    return (ctypes.c_uint32 * len(words))(*words)
+
+
+def _halves(value) -> tuple[int, int]:
+    """A 128-bit integer as its (high, low) 64-bit words; OverflowError outside [0, 2¹²⁸), as
+    numpy's PCG64 state setter raises."""
+    high, low = divmod(operator.index(value), 1 << 64)
+    if not 0 <= high < 1 << 64:
+        raise OverflowError(f"PCG64 state word {value!r} is out of range")
+    return high, low
+
+
+class CompiledWind(WindModel):
+    """:class:`~.wind.WindModel` with its filters, state and random stream in ``qc_wind``
+    (same parameters, same bits). The construction is C too (numpy's SeedSequence, the
+    filters' exact discretisation); where the Python construction would raise or build
+    filters that are not finite, it is run instead and its filters copied into the structure
+    (so it raises, or samples, exactly as the Python model). ``states`` reads and writes the
+    structure; :meth:`get_state` and :meth:`set_state` exchange the Python model's format.
+
+    Parameters
+    ----------
+    params : WindParameters
+        The wind (checked as WindModel checks it).
+    step : float
+        Sample step h (s).
+    """
+
+    def __init__(self, params: WindParameters, step: float):
+        lib = self._lib = library()
+        c = self._c = WindStruct()
+        self._address = ctypes.addressof(c)
+        # WindModel's checks, with its messages
+        self.params = params.validate()
+        if not (math.isfinite(step) and step > 0.0):
+            raise ParameterError(f"parameter 'sample_time' must be a finite number > 0, "
+                                 f"got {step!r}")
+        self.step = step
+        p = params
+        c.mean[:], c.sigma[:], c.scale_length[:] = p.mean, p.sigma, p.scale_length
+        c.airspeed, c.gust_start, c.gust_duration = p.airspeed, p.gust_start, p.gust_duration
+        c.gust_amplitude[:], c.air_density, c.step = p.gust_amplitude, p.air_density, step
+        c.drag_area[:], c.linear_drag[:] = p.drag_area, p.linear_drag
+        words = _seed_words(p.seed)
+        lib.qc_wind_seed(self._address, ctypes.addressof(words), len(words))
+        if lib.qc_wind_build(self._address):
+            python = WindModel(params, step)  # raises what the Python raises, or builds
+            self._copy_filters(python._filters, python._axes)
+        self._velocity, self._out = (ctypes.c_double * 3)(), (ctypes.c_double * 9)()
+        self._sample = lib.qc_wind_sample
+        self._velocity_address, self._out_address = (ctypes.addressof(self._velocity),
+                                                      ctypes.addressof(self._out))
+        self.reset()
+
+    def _copy_filters(self, filters, axes) -> None:
+        c = self._c
+        for i, (phi, S_Q, S_P, C) in enumerate(filters):
+            n = c.order[i] = len(phi)
+            c.phi[i][:n * n] = [float(v) for row in phi for v in row]
+            c.sq[i][:n * n] = [float(v) for row in S_Q for v in row]
+            c.sp[i][:n * n] = [float(v) for row in S_P for v in row]
+            c.c[i][:n] = [float(v) for v in C[0]]
+        for i in range(3):
+            c.axes[i][:] = axes[i]
+
+    @property
+    def _filters(self) -> list:
+        c = self._c
+        return [(np.array(c.phi[i][:n * n]).reshape(n, n), np.array(c.sq[i][:n * n]).reshape(n, n),
+                 np.array(c.sp[i][:n * n]).reshape(n, n), np.array([c.c[i][:n]]))
+                for i, n in enumerate(c.order)]
+
+    @property
+    def _axes(self) -> tuple:
+        return tuple(tuple(row[:]) for row in self._c.axes)
+
+    @property
+    def states(self) -> list:
+        """The u, v and w filters' states (1, 2 and 2 floats: u_g in m/s; for v and w the
+        coordinates of the controllable canonical form, whose output C x is the gust in
+        m/s), numpy arrays copied from the structure; assigning three sequences writes
+        them."""
+        c = self._c
+        return [np.array(c.x[i][:n]) for i, n in enumerate(c.order)]
+
+    @states.setter
+    def states(self, value) -> None:
+        vectors = [[float(v) for v in x] for x in value]
+        if [len(x) for x in vectors] != list(self._c.order):
+            raise ValueError(f"the wind filters' states have {list(self._c.order)} values, "
+                             f"got {[len(x) for x in vectors]}")
+        for i, x in enumerate(vectors):
+            self._c.x[i][:len(x)] = x
+
+    def reset(self) -> None:
+        """Same as :meth:`WindModel.reset <.wind.WindModel.reset>`, in C."""
+        self._lib.qc_wind_reset(self._address)
+        self._extra = (0, 0)  # numpy's has_uint32 and uinteger, which random_raw never uses
+
+    def turbulence(self) -> tuple[float, float, float]:
+        """Same as :meth:`WindModel.turbulence <.wind.WindModel.turbulence>`, in C."""
+        self._lib.qc_wind_turbulence(self._address, self._out_address)
+        return tuple(self._out[:3])
+
+    def sample(self, t: float, velocity) -> dict:
+        """Same as :meth:`WindModel.sample <.wind.WindModel.sample>`, in C."""
+        self._velocity[:] = velocity[:3]
+        self._sample(self._address, t, self._velocity_address, self._out_address)
+        out = self._out[:]
+        return {"wind": tuple(out[3:6]), "force": tuple(out[:3]), "turbulence": tuple(out[6:])}
+
+    def io_sampler(self, values, inputs: int, outputs: int):
+        """The wind FMU's sample as one C call on its buffer of Real values.
+
+        Parameters
+        ----------
+        values : ctypes array of doubles
+            The FMU's Real values.
+        inputs : int
+            Index of the vehicle velocity vx, vy, vz (m/s) in ``values``.
+        outputs : int
+            Index of the 6 outputs: the drag force (N), then the wind (m/s).
+
+        Returns
+        -------
+        callable
+            ``advance(t)``: samples at t (s), writes the outputs and returns True; returns
+            False, writing nothing, when a value is not finite (the state advanced, as the
+            Python model's does).
+        """
+        sample, ref, base = self._lib.qc_wind_sample_io, self._address, ctypes.addressof(values)
+        size = ctypes.sizeof(ctypes.c_double)
+        at_in, at_out = base + size * inputs, base + size * outputs
+        return lambda t: sample(ref, t, at_in, at_out) == 0
+
+    def get_state(self) -> dict:
+        """Same as :meth:`WindModel.get_state <.wind.WindModel.get_state>`: the same data."""
+        c = self._c
+        has_uint32, uinteger = self._extra
+        return {"states": [c.x[i][:n] for i, n in enumerate(c.order)],
+                "random": {"bit_generator": "PCG64",
+                           "state": {"state": c.rng_state[0] << 64 | c.rng_state[1],
+                                     "inc": c.rng_inc[0] << 64 | c.rng_inc[1]},
+                           "has_uint32": has_uint32, "uinteger": uinteger}}
+
+    def set_state(self, state: dict) -> None:
+        """Same as :meth:`WindModel.set_state <.wind.WindModel.set_state>`; nothing changes
+        when the state is refused (TypeError, ValueError, OverflowError, KeyError).
+
+        Parameters
+        ----------
+        state : dict
+            What :meth:`get_state` returns (or WindModel's).
+        """
+        vectors = [[float(v) for v in x] for x in state["states"]]
+        if [len(x) for x in vectors] != list(self._c.order):
+            raise ValueError(f"the wind filters' states have {list(self._c.order)} values, "
+                             f"got {[len(x) for x in vectors]}")
+        random = state["random"]
+        if not isinstance(random, dict):
+            raise TypeError("state must be a dict")
+        if random.get("bit_generator", "") != "PCG64":
+            raise ValueError("state must be for a PCG64 RNG")
+        words = (*_halves(random["state"]["state"]), *_halves(random["state"]["inc"]))
+        extra = (operator.index(random["has_uint32"]), operator.index(random["uinteger"]))
+        self.states = vectors
+        c = self._c
+        c.rng_state[:], c.rng_inc[:] = words[:2], words[2:]
+        self._extra = extra
+
+
+__all__ = ["ABI_VERSION", "COMPILE_FLAGS", "CompiledHinf", "CompiledPlant", "CompiledWind",
+           "ENVIRONMENT_VARIABLE", "LIBRARY", "LOOP_ROW", "SOURCE", "WIND_ABI_VERSION",
+           "closed_loop_run", "hinf_controller", "library", "quadrotor_plant", "status",
+           "substeps_usable", "use_compiled", "wind_model"]

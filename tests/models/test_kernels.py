@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from quadcosim.fmus import build
 from quadcosim.models import kernels
 from quadcosim.models.closed_loop import ClosedLoopConfig, simulate
 from quadcosim.models.hinf import HinfAttitudeController
@@ -43,7 +44,7 @@ def test_pip_and_the_fmu_build_compile_with_the_same_flags():
     pyproject = tomllib.loads((REPO / "pyproject.toml").read_text())
     ext = {e["name"]: e for e in pyproject["tool"]["setuptools"]["ext-modules"]}
     kernel = ext["quadcosim.models._kernels"]
-    assert kernel["sources"] == ["models/native/quadrotor_kernels.c"]
+    assert kernel["sources"] == [f"models/native/{name}" for name in build.KERNEL_SOURCES]
     assert tuple(kernel["extra-compile-args"]) == kernels.COMPILE_FLAGS
     assert {"-ffp-contract=off", "-fno-builtin-sin", "-fno-builtin-cos"} <= set(
         kernels.COMPILE_FLAGS) and "-ffast-math" not in kernels.COMPILE_FLAGS
