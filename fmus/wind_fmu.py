@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+from ..models.kernels import CompiledWind, wind_model
 from ..models.wind import WindModel, WindParameters
 from .base import SampledDataSlave, Variable, held_outputs, real_inputs
 
@@ -61,7 +62,8 @@ PARAMETERS = (
 
 
 def build_model(values) -> WindModel:
-    """The wind model of this FMU from the values of its parameters.
+    """The wind model of this FMU from the values of its parameters (on the C kernels when
+    they are there, :func:`quadcosim.models.kernels.use_compiled`).
 
     Parameters
     ----------
@@ -84,7 +86,7 @@ def build_model(values) -> WindModel:
         seed=v("seed"), gust_start=v("gust_start"), gust_duration=v("gust_duration"),
         gust_amplitude=axes("gust_"), air_density=v("air_density"),
         drag_area=axes("drag_area_"), linear_drag=axes("linear_drag_"))
-    return WindModel(params, v("sample_time"))
+    return wind_model(params, v("sample_time"))
 
 
 class WindDisturbance(SampledDataSlave):
@@ -102,11 +104,17 @@ class WindDisturbance(SampledDataSlave):
         self.model = build_model(self.parameter_values())
         self._in = self.vr("vx")
         self._out = self.vr("dist_fx")
+        self._advance = (self.model.io_sampler(self._reals, self._in, self._out)
+                         if isinstance(self.model, CompiledWind) else self._python_sample)
 
-    def _sample(self, t: float) -> None:
+    def _python_sample(self, t: float) -> bool:
         air = self.model.sample(t, self._reals[self._in:self._in + 3])
         values = (*air["force"], *air["wind"])
         if not all(map(math.isfinite, values)):
-            self._error(f"the wind model produced a non-finite value at t = {t} s")
-            return
+            return False
         self._reals[self._out:self._out + 6] = values
+        return True
+
+    def _sample(self, t: float) -> None:
+        if not self._advance(t):
+            self._error(f"the wind model produced a non-finite value at t = {t} s")

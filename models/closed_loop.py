@@ -40,7 +40,7 @@ from .parameters import (
     paper_disturbances,
 )
 from .trajectories import Helix, Trajectory
-from .wind import WindModel, WindParameters
+from .wind import WindParameters
 
 MPC_OUTPUTS = ("U1", "phi_ref", "theta_ref", "psi_ref", "x_ref", "y_ref", "z_ref")
 HINF_OUTPUTS = ("tau_phi", "tau_theta", "tau_psi", "phi_d", "theta_d", "psi_d")
@@ -146,7 +146,7 @@ def simulate(config: ClosedLoopConfig = ClosedLoopConfig(),
     config : ClosedLoopConfig
         The run.
     compiled : bool or None
-        Step the plant and the H∞ controller with the C kernels (True), in pure Python
+        Step the plant, the H∞ controller and the wind with the C kernels (True), in pure Python
         (False), or as :func:`.kernels.use_compiled` decides (None: the kernels when they are
         built, unless ``QUADCOSIM_KERNELS=python``). Both give the same bits. Compiled and
         without wind, the steps between two E-SSPC samples or disturbance steps run in one C
@@ -174,7 +174,7 @@ def simulate(config: ClosedLoopConfig = ClosedLoopConfig(),
     if compiled and config.wind is None and kernels.substeps_usable(h, plant.internal_step):
         data = _run_compiled(config, plant, mpc, hinf, mpc_every, n_steps)
     else:
-        data = _run_python(config, plant, mpc, hinf, mpc_every, n_steps)
+        data = _run_python(config, plant, mpc, hinf, mpc_every, n_steps, compiled)
     names = (["plant." + n for n in STATE_NAMES] + ["mpc." + n for n in MPC_OUTPUTS]
              + ["hinf." + n for n in HINF_OUTPUTS]
              + ["plant." + n for n in DISTURBANCE_CHANNELS]
@@ -198,10 +198,12 @@ def _apply(event: DisturbanceStep, disturbance: dict, plant) -> None:
         plant.set_rotor_efficiency(tuple(disturbance[c] for c in ROTOR_EFFICIENCY_CHANNELS))
 
 
-def _run_python(config, plant, mpc, hinf, mpc_every: int, n_steps: int) -> np.ndarray:
+def _run_python(config, plant, mpc, hinf, mpc_every: int, n_steps: int,
+                compiled: bool = False) -> np.ndarray:
     """The loop of the module docstring, one base step at a time: the reference."""
     h = config.step
-    wind = WindModel(config.wind, h) if config.wind is not None else None
+    wind = (kernels.wind_model(config.wind, h, compiled=compiled) if config.wind is not None
+            else None)
     events = sorted(config.disturbances, key=lambda d: d.time)
     disturbance = _initial_disturbances()
     next_event = 0

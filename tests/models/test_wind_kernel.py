@@ -1,22 +1,27 @@
 """The wind kernel (models/native/wind_kernel.c) gives the Python wind model's bits: numpy's
 SeedSequence and PCG64 stream, Python's math.hypot, the Dryden filters' construction (every
 matrix, signs of zeros included), long sample sequences for several parameter sets and seeds,
-the state round trips in both directions, the construction's errors and non-finite
-filters."""
+the state round trips in both directions, the construction's errors and non-finite filters,
+and the wind scenarios' whole in-process runs."""
 
 from __future__ import annotations
 
 import ctypes
 import math
 import random
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from quadcosim.models import kernels
+from quadcosim.models.closed_loop import simulate
 from quadcosim.models.parameters import ParameterError
 from quadcosim.models.wind import WindModel, WindParameters, low_altitude_turbulence
 
+from ..conftest import assert_same_run
+
+REPO = Path(__file__).resolve().parents[2]
 LIB = kernels.library()
 
 #: parameter sets of the comparisons: every part of the model on and off
@@ -295,3 +300,17 @@ def test_random_and_extreme_parameters_build_and_sample_as_python_does():
                                                                             (0.1, 0.2, 0.3))
             assert repr(a) == repr(b)
     assert min(built, raised, copied) > 20, (built, raised, copied)
+
+
+@pytest.mark.parametrize("name", ["helix-wind-paper", "helix-wind-enhanced"])
+def test_wind_scenarios_in_process_are_bit_identical(name):
+    """The wind scenarios' whole 40 s in-process runs (the gust at 20 s included): the plant,
+    the H∞ law and the wind in C against all three in Python, every column."""
+    from quadcosim.paper.inprocess import closed_loop_config
+    from quadcosim.paper.project import load
+
+    config = closed_loop_config(load(REPO / "scenarios" / "tracking" / f"{name}.toml"))
+    assert config.wind is not None and config.stop_time == 40.0
+    python, compiled = simulate(config, compiled=False), simulate(config, compiled=True)
+    assert_same_run(python, compiled)
+    assert np.abs(compiled["wind.wind_y"]).max() > 1.0  # the gust and the turbulence are in it
