@@ -39,6 +39,8 @@ from quadcosim.models.hinf import gain_matrices
 from quadcosim.models.parameters import HinfParameters
 from quadcosim.models.rigid_body import coriolis_matrix, inertia_matrix
 
+from .margins import Value
+
 #: Default design attenuation level γ (dimensionless); the paper gives none.
 DEFAULT_GAMMA = 1.0
 
@@ -329,11 +331,11 @@ def sampled_spectral_radius(params: HinfParameters, step: float, **kwargs) -> fl
 
 
 def largest_stable_step(params: HinfParameters, low: float = 1e-5, high: float = 0.1,
-                        tol: float = 1e-9, **kwargs) -> float:
+                        tol: float = 1e-9, **kwargs) -> Value:
     """Largest sample step h (s) of the attitude loop with spectral radius < 1.
 
     A geometric scan from ``low`` finds the first unstable step, then bisection narrows the
-    edge to ``tol`` (s). Raises ValueError if ``low`` is already unstable.
+    edge to ``tol`` (s).
 
     Parameters
     ----------
@@ -348,11 +350,12 @@ def largest_stable_step(params: HinfParameters, low: float = 1e-5, high: float =
 
     Returns
     -------
-    float
-        The largest step found stable (s), ``inf`` if the loop is stable on the whole scan.
+    Value
+        The largest step found stable (s); ``> high`` if the loop is stable on the whole
+        scan, undefined if it is unstable already at ``low``.
     """
     if sampled_spectral_radius(params, low, **kwargs) >= 1.0:
-        raise ValueError(f"the sampled attitude loop is unstable already at h = {low} s")
+        return Value.none(f"unstable at every step scanned, already at h = {low * 1e3:g} ms")
     grid = np.geomspace(low, high, 200)
     stable = low
     for h in grid[1:]:
@@ -361,14 +364,14 @@ def largest_stable_step(params: HinfParameters, low: float = 1e-5, high: float =
             break
         stable = h
     else:
-        return math.inf
+        return Value.beyond(high, f"stable at every step scanned, up to {high * 1e3:g} ms")
     while unstable - stable > tol:
         mid = 0.5 * (stable + unstable)
         if sampled_spectral_radius(params, mid, **kwargs) < 1.0:
             stable = mid
         else:
             unstable = mid
-    return stable
+    return Value(stable)
 
 
 @dataclass
@@ -380,29 +383,35 @@ class AttitudeCase:
     label : str
     plant_inertia : 3 floats (kg·m²)
     poles : array (1/s)
-    hinf_z : float
-        ‖T_zω‖∞ (dimensionless), ω = ρ τ_d.
-    hinf_z_frequency : float (rad/s)
-    hinf_angle : float
-        ‖τ_d → e‖∞ (rad per N·m).
+    hinf_z : Value
+        ‖T_zω‖∞ (dimensionless), ω = ρ τ_d; ∞ for an unstable loop.
+    hinf_z_frequency : Value
+        Frequency of that peak (rad/s); undefined for an unstable loop.
+    hinf_angle : Value
+        ‖τ_d → e‖∞ (rad per N·m); ∞ for an unstable loop.
+    instability : str or None
+        Why the loop is unstable (a pole in Re s ≥ 0), None if it is stable.
     """
 
     label: str
     plant_inertia: tuple
     poles: np.ndarray
-    hinf_z: float
-    hinf_z_frequency: float
-    hinf_angle: float
+    hinf_z: Value
+    hinf_z_frequency: Value
+    hinf_angle: Value
+    instability: str | None = None
 
     def to_json(self) -> dict:
-        """JSON-ready: the label, the plant inertia (kg·m²), the poles sorted by real part
-        with the slowest and fastest real parts (1/s), and the two H∞ norms with the peak
-        frequency (rad/s)."""
+        """JSON-ready once :func:`quadcosim.analysis.margins.json_ready` writes its Values:
+        the label, the plant inertia (kg·m²), the poles sorted by real part with the slowest
+        and fastest real parts (1/s), ``instability`` (null if stable), and the two H∞ norms
+        with the peak frequency (rad/s)."""
         order = np.argsort(self.poles.real)
         return {"label": self.label, "plant_inertia_kg_m2": list(self.plant_inertia),
                 "poles": [{"re": float(p.real), "im": float(p.imag)} for p in self.poles[order]],
                 "slowest_pole_re": float(np.max(self.poles.real)),
                 "fastest_pole_re": float(np.min(self.poles.real)),
+                "instability": self.instability,
                 "hinf_norm_omega_to_z": self.hinf_z,
                 "hinf_peak_frequency_rad_s": self.hinf_z_frequency,
                 "hinf_norm_tau_to_angle_error_rad_per_Nm": self.hinf_angle}
@@ -436,9 +445,15 @@ def attitude_case(params: HinfParameters, label: str, inertia_scale: float = 1.0
     inertia = tuple(plant_inertia) if plant_inertia is not None else \
         tuple(inertia_scale * v for v in nominal_inertia(params))
     A, _ = closed_loop_matrices(params, eta, plant_inertia=inertia)
+    poles = np.linalg.eigvals(A)
+    slowest = float(np.max(poles.real))
+    unstable = (f"loop unstable, a pole at Re s = {slowest:.3g} 1/s ≥ 0" if slowest >= 0
+                else None)
     hz, wz = hinf_norm(disturbance_to_z(params, gamma, eta, plant_inertia=inertia))
     he, _ = hinf_norm(torque_to_angle_error(params, eta, plant_inertia=inertia))
-    return AttitudeCase(label, inertia, np.linalg.eigvals(A), hz, wz, he)
+    reason = unstable or "no finite norm from AB13DD"
+    return AttitudeCase(label, inertia, poles, Value.of(hz, reason), Value.of(wz, reason),
+                        Value.of(he, reason), unstable)
 
 
 def attitude_along_run(time: np.ndarray, columns: dict, params: HinfParameters,

@@ -14,6 +14,9 @@ import math
 from pathlib import Path
 
 DEFAULT_OUT = Path("results/report")
+#: Largest --thrust as a multiple of the hover thrust m g: beyond any thrust the vehicle can
+#: produce, and the error models' matrices stay far from overflow.
+MAX_THRUST_OVER_HOVER = 1000.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -27,8 +30,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="report format: Markdown with PNG files, or one self-contained "
                              "HTML file with the images embedded (default md)")
     parser.add_argument("--thrust", type=float, metavar="U1",
-                        help="operating-point thrust of the E-SSPC error models in N, > 0 "
-                             "(default m·g, hover)")
+                        help="operating-point thrust of the E-SSPC error models in N, "
+                             "in (0, 1000 m·g] (default m·g, hover)")
     parser.add_argument("--tilt", type=float, default=0.0, metavar="DEG",
                         help="operating-point tilt (roll) in degrees, within (−90, 90) "
                              "(default 0)")
@@ -45,9 +48,11 @@ def _operating_point(args, esspc):
 
     from .esspc_loops import OperatingPoint
 
-    thrust = esspc.m * esspc.g if args.thrust is None else args.thrust
-    if not (math.isfinite(thrust) and thrust > 0):
-        raise UserError(f"--thrust must be a finite thrust > 0 N, got {thrust:g}")
+    hover = esspc.m * esspc.g
+    thrust = hover if args.thrust is None else args.thrust
+    if not (math.isfinite(thrust) and 0 < thrust <= MAX_THRUST_OVER_HOVER * hover):
+        raise UserError(f"--thrust must be a thrust in (0, {MAX_THRUST_OVER_HOVER * hover:g}] N "
+                        f"(at most {MAX_THRUST_OVER_HOVER:g} m g), got {thrust:g}")
     if not (math.isfinite(args.tilt) and abs(args.tilt) < 90.0):
         raise UserError(f"--tilt must be within (-90, 90) degrees, got {args.tilt:g} "
                         "(at ±90° the height loop loses its input)")

@@ -1,7 +1,10 @@
 """The criteria of the stability report's verdicts and the form of one verdict.
 
 Classical single-loop robustness rules of thumb, shared by the paper's loops
-(:mod:`.report`) and the enhanced mode's (:mod:`.enhanced`).
+(:mod:`.report`) and the enhanced mode's (:mod:`.enhanced`). A margin that is undefined at
+the operating point is judged by :meth:`.margins.Value.at_least` / ``at_most``: an unstable
+loop fails, a bound or ∞ passes a lower limit it exceeds, ``none`` fails (docs/analysis.md,
+"Undefined values").
 """
 
 from __future__ import annotations

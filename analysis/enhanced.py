@@ -59,6 +59,14 @@ from .criteria import (
     MIN_TIME_SCALE_SEPARATION,
     verdict,
 )
+from .margins import (
+    Value,
+    gain_margin_values,
+    instability,
+    phase_margin,
+    phase_margin_values,
+    undefined_margins,
+)
 
 #: Sub-steps per sample at which the kick response is evaluated between samples.
 SUBSTEPS = 20
@@ -281,48 +289,13 @@ def kick_response(loop: SampledLoop, kick: float, duration: float = 15.0) -> np.
     return np.array(out)
 
 
-def phase_margin(L: control.StateSpace, points: int = 4000) -> tuple[float, float]:
-    """(PM in degrees, crossover in rad/s) of a discrete loop.
-
-    Parameters
-    ----------
-    L : control.StateSpace
-        The discrete loop transfer.
-    points : int
-        Points of the logarithmic frequency grid.
-
-    Notes
-    -----
-    The smallest angle between L and −1 over the gain crossovers |L(e^{jωT})| = 1, ω up to
-    the Nyquist frequency, found on the grid and refined by bisection
-    (``control.stability_margins`` can place a discrete crossover where |L| is 4 % off 1 for
-    these loops; tested). NaN without a crossover.
-    """
-    T = L.dt
-
-    def value(w: float) -> complex:
-        return complex(L(np.exp(1j * w * T)))
-
-    grid = np.geomspace(1e-4, math.pi / T, points)
-    excess = np.array([abs(value(w)) - 1.0 for w in grid])
-    best = (math.nan, math.nan)
-    for i in np.nonzero(np.sign(excess[:-1]) != np.sign(excess[1:]))[0]:
-        lo, hi = grid[i], grid[i + 1]
-        for _ in range(60):
-            mid = math.sqrt(lo * hi)
-            if np.sign(abs(value(mid)) - 1.0) == np.sign(excess[i]):
-                lo = mid
-            else:
-                hi = mid
-        w = math.sqrt(lo * hi)
-        margin = math.degrees(abs(np.angle(-value(w))))
-        if not margin >= best[0]:
-            best = (margin, w)
-    return best
-
-
 def loop_numbers(loop: SampledLoop, kick: float) -> dict:
     """Poles, margins, disturbance figures of one loop (see module docstring).
+
+    The margins, the sensitivity peak, the steady-state error and the kick figures are
+    :class:`~quadcosim.analysis.margins.Value`s: undefined (with the reason) for a loop not
+    asymptotically stable, the kick figures also for the height loop (computed for the x–y
+    loop only).
 
     Parameters
     ----------
@@ -333,35 +306,49 @@ def loop_numbers(loop: SampledLoop, kick: float) -> dict:
     A_cl, B_cl = loop.closed_matrices()
     poles = np.linalg.eigvals(A_cl)
     rho = float(np.max(np.abs(poles)))
+    unstable = instability(rho)
     L = loop.loop_transfer()
-    pm, w_pc = phase_margin(L)
-    lower, upper = es.stable_gain_interval(
-        lambda k: es.spectral_radius(loop.closed_matrices(k)[0]))
-    one = control.ss([], [], [], [[1.0]], dt=loop.T)
-    Ms = float(control.norm(control.feedback(one, L), p="inf", method="slycot"))
-    steady = None
-    if rho < 1.0:
-        steady = float(np.linalg.solve(np.eye(A_cl.shape[0]) - A_cl, B_cl)[0, 0])
+    if unstable is None:
+        pm, w_pc = phase_margin_values(L)
+        _, gm_db, gm_lower = gain_margin_values(*es.stable_gain_interval(
+            lambda k: es.spectral_radius(loop.closed_matrices(k)[0])))
+        one = control.ss([], [], [], [[1.0]], dt=loop.T)
+        Ms = Value.of(control.norm(control.feedback(one, L), p="inf", method="slycot"),
+                      "a closed-loop pole on the unit circle")
+        steady = Value(float(np.linalg.solve(np.eye(A_cl.shape[0]) - A_cl, B_cl)[0, 0]))
+    else:
+        none = undefined_margins(unstable)
+        pm, w_pc, gm_db, gm_lower = (none["phase_margin_deg"], none["gain_crossover_rad_s"],
+                                     none["gain_margin_upper_db"], none["gain_margin_lower"])
+        Ms, steady = Value.unbounded(unstable), Value.none(unstable)
     nonzero = poles[np.abs(poles) > 1e-12]
     rates = np.log(nonzero.astype(complex)) / loop.T
-    response = (kick_response(loop, kick) if rho < 1.0 and loop.name == "xy"
-                else np.array([math.nan]))
+    if loop.name != "xy":
+        kick_peak = kick_rms = Value.none("computed for the x–y loop only")
+    elif unstable is not None:
+        kick_peak = kick_rms = Value.none(unstable)
+    else:
+        response = kick_response(loop, kick)
+        kick_peak = Value(float(np.max(np.abs(response))))
+        kick_rms = Value(float(np.sqrt(np.mean(response**2))))
     return {
         "sample_time_s": loop.T,
         "poles": [{"re": float(p.real), "im": float(p.imag), "abs": float(abs(p))}
                   for p in sorted(poles, key=lambda p: -abs(p))],
         "spectral_radius": rho,
-        "dominant_rate_per_s": math.log(rho) / loop.T if rho > 0 else -math.inf,
+        "instability": unstable,
+        "dominant_rate_per_s": (Value(math.log(rho) / loop.T) if rho > 0
+                                else Value.none("every pole at z = 0, ln ρ = −∞")),
         "natural_frequencies_rad_s": sorted(float(abs(r)) for r in rates),
-        "gain_margin_db": None if math.isinf(upper) else 20.0 * math.log10(upper),
-        "gain_margin_lower": lower,
-        "phase_margin_deg": None if not math.isfinite(pm) else float(pm),
-        "crossover_rad_s": None if not math.isfinite(w_pc) else float(w_pc),
+        "gain_margin_db": gm_db,
+        "gain_margin_lower": gm_lower,
+        "phase_margin_deg": pm,
+        "crossover_rad_s": w_pc,
         "sensitivity_peak": Ms,
         "steady_error_per_unit_disturbance_m": steady,
         "kick_m_per_s": kick,
-        "kick_peak_m": float(np.max(np.abs(response))),
-        "kick_rms_15s_m": float(np.sqrt(np.mean(response**2))),
+        "kick_peak_m": kick_peak,
+        "kick_rms_15s_m": kick_rms,
     }
 
 
@@ -381,7 +368,8 @@ def analyse(config: ClosedLoopConfig, path_frequencies=(0.5, 0.6, 1.0, 1.2)) -> 
         ``mode`` ("enhanced" or "paper"), ``esspc`` (the relevant parameters), ``loops``
         (``xy``, ``height``: :func:`loop_numbers`), ``feedforward`` (|E(ω)| and its phase),
         ``design_model`` (ω_n of the E-SSPC's own x–y model, for the cascade rule),
-        ``verdicts`` (the report's format).
+        ``verdicts`` (the report's format); JSON-ready once
+        :func:`quadcosim.analysis.margins.json_ready` writes its Values.
     """
     esspc, hinf = config.esspc, config.hinf
     kick = moment_step_kick(hinf, esspc.g)
@@ -390,7 +378,7 @@ def analyse(config: ClosedLoopConfig, path_frequencies=(0.5, 0.6, 1.0, 1.2)) -> 
     E = feedforward_error(np.asarray(path_frequencies), esspc.sample_time,
                           esspc.feedforward_lead, hinf)
     design = es.analyse_loop("xy", esspc, es.hover_point(esspc))
-    xy_wn = float(np.max(design.natural_frequency))
+    xy_wn = design.fastest_natural_frequency
     attitude_slowest = _slowest_attitude_frequency(hinf)
     enhanced = bool(esspc.feedforward_lead or esspc.disturbance_observer)
     data = {
@@ -407,10 +395,26 @@ def analyse(config: ClosedLoopConfig, path_frequencies=(0.5, 0.6, 1.0, 1.2)) -> 
                         "error_phase_deg": [float(np.degrees(np.angle(e))) for e in E]},
         "design_model": {"xy_natural_frequency_rad_s": xy_wn,
                          "attitude_slowest_natural_frequency_rad_s": attitude_slowest,
-                         "separation": attitude_slowest / xy_wn},
+                         "separation": separation(attitude_slowest, xy_wn)},
     }
     data["verdicts"] = verdicts(data)
     return data
+
+
+def separation(attitude: float, xy: Value) -> Value:
+    """Time-scale separation of the cascade: the attitude loop's slowest natural frequency
+    over the x–y loop's (dimensionless).
+
+    Parameters
+    ----------
+    attitude : float
+        Slowest natural frequency of the attitude loop (rad/s).
+    xy : Value
+        Natural frequency of the x–y loop (rad/s), undefined if it has none.
+    """
+    if not xy.defined:
+        return Value.none(f"the x–y loop has no natural frequency: {xy.reason}")
+    return Value(attitude / xy.number)
 
 
 def _slowest_attitude_frequency(hinf: HinfParameters) -> float:
@@ -431,26 +435,28 @@ def verdicts(data: dict) -> list[dict]:
     mode = data["mode"]
     for name, label in (("xy", "x–y"), ("height", "height")):
         n = data["loops"][name]
-        gm, pm = n["gain_margin_db"], n["phase_margin_deg"]
-        passed = (n["spectral_radius"] < 1.0 and (gm is None or gm >= MIN_GAIN_MARGIN_DB)
-                  and pm is not None and pm >= MIN_PHASE_MARGIN_DEG
-                  and n["sensitivity_peak"] <= MAX_SENSITIVITY_PEAK)
-        gm_text = "∞" if gm is None else f"{gm:.1f} dB"
-        pm_text = "—" if pm is None else f"{pm:.1f}°"
+        gm, pm, Ms = n["gain_margin_db"], n["phase_margin_deg"], n["sensitivity_peak"]
+        unstable = n["instability"]
+        passed = (unstable is None and gm.at_least(MIN_GAIN_MARGIN_DB)
+                  and pm.at_least(MIN_PHASE_MARGIN_DEG) and Ms.at_most(MAX_SENSITIVITY_PEAK))
+        detail = unstable is None  # an unstable loop's reason is given once, at the end
         out.append(verdict(
             f"{mode} {label} loop as closed (ZOH plant, reference filter"
             f"{', observer' if data['esspc']['disturbance_observer'] else ''})", passed,
             f"ρ < 1; GM ≥ {MIN_GAIN_MARGIN_DB:g} dB, PM ≥ {MIN_PHASE_MARGIN_DEG:g}°, "
             f"Ms ≤ {MAX_SENSITIVITY_PEAK:g}",
-            f"ρ = {n['spectral_radius']:.4f} (rate {n['dominant_rate_per_s']:.3f} 1/s), "
-            f"GM {gm_text}, PM {pm_text}, Ms {n['sensitivity_peak']:.2f}"))
+            f"ρ = {n['spectral_radius']:.4f} "
+            f"(rate {n['dominant_rate_per_s'].text('.3f', ' 1/s', detail)}), "
+            f"GM {gm.text('.1f', ' dB', detail)}, PM {pm.text('.1f', '°', detail)}, "
+            f"Ms {Ms.text('.2f', '', detail)}" + ("" if detail else f": {unstable}")))
     d = data["design_model"]
     out.append(verdict(
-        f"{mode} cascade", d["separation"] >= MIN_TIME_SCALE_SEPARATION,
+        f"{mode} cascade", d["separation"].at_least(MIN_TIME_SCALE_SEPARATION),
         f"slowest attitude natural frequency ≥ {MIN_TIME_SCALE_SEPARATION:g} × the x–y "
         "design loop's",
         f"{d['attitude_slowest_natural_frequency_rad_s']:.2f} rad/s vs "
-        f"{d['xy_natural_frequency_rad_s']:.3f} rad/s (× {d['separation']:.1f})"))
+        f"{d['xy_natural_frequency_rad_s'].text('.3f', ' rad/s')} "
+        f"(× {d['separation'].text('.1f')})"))
     return out
 
 
@@ -473,14 +479,11 @@ def report_sections(data: dict) -> list[tuple[str, object]]:
                  "through the H∞ reference filter; definitions in docs/tracking.md.")]
     rows = []
     for name, n in data["loops"].items():
-        steady = n["steady_error_per_unit_disturbance_m"]
-        rows.append([name, f"{n['spectral_radius']:.4f}", f"{n['dominant_rate_per_s']:.3f}",
-                     "∞" if n["gain_margin_db"] is None else f"{n['gain_margin_db']:.1f}",
-                     "—" if n["phase_margin_deg"] is None else f"{n['phase_margin_deg']:.1f}",
-                     "—" if n["crossover_rad_s"] is None else f"{n['crossover_rad_s']:.2f}",
-                     f"{n['sensitivity_peak']:.2f}",
-                     "—" if steady is None else f"{steady:.4f}",
-                     f"{n['kick_peak_m']:.4f}"])
+        rows.append([name, f"{n['spectral_radius']:.4f}", n["dominant_rate_per_s"].text(".3f"),
+                     n["gain_margin_db"].text(".1f"), n["phase_margin_deg"].text(".1f"),
+                     n["crossover_rad_s"].text(".2f"), n["sensitivity_peak"].text(".2f"),
+                     n["steady_error_per_unit_disturbance_m"].text(".4f"),
+                     n["kick_peak_m"].text(".4f")])
     out.append(("table", (["loop", "ρ", "ln ρ/T (1/s)", "GM (dB)", "PM (°)", "ω_c (rad/s)",
                            "Ms", "offset per 1 m/s² (m)", "peak after a 1 N·m step (m)"],
                           rows)))
@@ -493,4 +496,5 @@ def report_sections(data: dict) -> list[tuple[str, object]]:
 
 __all__ = ["SampledLoop", "analyse", "feedforward_error", "feedforward_tracking_error",
            "height_loop", "kick_response", "phase_margin",
-           "loop_numbers", "moment_step_kick", "report_sections", "verdicts", "xy_loop"]
+           "loop_numbers", "moment_step_kick", "report_sections", "separation", "verdicts",
+           "xy_loop"]

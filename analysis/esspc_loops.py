@@ -31,8 +31,26 @@ from quadcosim.models.esspc import (
 )
 from quadcosim.models.parameters import ESSPCParameters
 
+from .margins import (
+    GAIN_SCAN_LIMIT,
+    Value,
+    gain_margin_values,
+    instability,
+    phase_margin_values,
+    undefined_margins,
+)
+
 #: Names of the two E-SSPC loops, as used in the report and its JSON.
 LOOPS = ("height", "xy")
+
+#: The figures of ``control.step_info``, in its order.
+STEP_INFO_KEYS = ("RiseTime", "SettlingTime", "SettlingMin", "SettlingMax", "Overshoot",
+                  "Undershoot", "Peak", "PeakTime", "SteadyStateValue")
+
+#: Most samples of the step response simulated when python-control's own time span is too
+#: short for a slow loop (its step_info then fails or leaves a figure NaN): enough for the
+#: response of any loop with ρ < 1 − MARGINAL_RADIUS to decay to 0.1 %.
+STEP_SAMPLES_LIMIT = 700_000
 
 
 @dataclass(frozen=True)
@@ -209,7 +227,7 @@ def _loop_transfer_at_input(plant: control.StateSpace, K: np.ndarray,
     return control.ss(A_other, B[:, [channel]], K[[channel]], 0.0, dt=plant.dt)
 
 
-def stable_gain_interval(radius, k_max: float = 1e4) -> tuple[float, float]:
+def stable_gain_interval(radius, k_max: float = GAIN_SCAN_LIMIT) -> tuple[float, float]:
     """Range (k_low, k_high) around k = 1 of a loop gain k with ``radius(k)`` < 1, found by a
     geometric scan and bisection; ``radius(k)`` is the closed loop's spectral radius with the
     gain k inserted in the loop. k_low = 0 means any reduction is tolerated; k_high = inf means
@@ -253,7 +271,7 @@ def stable_gain_interval(radius, k_max: float = 1e4) -> tuple[float, float]:
 
 
 def gain_margin_interval(plant: control.StateSpace, K: np.ndarray, channel: int,
-                         k_max: float = 1e4) -> tuple[float, float]:
+                         k_max: float = GAIN_SCAN_LIMIT) -> tuple[float, float]:
     """Range (k_low, k_high) of a gain k in loop ``channel`` (others closed) that keeps
     A − B diag(…, k, …) K stable (:func:`stable_gain_interval`).
 
@@ -281,26 +299,70 @@ def gain_margin_interval(plant: control.StateSpace, K: np.ndarray, channel: int,
     return stable_gain_interval(radius, k_max)
 
 
-def _finite_or_none(value: float) -> float | None:
-    value = float(value)
-    return value if math.isfinite(value) else None
-
-
-def _step_info_of_position(plant: control.StateSpace, K: np.ndarray) -> dict:
+def _step_info_of_position(plant: control.StateSpace, K: np.ndarray,
+                           unstable: str | None) -> dict:
     """step_info of the position for a unit step of the reference position of channel 0.
 
     The error feedback u = −K (x − x_r) with x_r = (1, 0, …) and no feed-forward (a step
-    has no finite reference acceleration): x(k+1) = (A − BK) x + B K x_r.
+    has no finite reference acceleration): x(k+1) = (A − BK) x + B K x_r. Each figure is a
+    Value: all undefined for a loop that is not asymptotically stable (``unstable``, the
+    reason), one undefined if the response does not reach it within
+    :data:`STEP_SAMPLES_LIMIT` samples.
     """
     n = plant.A.shape[0]
     x_r = np.zeros((n, 1))
     x_r[0, 0] = 1.0
     sys = control.ss(plant.A - plant.B @ K, plant.B @ K @ x_r, np.eye(n)[[0]], 0.0,
                      dt=plant.dt)
-    info = control.step_info(sys)
     response = control.step_response(sys, T=np.arange(0, 400) * plant.dt)
-    return {"info": {k: float(v) for k, v in info.items()},
-            "time": np.asarray(response.time), "position": np.asarray(response.outputs).ravel()}
+    out = {"time": np.asarray(response.time), "position": np.asarray(response.outputs).ravel()}
+    if unstable is not None:
+        out["info"] = {k: Value.none(unstable) for k in STEP_INFO_KEYS}
+        return out
+    try:
+        info = control.step_info(sys)
+    except IndexError:  # python-control's time span ends before a slow loop rises
+        info = None
+    samples = None
+    if info is None or not all(math.isfinite(info[k]) for k in STEP_INFO_KEYS):
+        # the span the dominant pole needs to decay to 0.1 %
+        decay = -math.log(max(spectral_radius(sys.A), 1e-300))
+        samples = min(STEP_SAMPLES_LIMIT, math.ceil(-math.log(1e-3) / decay))
+        position = _long_step_response(sys.A, sys.B[:, 0], sys.C[0], samples + 1)
+        try:
+            info = control.step_info(position, T=np.arange(samples + 1) * plant.dt,
+                                     yfinal=float(np.real(sys.dcgain())))
+        except IndexError:
+            info = dict.fromkeys(STEP_INFO_KEYS, math.nan)
+    reason = ("not reached by the response" if samples is None else
+              f"not reached within {samples} samples ({samples * plant.dt:g} s)")
+    out["info"] = {k: Value.of(info[k], reason) for k in STEP_INFO_KEYS}
+    return out
+
+
+def _long_step_response(A: np.ndarray, b: np.ndarray, c: np.ndarray, samples: int,
+                        block: int = 1000) -> np.ndarray:
+    """c x_k, k = 0 … samples − 1, of x_{k+1} = A x_k + b from x_0 = 0, by blocks: with the
+    first ``block`` states by recursion, each next block is A^block (x − x_∞) + x_∞ (a
+    matrix product per block instead of a Python step per sample)."""
+    n = A.shape[0]
+    x_inf = np.linalg.solve(np.eye(n) - A, b)
+    first = np.zeros((n, block))
+    for k in range(1, block):
+        first[:, k] = A @ first[:, k - 1] + b
+    power = np.linalg.matrix_power(A, block)
+    blocks, deviation = [], first - x_inf[:, None]
+    for _ in range(-(-samples // block)):
+        blocks.append(c @ deviation)
+        deviation = power @ deviation
+    return (np.concatenate(blocks) + c @ x_inf)[:samples]
+
+
+def _pole_reason(pole: complex) -> str:
+    """Why a discrete pole has no finite rate, natural frequency or damping ratio."""
+    if abs(pole) == 0.0:
+        return "pole at z = 0, ln z = −∞"
+    return "pole at z = 1, ω_n = 0: no damping ratio"
 
 
 @dataclass
@@ -325,12 +387,19 @@ class LoopAnalysis:
     natural_frequency, damping : arrays
         From ``control.damp`` (rad/s, dimensionless), one per pole.
     margins : list of dict
-        Per input channel: gain margin (dimensionless factor and dB), phase margin (deg),
-        their crossover frequencies (rad/s), stability margin (min distance to −1).
-    sensitivity_peak : float
-        ‖(I + L)⁻¹‖∞ with L = K (zI − A)⁻¹ B (dimensionless).
+        Per input channel, as :class:`~quadcosim.analysis.margins.Value`: gain margin
+        (dimensionless factor and dB), phase margin (deg), the gain crossover (rad/s),
+        stability margin (min distance to −1); all undefined for a loop not asymptotically
+        stable.
+    sensitivity_peak : Value
+        ‖(I + L)⁻¹‖∞ with L = K (zI − A)⁻¹ B (dimensionless), ∞ for a loop not
+        asymptotically stable.
     step : dict
-        ``step_info`` of a unit reference-position step plus the response (s, m).
+        ``info``: the ``step_info`` figures of a unit reference-position step as Values (s,
+        m, %), and the response, ``time`` (s) and ``position`` (m).
+    instability : str or None
+        Why the closed loop is not asymptotically stable
+        (:func:`quadcosim.analysis.margins.instability`), None if it is.
     """
 
     loop: str
@@ -345,8 +414,9 @@ class LoopAnalysis:
     natural_frequency: np.ndarray
     damping: np.ndarray
     margins: list
-    sensitivity_peak: float
+    sensitivity_peak: Value
     step: dict
+    instability: str | None = None
 
     @property
     def loop_transfer(self) -> control.StateSpace:
@@ -356,14 +426,26 @@ class LoopAnalysis:
                           dt=self.plant.dt)
 
     @property
-    def dominant_rate(self) -> float:
-        """ln ρ / T (1/s) of the dominant pole."""
-        return math.log(self.spectral_radius) / self.plant.dt
+    def dominant_rate(self) -> Value:
+        """ln ρ / T (1/s) of the dominant pole (undefined for ρ = 0)."""
+        if self.spectral_radius == 0.0:
+            return Value.none("every pole at z = 0, ln ρ = −∞")
+        return Value(math.log(self.spectral_radius) / self.plant.dt)
+
+    @property
+    def fastest_natural_frequency(self) -> Value:
+        """Largest finite natural frequency of the closed-loop poles (rad/s)."""
+        finite = self.natural_frequency[np.isfinite(self.natural_frequency)]
+        if finite.size == 0 or np.max(finite) == 0.0:
+            return Value.none("no pole with a natural frequency > 0")
+        return Value(float(np.max(finite)))
 
     def to_json(self) -> dict:
-        """JSON-ready: the operating point, T (s), K, controllability, each pole with its
-        modulus, rate (1/s), natural frequency (rad/s) and damping, the spectral radius and
-        dominant rate, the margins, the sensitivity peak and the step information."""
+        """JSON-ready once :func:`quadcosim.analysis.margins.json_ready` writes its Values:
+        the operating point, T (s), K, controllability, each pole with its modulus, rate
+        (1/s), natural frequency (rad/s) and damping, the spectral radius and dominant rate,
+        ``instability`` (why the loop is not asymptotically stable, null if it is), the
+        margins, the sensitivity peak and the step information."""
         wn, zeta = self.natural_frequency, self.damping
         return {
             "operating_point": vars(self.point),
@@ -374,11 +456,14 @@ class LoopAnalysis:
                                 "states": self.plant.A.shape[0],
                                 "condition_number": self.controllability_condition},
             "poles": [{"re": float(p.real), "im": float(p.imag), "abs": float(abs(p)),
-                       "rate_per_s": math.log(abs(p)) / self.plant.dt,
-                       "natural_frequency_rad_s": float(w), "damping": float(d)}
+                       "rate_per_s": (Value(math.log(abs(p)) / self.plant.dt) if abs(p) > 0
+                                      else Value.none(_pole_reason(p))),
+                       "natural_frequency_rad_s": Value.of(w, _pole_reason(p)),
+                       "damping": Value.of(d, _pole_reason(p))}
                       for p, w, d in zip(self.poles, wn, zeta)],
             "spectral_radius": self.spectral_radius,
             "dominant_rate_per_s": self.dominant_rate,
+            "instability": self.instability,
             "margins": self.margins,
             "sensitivity_peak": self.sensitivity_peak,
             "step_info": self.step["info"],
@@ -410,31 +495,53 @@ def analyse_loop(loop: str, params: ESSPCParameters, point: OperatingPoint) -> L
     wn, zeta, damp_poles = control.damp(closed, doprint=False)
     # control.damp orders the poles its own way; keep its order for all three arrays.
     poles = np.asarray(damp_poles)
+    radius = spectral_radius(closed.A)
+    unstable = instability(radius)
     margins = []
     for channel in range(plant.B.shape[1]):
+        if unstable is not None:  # a margin measures the distance to instability
+            margins.append({"channel": channel, **undefined_margins(unstable)})
+            continue
         L = _loop_transfer_at_input(plant, K, channel)
-        _, pm, _, _, w_gc, _ = control.stability_margins(L)
-        lower, upper = gain_margin_interval(plant, K, channel)
+        pm, w_gc = _phase_margin(L)
+        upper, upper_db, lower = gain_margin_values(*gain_margin_interval(plant, K, channel))
         # Stability (vector) margin min |1 + L| = 1/‖S‖∞, from slycot: the discrete-time
         # 'sm' of control.stability_margins is a local numerical minimum and can miss the
         # global one (0.7916 instead of 0.7903 for the x–y loop at hover).
         S_i = control.feedback(control.ss([], [], [], [[1.0]], dt=plant.dt), L)
         sm = 1.0 / float(control.norm(S_i, p="inf", method="slycot"))
         margins.append({"channel": channel,
-                        "gain_margin_upper": _finite_or_none(upper),
-                        "gain_margin_upper_db": _finite_or_none(20 * math.log10(upper)),
-                        "gain_margin_lower": float(lower),
-                        "phase_margin_deg": _finite_or_none(pm),
-                        "gain_crossover_rad_s": _finite_or_none(w_gc),
-                        "stability_margin": _finite_or_none(sm)})
+                        "gain_margin_upper": upper,
+                        "gain_margin_upper_db": upper_db,
+                        "gain_margin_lower": lower,
+                        "phase_margin_deg": pm,
+                        "gain_crossover_rad_s": w_gc,
+                        "stability_margin": Value.of(sm, "L reaches −1")})
     p = plant.B.shape[1]
-    L_all = control.ss(plant.A, plant.B, K, np.zeros((p, p)), dt=plant.dt)
-    S = control.feedback(control.ss([], [], [], np.eye(p), dt=plant.dt), L_all)
-    sensitivity_peak = float(control.norm(S, p="inf", method="slycot"))
+    if unstable is not None:
+        sensitivity_peak = Value.unbounded(unstable)
+    else:
+        L_all = control.ss(plant.A, plant.B, K, np.zeros((p, p)), dt=plant.dt)
+        S = control.feedback(control.ss([], [], [], np.eye(p), dt=plant.dt), L_all)
+        sensitivity_peak = Value.of(control.norm(S, p="inf", method="slycot"),
+                                    "a closed-loop pole on the unit circle")
     return LoopAnalysis(loop, point, plant, closed, K, int(np.linalg.matrix_rank(ctrb)),
-                        float(np.linalg.cond(ctrb)), poles, spectral_radius(closed.A),
+                        float(np.linalg.cond(ctrb)), poles, radius,
                         np.asarray(wn), np.asarray(zeta), margins, sensitivity_peak,
-                        _step_info_of_position(plant, K))
+                        _step_info_of_position(plant, K, unstable), unstable)
+
+
+def _phase_margin(L: control.StateSpace) -> tuple[Value, Value]:
+    """(PM in degrees, gain crossover in rad/s) of a loop-at-a-time transfer.
+
+    ``control.stability_margins`` where it finds a crossover; where it finds none (its
+    frequency-grid fallback misses the crossovers below about 0.1 rad/s at low thrust), the
+    grid of :func:`quadcosim.analysis.margins.phase_margin_values` from 10⁻¹⁰ π/T decides.
+    """
+    _, pm, _, _, w_gc, _ = control.stability_margins(L)
+    if math.isfinite(pm) and math.isfinite(w_gc):
+        return Value(float(pm)), Value(float(w_gc))
+    return phase_margin_values(L, points=8000, lowest=1e-10 * math.pi / L.dt)
 
 
 # -- frozen-time analysis along a run and over the envelope -------------------------------

@@ -101,15 +101,16 @@ def esspc_bode(loops: dict) -> bytes:
         phase = np.degrees(np.unwrap(np.angle(response)))
         margin = analysis.margins[0]
         colour = LOOP_COLOURS[name]
-        label = (f"{LOOP_TITLES[name]}: PM {margin['phase_margin_deg']:.1f}°, "
-                 f"GM {margin['gain_margin_upper_db']:.1f} dB")
+        label = (f"{LOOP_TITLES[name]}: PM {margin['phase_margin_deg'].text('.1f', '°', False)}, "
+                 f"GM {margin['gain_margin_upper_db'].text('.1f', ' dB', False)}")
         axes[0].semilogx(w, mag_db, color=colour, label=label)
         axes[1].semilogx(w, phase, color=colour)
         sensitivity = 1.0 / np.abs(1.0 + response)
-        axes[2].semilogx(w, 20 * np.log10(sensitivity), color=colour,
-                         label=f"{name}: peak {20 * math.log10(analysis.sensitivity_peak):.1f} dB"
-                               f" (Ms = {analysis.sensitivity_peak:.2f})")
-        wc = margin["gain_crossover_rad_s"]
+        Ms = analysis.sensitivity_peak
+        peak = (f"peak {20 * math.log10(Ms.number):.1f} dB (Ms = {Ms.number:.2f})" if Ms.defined
+                else f"Ms = {Ms.text(reason=False)}")
+        axes[2].semilogx(w, 20 * np.log10(sensitivity), color=colour, label=f"{name}: {peak}")
+        wc = margin["gain_crossover_rad_s"].number
         if wc:
             axes[0].axvline(wc, color=colour, ls=":", lw=1)
             axes[1].axvline(wc, color=colour, ls=":", lw=1)
@@ -134,15 +135,16 @@ def esspc_steps(loops: dict) -> bytes:
     ----------
     loops : dict of str to LoopAnalysis
         Loop name → its analysis, whose ``step`` holds the response (s, m) and its
-        ``step_info``.
+        ``step_info`` figures (Values).
     """
     fig, ax = plt.subplots(figsize=(8, 3.6))
     for name, analysis in loops.items():
         step = analysis.step
         info = step["info"]
         ax.step(step["time"], step["position"], where="post", color=LOOP_COLOURS[name],
-                label=f"{name}: rise {info['RiseTime']:.1f} s, settling "
-                      f"{info['SettlingTime']:.1f} s, overshoot {info['Overshoot']:.1f} %")
+                label=f"{name}: rise {info['RiseTime'].text('.1f', ' s', False)}, settling "
+                      f"{info['SettlingTime'].text('.1f', ' s', False)}, overshoot "
+                      f"{info['Overshoot'].text('.1f', ' %', False)}")
     ax.axhline(1.0, color="grey", lw=0.8)
     ax.set_xlim(0, 30)
     ax.set_xlabel("time (s)")
@@ -313,7 +315,7 @@ def attitude_sigma(systems: dict, gamma: float, angle_systems: dict,
     angle_systems : dict of str to control.StateSpace
         Case label → τ_d (N·m) → e (rad)
         (:func:`quadcosim.analysis.attitude.torque_to_angle_error`).
-    systems_peaks : dict of str to float, optional
+    systems_peaks : dict of str to Value, optional
         Case label → its ‖T_zω‖∞, written in the legend.
     """
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.8))
@@ -321,7 +323,7 @@ def attitude_sigma(systems: dict, gamma: float, angle_systems: dict,
     for label, sys in systems.items():
         sigma = control.singular_values_response(sys, w).magnitude[0].ravel()
         peak = systems_peaks.get(label) if systems_peaks else None
-        text = f"{label}: peak {peak:.4f}" if peak is not None else label
+        text = f"{label}: peak {peak.text('.4f', '', False)}" if peak is not None else label
         axes[0].semilogx(w, sigma, color=CASE_COLOURS.get(label), label=text)
     axes[0].axhline(gamma, color="tab:red", ls="--", lw=1, label=f"γ = {gamma:g}")
     axes[0].set_ylabel("σ_max(T_zω(jω))")
@@ -347,7 +349,7 @@ def attitude_sampled(steps, radii: dict, largest: dict, run_step: float) -> byte
         Sample steps h (s), drawn in ms.
     radii : dict of str to array
         Case label → spectral radius at each step.
-    largest : dict of str to float
+    largest : dict of str to Value
         Case label → largest stable step (s).
     run_step : float
         The run's attitude step (s), marked.
@@ -355,9 +357,11 @@ def attitude_sampled(steps, radii: dict, largest: dict, run_step: float) -> byte
     fig, ax = plt.subplots(figsize=(8, 3.8))
     for label, values in radii.items():
         colour = CASE_COLOURS.get(label)
+        limit = largest[label].scaled(1e3)
         ax.plot(np.asarray(steps) * 1e3, values, color=colour, label=f"{label}: largest "
-                f"stable step {largest[label] * 1e3:.3f} ms")
-        ax.axvline(largest[label] * 1e3, color=colour, ls=":", lw=1)
+                f"stable step {limit.text('.3f', ' ms', False)}")
+        if limit.defined:
+            ax.axvline(limit.number, color=colour, ls=":", lw=1)
     ax.axhline(1.0, color="tab:red", ls="--", lw=1, label="stability limit")
     ax.axvline(run_step * 1e3, color="tab:blue", lw=1.5, label=f"run step {run_step * 1e3:g} ms")
     ax.set_xlabel("attitude-loop step h (ms), ZOH torques, exact plant discretisation")

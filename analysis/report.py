@@ -11,6 +11,7 @@ from __future__ import annotations
 import base64
 import dataclasses
 import html
+import json
 import math
 import sys
 from dataclasses import dataclass, field
@@ -19,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from quadcosim.fileio import write_bytes_atomic, write_json_atomic, write_text_atomic
+from quadcosim.fileio import write_bytes_atomic, write_text_atomic
 from quadcosim.models.closed_loop import ClosedLoopConfig, simulate
 from quadcosim.models.metrics import tracking_metrics
 
@@ -34,6 +35,7 @@ from .criteria import (
     MIN_TIME_SCALE_SEPARATION,
     verdict,
 )
+from .margins import Value, instability, json_ready, worst
 
 #: Dominant closed-loop rates at hover from the table "Choice of the E-SSPC sample time T" in
 #: docs/paper-notes.md (1/s, three decimals), cross-checked by the T sweep.
@@ -85,8 +87,10 @@ class Report:
     Attributes
     ----------
     data : dict
-        Every number of the report (``report.json``): the E-SSPC and attitude analyses,
-        the multi-rate comparison and the verdicts.
+        Every number of the report: the E-SSPC and attitude analyses, the multi-rate
+        comparison and the verdicts; a number that may be undefined is a
+        :class:`~quadcosim.analysis.margins.Value` (``report.json`` is
+        :func:`~quadcosim.analysis.margins.json_ready` of it).
     figures : dict of str to bytes
         File name (``esspc_bode.png`` …) → PNG content.
     """
@@ -183,7 +187,7 @@ def build_report(options: ReportOptions = ReportOptions()) -> Report:
                    np.cos(frozen.phi) * np.cos(frozen.theta)))))}
     worst_run = {name: frozen.worst(name) for name in es.LOOPS}
     attitude_slowest = float(max(np.max(c.poles.real) for c in cases))
-    xy_wn = float(np.max(loops["xy"].natural_frequency))
+    xy_wn = loops["xy"].fastest_natural_frequency
     attitude_wn_slowest = float(min(abs(p) for p in nominal_poles))
     data = {
         "scenario": options.scenario,
@@ -225,50 +229,41 @@ def build_report(options: ReportOptions = ReportOptions()) -> Report:
             "along_run": {"points": len(attitude_run["time"]),
                           "slowest_pole_re_max": float(attitude_run["slowest"].max()),
                           "fastest_pole_re_max": float(attitude_run["fastest"].max()),
-                          "hinf_norm_max": float(attitude_run["hinf_z"].max())},
+                          "hinf_norm_max": Value.of(
+                              attitude_run["hinf_z"].max(),
+                              "loop unstable at an instant of the run")},
         },
         "multi_rate": {"xy_natural_frequency_rad_s": xy_wn,
                        "attitude_slowest_natural_frequency_rad_s": attitude_wn_slowest,
-                       "separation": attitude_wn_slowest / xy_wn,
+                       "separation": enhanced.separation(attitude_wn_slowest, xy_wn),
                        "mpc_sample_time_s": esspc.sample_time, "attitude_step_s": config.step},
     }
 
     # -- verdicts ------------------------------------------------------------------------
-    verdicts = []
-    for name, a in loops.items():
-        worst_margin = min(a.margins, key=lambda m: m["gain_margin_upper_db"] or math.inf)
-        pm = min(m["phase_margin_deg"] for m in a.margins)
-        gm_db = worst_margin["gain_margin_upper_db"]
-        radius_ok = (a.spectral_radius < 1 and worst_run[name]["spectral_radius"] < 1)
-        passed = (radius_ok and a.controllability_rank == a.plant.A.shape[0]
-                  and (gm_db is None or gm_db >= MIN_GAIN_MARGIN_DB)
-                  and pm >= MIN_PHASE_MARGIN_DEG and a.sensitivity_peak <= MAX_SENSITIVITY_PEAK)
-        verdicts.append(verdict(
-            f"E-SSPC {name}", passed,
-            f"controllable; spectral radius < 1 at the operating point and along the run; "
-            f"GM ≥ {MIN_GAIN_MARGIN_DB:g} dB, PM ≥ {MIN_PHASE_MARGIN_DEG:g}°, "
-            f"Ms ≤ {MAX_SENSITIVITY_PEAK:g}",
-            f"ρ = {a.spectral_radius:.4f} (run worst {worst_run[name]['spectral_radius']:.4f}), "
-            f"GM {gm_db:.1f} dB, PM {pm:.1f}°, Ms {a.sensitivity_peak:.2f}"))
+    verdicts = [_esspc_verdict(a, worst_run[name]["spectral_radius"]) for name, a in loops.items()]
     nominal = cases[0]
+    unstable = [f"{c.label}: {c.instability}" for c in cases if c.instability]
+    detail = not unstable  # with an unstable case, the reason is given once, at the end
     verdicts.append(verdict(
         "H∞ attitude (continuous)",
-        attitude_slowest < 0 and nominal.hinf_z <= options.gamma * (1 + 1e-6),
+        attitude_slowest < 0 and nominal.hinf_z.at_most(options.gamma * (1 + 1e-6)),
         f"all poles in Re s < 0 for nominal and ±20 % inertia; nominal ‖T_zω‖∞ ≤ γ = "
         f"{options.gamma:g}",
         f"slowest Re s = {attitude_slowest:.3f} 1/s; ‖T_zω‖∞ = "
-        + ", ".join(f"{c.hinf_z:.4f} ({c.label})" for c in cases)))
-    smallest = min(largest.values())
+        + ", ".join(f"{c.hinf_z.text('.4f', '', detail)} ({c.label})" for c in cases)
+        + ("" if detail else "; " + "; ".join(unstable))))
+    smallest = worst(largest.values())
     verdicts.append(verdict(
-        "H∞ attitude (sampled)", config.step * MIN_STEP_SAFETY_FACTOR <= smallest,
+        "H∞ attitude (sampled)", smallest.at_least(config.step * MIN_STEP_SAFETY_FACTOR),
         f"run step × {MIN_STEP_SAFETY_FACTOR:g} ≤ largest stable step (worst inertia case)",
         f"h = {config.step * 1e3:g} ms, largest stable "
-        + ", ".join(f"{v * 1e3:.3f} ms ({k})" for k, v in largest.items())))
+        + ", ".join(f"{v.scaled(1e3).text('.3f', ' ms')} ({k})" for k, v in largest.items())))
+    separation = data["multi_rate"]["separation"]
     verdicts.append(verdict(
-        "cascade / multi-rate", data["multi_rate"]["separation"] >= MIN_TIME_SCALE_SEPARATION,
+        "cascade / multi-rate", separation.at_least(MIN_TIME_SCALE_SEPARATION),
         f"slowest attitude natural frequency ≥ {MIN_TIME_SCALE_SEPARATION:g} × the x–y loop's",
-        f"{attitude_wn_slowest:.2f} rad/s vs {xy_wn:.3f} rad/s "
-        f"(× {data['multi_rate']['separation']:.1f}); T = {esspc.sample_time:g} s, "
+        f"{attitude_wn_slowest:.2f} rad/s vs {xy_wn.text('.3f', ' rad/s')} "
+        f"(× {separation.text('.1f')}); T = {esspc.sample_time:g} s, "
         f"h = {config.step * 1e3:g} ms"))
     data["loops_as_closed"] = enhanced.analyse(config)
     verdicts += data["loops_as_closed"]["verdicts"]
@@ -300,11 +295,57 @@ def build_report(options: ReportOptions = ReportOptions()) -> Report:
     return Report(data, figures)
 
 
+def _esspc_verdict(a: es.LoopAnalysis, run_worst_radius: float) -> dict:
+    """The verdict of one E-SSPC loop at the operating point and along the run.
+
+    Parameters
+    ----------
+    a : esspc_loops.LoopAnalysis
+        The loop at the operating point.
+    run_worst_radius : float
+        Its largest spectral radius along the run (dimensionless).
+    """
+    gm_db = worst(m["gain_margin_upper_db"] for m in a.margins)
+    pm = worst(m["phase_margin_deg"] for m in a.margins)
+    unstable = [f"{where}: {reason}" for where, reason in (
+        ("at the operating point", a.instability),
+        ("along the run", instability(run_worst_radius))) if reason]
+    passed = (not unstable and a.controllability_rank == a.plant.A.shape[0]
+              and gm_db.at_least(MIN_GAIN_MARGIN_DB) and pm.at_least(MIN_PHASE_MARGIN_DEG)
+              and a.sensitivity_peak.at_most(MAX_SENSITIVITY_PEAK))
+    detail = a.instability is None  # an unstable loop's reason is given once, at the end
+    return verdict(
+        f"E-SSPC {a.loop}", passed,
+        f"controllable; spectral radius < 1 at the operating point and along the run; "
+        f"GM ≥ {MIN_GAIN_MARGIN_DB:g} dB, PM ≥ {MIN_PHASE_MARGIN_DEG:g}°, "
+        f"Ms ≤ {MAX_SENSITIVITY_PEAK:g}",
+        f"ρ = {a.spectral_radius:.4f} (run worst {run_worst_radius:.4f}), "
+        f"GM {gm_db.text('.1f', ' dB', detail)}, PM {pm.text('.1f', '°', detail)}, "
+        f"Ms {a.sensitivity_peak.text('.2f', '', detail)}"
+        + ("; " + "; ".join(unstable) if unstable else ""))
+
+
 # -- rendering -----------------------------------------------------------------------------
 
 def _fmt_pole(p: dict) -> str:
     re, im = p["re"], p["im"]
     return f"{re:.4f}" if abs(im) < 1e-12 else f"{re:.4f} {'+' if im >= 0 else '−'} {abs(im):.4f}j"
+
+
+def _gain_margin_cell(m: dict) -> str:
+    """``6.66 dB (×2.15)``, or the undefined upper gain margin with its reason."""
+    db, factor = m["gain_margin_upper_db"], m["gain_margin_upper"]
+    if db.defined:
+        return f"{db.number:.2f} dB (×{factor.number:.3g})"
+    return db.text(".2f", " dB")
+
+
+def _phase_margin_cell(m: dict) -> str:
+    """``58.6° at 4.84 rad/s``, or the undefined phase margin with its reason."""
+    pm, w = m["phase_margin_deg"], m["gain_crossover_rad_s"]
+    if pm.defined and w.defined:
+        return f"{pm.number:.1f}° at {w.number:.3g} rad/s"
+    return pm.text(".1f", "°")
 
 
 def _sections(report: Report) -> list:
@@ -327,24 +368,24 @@ def _sections(report: Report) -> list:
                      "ũ = −K x̃ (plus the unit feed-forward u = u_ref + ũ)."))
     rows = []
     for name, loop in e["loops"].items():
-        m = min(loop["margins"], key=lambda x: x["gain_margin_upper"] or math.inf)
+        m = min(loop["margins"], key=lambda x: x["gain_margin_upper"].rank)
         rows.append([name, str(np.round(np.array(loop["state_feedback_K"]), 5).tolist()),
                      f"{loop['controllability']['rank']}/{loop['controllability']['states']}"
                      f", cond {loop['controllability']['condition_number']:.3g}",
                      ", ".join(_fmt_pole(p) for p in loop["poles"]),
-                     f"{loop['spectral_radius']:.5f}", f"{loop['dominant_rate_per_s']:.4f}",
-                     f"{m['gain_margin_upper_db']:.2f} dB (×{m['gain_margin_upper']:.3g})",
-                     f"{m['phase_margin_deg']:.1f}° at {m['gain_crossover_rad_s']:.3g} rad/s",
-                     f"{loop['sensitivity_peak']:.3f}"])
+                     f"{loop['spectral_radius']:.5f}", loop["dominant_rate_per_s"].text(".4f"),
+                     _gain_margin_cell(m), _phase_margin_cell(m),
+                     loop["sensitivity_peak"].text(".3f")])
     out.append(("table", (["loop", "K", "ctrb rank", "closed-loop poles (z)", "ρ",
                            "ln ρ/T (1/s)", "GM", "PM", "Ms"], rows)))
     rows = []
     for name, loop in e["loops"].items():
         for p in loop["poles"]:
-            rows.append([name, _fmt_pole(p), f"{p['abs']:.5f}", f"{p['rate_per_s']:.4f}",
-                         f"{p['natural_frequency_rad_s']:.4f}", f"{p['damping']:.4f}"])
+            rows.append([name, _fmt_pole(p), f"{p['abs']:.5f}", p["rate_per_s"].text(".4f"),
+                         p["natural_frequency_rad_s"].text(".4f"), p["damping"].text(".4f")])
     out.append(("table", (["loop", "pole z", "|z|", "ln|z|/T (1/s)", "ω_n (rad/s)", "ζ"], rows)))
-    rows = [[name, f"{s['RiseTime']:.2f}", f"{s['SettlingTime']:.2f}", f"{s['Overshoot']:.1f}"]
+    rows = [[name, s["RiseTime"].text(".2f"), s["SettlingTime"].text(".2f"),
+             s["Overshoot"].text(".1f")]
             for name, s in ((n, lp["step_info"]) for n, lp in e["loops"].items())]
     out.append(("table", (["loop", "rise time (s)", "settling 2 % (s)", "overshoot (%)"], rows)))
     out += [("img", "esspc_pole_zero.png"), ("img", "esspc_bode.png"),
@@ -360,8 +401,10 @@ def _sections(report: Report) -> list:
                      f"[0, {env['tilt_range_deg'][1]:.0f}]°: worst "
                      f"{env['worst']['spectral_radius']:.5f} ({env['worst']['loop']} loop at "
                      f"U1 = {env['worst']['U1_N']:.3g} N, tilt "
-                     f"{math.degrees(env['worst']['tilt_rad']):.0f}°); the loops stay stable "
-                     "but slow down at low thrust (x–y) and large tilt (height)."))
+                     f"{math.degrees(env['worst']['tilt_rad']):.0f}°); "
+                     + ("the loops stay stable but slow down at low thrust (x–y) and large "
+                        "tilt (height)." if env["worst"]["spectral_radius"] < 1 else
+                        "a loop is not asymptotically stable in the envelope.")))
     out += [("img", "spectral_radius_along_run.png"), ("img", "envelope.png")]
     out.append(("h2", "Multi-rate view: the E-SSPC sample time"))
     sw = e["sample_time_sweep"]
@@ -373,12 +416,14 @@ def _sections(report: Report) -> list:
     out.append(("table", (["T (s)", "height, notes", "height, here", "x–y, notes", "x–y, here"],
                           rows)))
     mr = d["multi_rate"]
+    decay = {name: e["loops"][name]["dominant_rate_per_s"].scaled(-1.0).text(".3f")
+             for name in es.LOOPS}
     out.append(("p", f"The decay rate grows roughly in proportion to T because the horizon "
                      f"N2·T grows with it; the default T = {sw['default_T_s']:g} s gives "
-                     f"{-e['loops']['height']['dominant_rate_per_s']:.3f} 1/s (height) and "
-                     f"{-e['loops']['xy']['dominant_rate_per_s']:.3f} 1/s (x–y). The x–y loop's "
-                     f"natural frequency {mr['xy_natural_frequency_rad_s']:.3f} rad/s is "
-                     f"{mr['separation']:.1f}× below the attitude loop's slowest "
+                     f"{decay['height']} 1/s (height) and "
+                     f"{decay['xy']} 1/s (x–y). The x–y loop's "
+                     f"natural frequency {mr['xy_natural_frequency_rad_s'].text('.3f', ' rad/s')} "
+                     f"is {mr['separation'].text('.1f', '×')} below the attitude loop's slowest "
                      f"({mr['attitude_slowest_natural_frequency_rad_s']:.2f} rad/s)."))
     out.append(("img", "sample_time_sweep.png"))
     out.append(("h2", "Nonlinear H∞ attitude loop (eqs. 34–41), linearised"))
@@ -389,16 +434,16 @@ def _sections(report: Report) -> list:
                      f"hover match the analytic factorisation to "
                      f"{a['max_relative_pole_error_vs_analytic']:.1e} (relative)."))
     rows = [[c["label"], ", ".join(_fmt_pole(x) for x in c["poles"]),
-             f"{c['hinf_norm_omega_to_z']:.5f}", f"{c['hinf_peak_frequency_rad_s']:.3g}",
-             f"{c['hinf_norm_tau_to_angle_error_rad_per_Nm']:.5f}",
-             f"{a['sampled']['largest_stable_step_s'][c['label']] * 1e3:.3f}"]
+             c["hinf_norm_omega_to_z"].text(".5f"), c["hinf_peak_frequency_rad_s"].text(".3g"),
+             c["hinf_norm_tau_to_angle_error_rad_per_Nm"].text(".5f"),
+             a["sampled"]["largest_stable_step_s"][c["label"]].scaled(1e3).text(".3f")]
             for c in a["cases"]]
     out.append(("table", (["case", "poles (1/s)", "‖T_zω‖∞", "at ω (rad/s)",
                            "‖τ_d→e‖∞ (rad/N·m)", "largest stable step (ms)"], rows)))
     ar = a["along_run"]
     out.append(("p", f"Along the run (matched model, frozen η and η̇, {ar['points']} points): "
                      f"slowest pole Re s ≤ {ar['slowest_pole_re_max']:.4f} 1/s, "
-                     f"‖T_zω‖∞ ≤ {ar['hinf_norm_max']:.5f}."))
+                     f"‖T_zω‖∞ ≤ {ar['hinf_norm_max'].text('.5f')}."))
     out += [("img", "attitude_poles.png"), ("img", "attitude_sigma.png"),
             ("img", "attitude_sampled.png")]
     out += enhanced.report_sections(d["loops_as_closed"])
@@ -473,6 +518,24 @@ def render_html(report: Report) -> str:
     return "\n".join(parts)
 
 
+def render_json(report: Report) -> str:
+    """``report.json``: the numbers, indented by 2, with a final newline; an undefined value
+    is ``null`` with its ``…_reason`` (:func:`~quadcosim.analysis.margins.json_ready`), and
+    the text is strict JSON (no NaN or Infinity).
+
+    Parameters
+    ----------
+    report : Report
+        The numbers and figures of :func:`build_report`.
+
+    Raises
+    ------
+    ValueError
+        A non-finite number that is not a Value (a defect: it would be invalid JSON).
+    """
+    return json.dumps(json_ready(report.data), indent=2, allow_nan=False) + "\n"
+
+
 def write_report(report: Report, out_dir: Path, fmt: str = "md") -> list[Path]:
     """Write the figures, report.md or report.html and report.json into ``out_dir``.
 
@@ -504,6 +567,6 @@ def write_report(report: Report, out_dir: Path, fmt: str = "md") -> list[Path]:
         path = out_dir / "report.md"
         write_text_atomic(path, render_markdown(report))
     written.append(path)
-    write_json_atomic(out_dir / "report.json", report.data)
+    write_text_atomic(out_dir / "report.json", render_json(report))
     written.append(out_dir / "report.json")
     return written

@@ -40,6 +40,7 @@ from quadcosim.models.plant import RotorMixer, generalised_to_body
 from quadcosim.models.trajectories import FigureEight, Helix, circle
 
 from . import enhanced
+from .margins import Value
 
 ROOT = Path(__file__).resolve().parent.parent
 DOC = ROOT / "docs" / "tracking.md"
@@ -269,6 +270,13 @@ def design_study(variants=DESIGN_VARIANTS) -> list[dict]:
 # --------------------------------------------------------------------------- rendering
 
 def _fmt(value, digits=4):
+    """A number, None or a margins.Value in the tables' short form: ``—`` for a missing or
+    undefined number, ``∞`` or ``> bound`` for an unbounded one."""
+    if isinstance(value, Value):
+        if value.above is None or value.defined:
+            value = value.number
+        else:
+            return value.text(f".{digits}f", reason=False)
     return "—" if value is None else f"{value:.{digits}f}"
 
 
@@ -339,13 +347,13 @@ def design_table(rows: list[dict]) -> str:
              "x–y peak after a 1 N·m step (m) |", "|---|---|---|---|---|---|---|"]
     for r in rows:
         xy = r["xy"]
-        gm = "∞" if xy["gain_margin_db"] is None else f"{xy['gain_margin_db']:.1f}"
         lines.append(f"| {r['variant']} | "
                      + " | ".join(f"{r['paths'][p][0]:.4f} / {r['paths'][p][1]:.4f}"
                                   for p, _ in DESIGN_PATHS)
-                     + f" | {r['feedforward_error_1_2']:.4f} | {xy['dominant_rate_per_s']:.3f}, "
-                     f"{gm}, {xy['phase_margin_deg']:.1f}, {xy['sensitivity_peak']:.2f} | "
-                     f"{xy['kick_peak_m']:.4f} |")
+                     + f" | {r['feedforward_error_1_2']:.4f} | "
+                     f"{_fmt(xy['dominant_rate_per_s'], 3)}, {_fmt(xy['gain_margin_db'], 1)}, "
+                     f"{_fmt(xy['phase_margin_deg'], 1)}, {_fmt(xy['sensitivity_peak'], 2)} | "
+                     f"{_fmt(xy['kick_peak_m'])} |")
     return "\n".join(lines) + "\n"
 
 
@@ -365,13 +373,14 @@ def analysis_table(data: dict[str, dict]) -> str:
         verdicts = {v["loop"].split(" ")[1]: v["verdict"] for v in d["verdicts"]}
         for name, label in (("xy", "x–y"), ("height", "height")):
             n = d["loops"][name]
-            gm = "∞" if n["gain_margin_db"] is None else f"{n['gain_margin_db']:.1f}"
-            low = ("" if n["gain_margin_lower"] == 0.0
-                   else f" ({20 * math.log10(n['gain_margin_lower']):.1f})")
+            lower = n["gain_margin_lower"]
+            low = ("" if not lower.defined or lower.number == 0.0
+                   else f" ({20 * math.log10(lower.number):.1f})")
             lines.append(f"| {mode} | {label} | {n['spectral_radius']:.4f} | "
-                         f"{n['dominant_rate_per_s']:.3f} | {gm}{low} | "
+                         f"{_fmt(n['dominant_rate_per_s'], 3)} | "
+                         f"{_fmt(n['gain_margin_db'], 1)}{low} | "
                          f"{_fmt(n['phase_margin_deg'], 1)} | {_fmt(n['crossover_rad_s'], 2)} | "
-                         f"{n['sensitivity_peak']:.2f} | "
+                         f"{_fmt(n['sensitivity_peak'], 2)} | "
                          f"{_fmt(n['steady_error_per_unit_disturbance_m'])} | "
                          f"{verdicts[label]} |")
     return "\n".join(lines) + "\n"

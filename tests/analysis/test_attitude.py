@@ -107,8 +107,8 @@ def test_nominal_norm_equals_design_level(gamma):
 
 def test_inertia_mismatch_effect_on_norm_and_poles():
     cases = {s: att.attitude_case(PAPER, str(s), s) for s in (1.0, 1.2, 0.8)}
-    assert cases[1.2].hinf_z == pytest.approx(1.006866, abs=2e-6)  # exceeds γ = 1 by 0.7 %
-    assert cases[0.8].hinf_z == pytest.approx(1.0, abs=1e-6)
+    assert cases[1.2].hinf_z.number == pytest.approx(1.006866, abs=2e-6)  # exceeds γ by 0.7 %
+    assert cases[0.8].hinf_z.number == pytest.approx(1.0, abs=1e-6)
     for case in cases.values():
         assert np.max(case.poles.real) < -8.5
     # the fast poles scale with 1/inertia
@@ -117,11 +117,11 @@ def test_inertia_mismatch_effect_on_norm_and_poles():
 
 
 def test_largest_stable_step_values():
-    h = att.largest_stable_step(PAPER)
+    h = att.largest_stable_step(PAPER).number
     assert h == pytest.approx(3.7913e-3, abs=1e-7)
     assert att.sampled_spectral_radius(PAPER, 0.999 * h) < 1 < att.sampled_spectral_radius(
         PAPER, 1.001 * h)
-    low = att.largest_stable_step(PAPER, plant_inertia=tuple(0.8 * v for v in NOMINAL))
+    low = att.largest_stable_step(PAPER, plant_inertia=tuple(0.8 * v for v in NOMINAL)).number
     assert low == pytest.approx(3.0330e-3, abs=1e-7)
 
 
@@ -141,7 +141,7 @@ def direct_simulation_growth(step, inertia_scale=1.0, steps=400, amplitude=1e-9)
 
 @pytest.mark.parametrize("scale", [1.0, 0.8])
 def test_largest_stable_step_agrees_with_direct_simulation(scale):
-    h = att.largest_stable_step(PAPER, plant_inertia=tuple(scale * v for v in NOMINAL))
+    h = att.largest_stable_step(PAPER, plant_inertia=tuple(scale * v for v in NOMINAL)).number
     assert direct_simulation_growth(0.98 * h, scale) < 1.0
     assert direct_simulation_growth(1.02 * h, scale) > 1e3
 

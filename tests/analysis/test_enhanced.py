@@ -12,6 +12,7 @@ import pytest
 from scipy.linalg import expm
 
 from quadcosim.analysis import enhanced as en
+from quadcosim.analysis.margins import json_ready
 from quadcosim.models.closed_loop import ClosedLoopConfig, simulate
 from quadcosim.models.metrics import reference_positions
 from quadcosim.models.parameters import (
@@ -110,7 +111,7 @@ def test_kick_response_predicts_the_peak_after_a_moment_step():
                                         disturbances=(DisturbanceStep(1.0, "dist_tau_phi",
                                                                       1.0),), stop_time=16.0))
         kick = en.moment_step_kick(HINF, esspc.g)
-        predicted = en.loop_numbers(en.xy_loop(esspc, HINF), kick)["kick_peak_m"]
+        predicted = en.loop_numbers(en.xy_loop(esspc, HINF), kick)["kick_peak_m"].number
         measured = np.abs(run["plant.y"]).max()
         assert predicted < measured < 1.10 * predicted
 
@@ -119,14 +120,15 @@ def test_steady_offset_without_observer_is_d_over_g_K0_and_zero_with_it():
     loop = en.xy_loop(PAPER, HINF)
     K0 = -float(np.asarray(loop.controller.D)[0, 0])
     numbers = en.loop_numbers(loop, 0.0)
-    assert numbers["steady_error_per_unit_disturbance_m"] == pytest.approx(1.0 / (9.81 * K0),
-                                                                           rel=1e-9)
+    assert numbers["steady_error_per_unit_disturbance_m"].number == pytest.approx(
+        1.0 / (9.81 * K0), rel=1e-9)
     height = en.height_loop(PAPER)
     Kz0 = -float(np.asarray(height.controller.D)[0, 0])
-    assert en.loop_numbers(height, 0.0)["steady_error_per_unit_disturbance_m"] == \
+    assert en.loop_numbers(height, 0.0)["steady_error_per_unit_disturbance_m"].number == \
         pytest.approx(0.74 / Kz0, rel=1e-9)
     for loop in (en.xy_loop(ENHANCED, HINF), en.height_loop(ENHANCED)):
-        assert abs(en.loop_numbers(loop, 0.0)["steady_error_per_unit_disturbance_m"]) < 1e-12
+        assert abs(en.loop_numbers(loop, 0.0)["steady_error_per_unit_disturbance_m"].number) \
+            < 1e-12
 
 
 @pytest.mark.parametrize("esspc", [PAPER, ENHANCED], ids=["paper", "enhanced"])
@@ -136,32 +138,32 @@ def test_margins_agree_with_a_frequency_sweep_and_the_gain_scan(esspc):
         L = loop.loop_transfer()
         w = np.geomspace(1e-3, math.pi / loop.T, 6000)
         Lw = np.array([complex(L(np.exp(1j * x * loop.T))) for x in w])
-        assert numbers["sensitivity_peak"] == pytest.approx(np.max(1 / np.abs(1 + Lw)),
-                                                            rel=2e-3)
+        assert numbers["sensitivity_peak"].number == pytest.approx(
+            np.max(1 / np.abs(1 + Lw)), rel=2e-3)
         # at the gain-margin edge the closed loop is on the unit circle
-        k = 10 ** (numbers["gain_margin_db"] / 20)
+        k = 10 ** (numbers["gain_margin_db"].number / 20)
         A_edge = loop.closed_matrices(k)[0]
         assert np.max(np.abs(np.linalg.eigvals(A_edge))) == pytest.approx(1.0, abs=1e-6)
         # the phase margin: the smallest angle between L and −1 over the crossovers |L| = 1
         crossings = np.nonzero(np.diff(np.sign(np.abs(Lw) - 1.0)))[0]
         angles = [math.degrees(abs(np.angle(-Lw[i]))) for i in crossings]
-        assert numbers["phase_margin_deg"] == pytest.approx(min(angles), abs=0.05)
-        response = control.frequency_response(L, [numbers["crossover_rad_s"]]).complex
+        assert numbers["phase_margin_deg"].number == pytest.approx(min(angles), abs=0.05)
+        response = control.frequency_response(L, [numbers["crossover_rad_s"].number]).complex
         assert abs(response[0]) == pytest.approx(1.0, abs=1e-9)
         assert math.degrees(abs(np.angle(-response[0]))) == \
-            pytest.approx(numbers["phase_margin_deg"], abs=1e-9)
+            pytest.approx(numbers["phase_margin_deg"].number, abs=1e-9)
 
 
 def test_verdicts_pass_for_paper_and_enhanced_and_catch_a_fast_observer():
     for esspc in (PAPER, ENHANCED):
         data = en.analyse(ClosedLoopConfig(esspc=esspc))
-        json.dumps(data)  # JSON-ready for report.json
+        json.dumps(json_ready(data), allow_nan=False)  # JSON-ready for report.json
         assert [v["verdict"] for v in data["verdicts"]] == ["PASS"] * 3, data["verdicts"]
         assert data["mode"] == ("paper" if esspc == PAPER else "enhanced")
     fast = dataclasses.replace(ENHANCED, observer_time_constant=0.1)
     data = en.analyse(ClosedLoopConfig(esspc=fast))
     height = data["loops"]["height"]
-    assert height["sensitivity_peak"] > 2.0
+    assert height["sensitivity_peak"].number > 2.0
     assert [v["verdict"] for v in data["verdicts"]] == ["PASS", "FAIL", "PASS"]
 
 

@@ -86,7 +86,7 @@ def test_hover_numbers():
     xy = es.analyse_loop("xy", PAPER, HOVER)
     assert z.spectral_radius == pytest.approx(0.930814, abs=1e-6)
     assert xy.spectral_radius == pytest.approx(0.928472, abs=1e-6)
-    assert -z.dominant_rate == pytest.approx(0.35848, abs=1e-5)
+    assert -z.dominant_rate.number == pytest.approx(0.35848, abs=1e-5)
     # x and y are decoupled and identical
     np.testing.assert_allclose(xy.gain[0, 2:], 0, atol=1e-14)
     np.testing.assert_allclose(xy.gain[0, :2], xy.gain[1, 2:], rtol=1e-12)
@@ -126,13 +126,13 @@ def test_margins_against_frequency_sweep(loop):
     # phase crossover of both loops is at the Nyquist frequency (z = −1): GM = 1/|L(−1)|
     assert abs(np.angle(L[-1], deg=True)) == pytest.approx(180.0, abs=1e-6)
     margin = analysis.margins[0]
-    assert margin["gain_margin_upper"] == pytest.approx(1 / abs(L[-1]), rel=1e-6)
-    assert margin["gain_margin_lower"] == 0.0
+    assert margin["gain_margin_upper"].number == pytest.approx(1 / abs(L[-1]), rel=1e-6)
+    assert margin["gain_margin_lower"].number == 0.0
     crossing = np.argmin(np.abs(np.abs(L) - 1.0))
-    assert margin["gain_crossover_rad_s"] == pytest.approx(w[crossing], rel=1e-3)
-    assert margin["phase_margin_deg"] == pytest.approx(
+    assert margin["gain_crossover_rad_s"].number == pytest.approx(w[crossing], rel=1e-3)
+    assert margin["phase_margin_deg"].number == pytest.approx(
         180 + np.angle(L[crossing], deg=True), abs=0.05)
-    assert margin["stability_margin"] == pytest.approx(np.min(np.abs(1 + L)), rel=1e-4)
+    assert margin["stability_margin"].number == pytest.approx(np.min(np.abs(1 + L)), rel=1e-4)
 
 
 @pytest.mark.parametrize("loop", es.LOOPS)
@@ -145,8 +145,8 @@ def test_sensitivity_peak_against_frequency_sweep(loop):
         L = K @ np.linalg.solve(np.exp(1j * x * T) * np.eye(n) - A + 0j, B)
         S = np.linalg.inv(np.eye(p) + L)
         peak = max(peak, np.linalg.svd(S, compute_uv=False)[0])
-    assert analysis.sensitivity_peak == pytest.approx(peak, rel=1e-5)
-    assert analysis.sensitivity_peak == pytest.approx(
+    assert analysis.sensitivity_peak.number == pytest.approx(peak, rel=1e-5)
+    assert analysis.sensitivity_peak.number == pytest.approx(
         {"height": 1.86767, "xy": 1.26535}[loop], abs=1e-5)
 
 
@@ -160,8 +160,8 @@ def test_step_info_against_direct_recursion():
     out = np.array(out)
     np.testing.assert_allclose(analysis.step["position"], out, atol=1e-12)
     info = analysis.step["info"]
-    assert info["Overshoot"] == pytest.approx(100 * (out.max() - 1), rel=1e-6)
-    assert info["Peak"] == pytest.approx(out.max(), rel=1e-9)
+    assert info["Overshoot"].number == pytest.approx(100 * (out.max() - 1), rel=1e-6)
+    assert info["Peak"].number == pytest.approx(out.max(), rel=1e-9)
 
 
 @pytest.mark.parametrize("index", range(len(PAPER_NOTES_TABLE["T"])))
