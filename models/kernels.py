@@ -122,6 +122,7 @@ def _declare(lib: ctypes.CDLL) -> None:
         "qc_wind_seed": (None, [pointer, pointer, ctypes.c_size_t]),
         "qc_wind_build": (ctypes.c_int, [pointer]),
         "qc_wind_reset": (None, [pointer]),
+        "qc_wind_init": (ctypes.c_int, [pointer, pointer, ctypes.c_size_t]),
         "qc_wind_turbulence": (None, [pointer, pointer]),
         "qc_wind_sample": (None, [pointer, double, pointer, pointer]),
         "qc_wind_sample_io": (ctypes.c_int, [pointer, double, pointer, pointer]),

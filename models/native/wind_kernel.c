@@ -263,10 +263,11 @@ double qc_hypot(double x, double y) {
 
 /* ------------------------------------------------------ fixed-order linear algebra (n <= 4) */
 
+/* (passed without const: a pointer to const arrays is not compatible before C23) */
 typedef double mat[4][4];
 
 /* fixed_order.matmul: out_ij = ((0 + a_i0 b_0j) + a_i1 b_1j) + ... */
-static void matmul(int n, int k, int m, const mat A, const mat B, mat out) {
+static void matmul(int n, int k, int m, mat A, mat B, mat out) {
     mat r;
     for (int i = 0; i < n; i++)
         for (int j = 0; j < m; j++) {
@@ -278,7 +279,7 @@ static void matmul(int n, int k, int m, const mat A, const mat B, mat out) {
 }
 
 /* fixed_order.norm1 with numpy's max (a NaN column sum is the maximum) */
-static double norm1(int n, const mat A) {
+static double norm1(int n, mat A) {
     double best = 0.0;
     for (int j = 0; j < n; j++) {
         double s = 0.0;
@@ -291,7 +292,7 @@ static double norm1(int n, const mat A) {
 
 /* discretise.expm; -1 where Python raises (math.ceil of an infinite log2, 2.0 ** s out of
  * range) */
-static int expm(int n, const mat A, mat out) {
+static int expm(int n, mat A, mat out) {
     double norm = norm1(n, A);
     int squarings = 0;
     if (norm > 0.25) {
@@ -321,7 +322,7 @@ static int expm(int n, const mat A, mat out) {
 }
 
 /* fixed_order.solve for one right-hand side; -1 at a zero pivot (Python raises) */
-static int solve(int n, const mat A_in, const double b[4], double x[4]) {
+static int solve(int n, mat A_in, const double b[4], double x[4]) {
     mat A;
     memcpy(A, A_in, sizeof A);
     memcpy(x, b, 4 * sizeof(double));
@@ -369,7 +370,7 @@ static int sorts_before(double a, double b) { return a < b || (b != b && a == a)
 
 /* fixed_order.symmetric_eigen (n <= 2 here, written for any n <= 4): cyclic Jacobi,
  * eigenvalues ascending, each vector's largest entry positive */
-static void symmetric_eigen(int n, const mat S, double values[4], mat vectors) {
+static void symmetric_eigen(int n, mat S, double values[4], mat vectors) {
     mat A, V;
     for (int i = 0; i < n; i++)
         for (int j = 0; j < n; j++) {
@@ -444,7 +445,7 @@ static void symmetric_eigen(int n, const mat S, double values[4], mat vectors) {
 }
 
 /* wind._psd_square_root: V diag(sqrt(max(lambda, 0))) as numpy's clip takes the maximum */
-static void psd_square_root(int n, const mat S, mat R) {
+static void psd_square_root(int n, mat S, mat R) {
     double values[4];
     mat V;
     symmetric_eigen(n, S, values, V);
@@ -487,7 +488,7 @@ static int dryden_filter(int component, double sigma, double length, double airs
     return 0;
 }
 
-static int all_finite(int rows, int cols, const mat M) {
+static int all_finite(int rows, int cols, mat M) {
     for (int i = 0; i < rows; i++)
         for (int j = 0; j < cols; j++)
             if (!is_finite(M[i][j])) return 0;

@@ -314,3 +314,21 @@ def test_wind_scenarios_in_process_are_bit_identical(name):
     python, compiled = simulate(config, compiled=False), simulate(config, compiled=True)
     assert_same_run(python, compiled)
     assert np.abs(compiled["wind.wind_y"]).max() > 1.0  # the gust and the turbulence are in it
+
+
+@pytest.mark.parametrize("case", ["scenario", "everything", "defaults"])
+def test_the_native_fmus_one_call_initialisation_is_the_compiled_models(case):
+    """qc_wind_init (seed, build, reset: what a native FMU calls) leaves the structure that
+    CompiledWind builds, byte for byte, and samples the same."""
+    params = CASES[case]
+    model = kernels.CompiledWind(params, 1e-3)
+    c, words = _structure(params, 1e-3), kernels._seed_words(params.seed)
+    assert LIB.qc_wind_init(ctypes.addressof(c), ctypes.addressof(words), len(words)) == 0
+    assert bytes(c) == bytes(model._c)
+    out = (ctypes.c_double * 9)()
+    velocity = (ctypes.c_double * 3)(0.3, -0.1, 0.05)
+    for k in range(100):
+        LIB.qc_wind_sample(ctypes.addressof(c), k * 1e-3, ctypes.addressof(velocity),
+                           ctypes.addressof(out))
+        got = model.sample(k * 1e-3, tuple(velocity))
+        assert list(out) == [*got["force"], *got["wind"], *got["turbulence"]]
