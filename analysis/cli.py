@@ -13,19 +13,20 @@ import argparse
 import math
 from pathlib import Path
 
-DEFAULT_OUT = Path("results/report")
 #: Largest --thrust as a multiple of the hover thrust m g: beyond any thrust the vehicle can
 #: produce, and the error models' matrices stay far from overflow.
 MAX_THRUST_OVER_HOVER = 1000.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("scenarios", nargs="*", type=Path, metavar="SCENARIO",
-                        help="scenario file to analyse, then variant files whose plant inertia "
-                             "gives the attitude loop's robustness cases (default: "
-                             "scenarios/paper.toml and its ±20 %% inertia variants)")
-    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR",
-                        help=f"output directory (default {DEFAULT_OUT}/)")
+    parser.add_argument("scenarios", nargs="*", metavar="SCENARIO",
+                        help="scenario file or packaged scenario's name to analyse, then "
+                             "variant files whose plant inertia gives the attitude loop's "
+                             "robustness cases (default: the paper's scenario and its ±20 %% "
+                             "inertia variants)")
+    parser.add_argument("--out", type=Path, metavar="DIR",
+                        help="output directory (default results/report/, in the user's data "
+                             "folder outside a project folder)")
     parser.add_argument("--format", choices=("md", "html"), default="md",
                         help="report format: Markdown with PNG files, or one self-contained "
                              "HTML file with the images embedded (default md)")
@@ -76,14 +77,17 @@ def variant_label(nominal, plant) -> str:
 def main(args: argparse.Namespace) -> int:
     from quadcosim.errors import UserError
     from quadcosim.fileio import check_output_folder
+    from quadcosim.paper.catalogue import find
     from quadcosim.paper.inprocess import DEFAULT_SCENARIOS, closed_loop_config
-    from quadcosim.paper.project import REPOSITORY, load
+    from quadcosim.paper.project import load
+    from quadcosim.places import results_root
 
     from .attitude import DEFAULT_GAMMA
     from .report import ReportOptions, build_report, write_report
 
-    check_output_folder(args.out)  # before the analysis, which takes a while
-    paths = args.scenarios or [REPOSITORY / "scenarios" / name for name in DEFAULT_SCENARIOS]
+    out = args.out if args.out is not None else results_root() / "report"
+    check_output_folder(out)  # before the analysis, which takes a while
+    paths = [find(p) for p in args.scenarios or DEFAULT_SCENARIOS]
     scenario = load(paths[0])
     config = closed_loop_config(scenario)
     variants = {}
@@ -100,8 +104,8 @@ def main(args: argparse.Namespace) -> int:
                             point=point, gamma=gamma, tilt_limit=math.radians(args.tilt_limit),
                             progress=not args.no_progress)
     report = build_report(options)
-    written = write_report(report, args.out, args.format)
+    written = write_report(report, out, args.format)
     for verdict in report.data["verdicts"]:
         print(f"{verdict['verdict']:4s}  {verdict['loop']}: {verdict['value']}")
-    print(f"wrote {written[-2]} and {written[-1]} ({len(written) - 2} figures) in {args.out}")
+    print(f"wrote {written[-2]} and {written[-1]} ({len(written) - 2} figures) in {out}")
     return 0

@@ -101,9 +101,9 @@ def find(text: str | Path, kind: str = "scenario") -> Path:
     Parameters
     ----------
     text : str or Path
-        A file path, or a name listed by ``quadcosim scenarios`` (with or without its
-        folder, with or without ``.toml``), looked up in the working folder's ``scenarios/``
-        first, then among the packaged files.
+        A file path (anything with a suffix such as ``.toml`` or ``.ssp`` is one), or a name
+        listed by ``quadcosim scenarios`` (with or without its folder), looked up in the
+        working folder's ``scenarios/`` first, then among the packaged files.
     kind : str
         ``"scenario"`` or ``"campaign"``: the kind of file a name may name.
 
@@ -114,13 +114,12 @@ def find(text: str | Path, kind: str = "scenario") -> Path:
     Raises
     ------
     UserError
-        No such file and no file of that kind by that name, or a short name that several
-        files share.
+        A name that no file of that kind has, or a short name that several files share.
     """
     path = Path(text)
-    if path.is_file() or path.suffix.lower() == ".ssp":
+    if path.is_file() or path.suffix:  # a file's path: the loader names a missing one
         return path
-    name = str(text).removesuffix(".toml")
+    name = str(text)
     local = Path("scenarios")
     for listing in ([_listing(local)] if local.is_dir() else []) + [packaged_files()]:
         found = _by_name(listing, name, kind, text)

@@ -15,13 +15,14 @@ import sys
 import time
 from pathlib import Path
 
-DEFAULT_SCENARIOS = ("paper.toml", "paper-inertia-plus20.toml", "paper-inertia-minus20.toml")
+#: The packaged scenarios run by default: the paper's, and its ±20 % inertia variants.
+DEFAULT_SCENARIOS = ("paper", "paper-inertia-plus20", "paper-inertia-minus20")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("scenarios", nargs="*", type=Path, metavar="SCENARIO",
-                        help="scenario files (default: scenarios/paper.toml and its ±20 %% "
-                             "inertia variants)")
+    parser.add_argument("scenarios", nargs="*", metavar="SCENARIO",
+                        help="scenario files or packaged scenarios' names (default: the "
+                             "paper's scenario and its ±20 %% inertia variants)")
     parser.add_argument("--json", type=Path, metavar="FILE",
                         help="also write the metrics of every case to FILE")
 

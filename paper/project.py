@@ -30,7 +30,6 @@ from quadcosim.orchestrator.structure import Scenario
 PROJECT_FMUS = tuple(FMUS)
 #: Parameters of the project's FMUs that name files (the paths rule of the module docstring).
 PATH_PARAMETERS = ("waypoints_file",)
-REPOSITORY = Path(__file__).resolve().parent.parent
 
 
 def build_fmus(out_dir: Path | None = None) -> dict[str, Path]:

@@ -78,10 +78,8 @@ def test_full_html_report(capsys, tmp_path):
 def test_report_analyses_the_scenario_it_is_given(capsys, tmp_path):
     """scenarios/enhanced.toml: its E-SSPC (T = 0.1 s, N = 14, lead, observer), verdicts of
     the enhanced loops as closed."""
-    from quadcosim.paper.project import REPOSITORY
-
     out = tmp_path / "enhanced"
-    assert main(["report", str(REPOSITORY / "scenarios" / "enhanced.toml"), "--out", str(out),
+    assert main(["report", "enhanced", "--out", str(out),
                  "--no-progress"]) == 0
     data = json.loads((out / "report.json").read_text())
     assert data["scenario"] == "enhanced"

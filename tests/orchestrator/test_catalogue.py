@@ -32,7 +32,7 @@ def test_every_scenario_file_of_the_repository_is_packaged_with_its_kind_and_des
 
 
 @pytest.mark.parametrize("text, expected", [
-    ("paper", "paper.toml"), ("paper.toml", "paper.toml"), ("enhanced", "enhanced.toml"),
+    ("paper", "paper.toml"), ("enhanced", "enhanced.toml"),
     ("circle-enhanced", "tracking/circle-enhanced.toml"),
     ("tracking/circle-enhanced", "tracking/circle-enhanced.toml"),
     ("limits/lost-rotor", "limits/lost-rotor.toml"),
@@ -66,6 +66,7 @@ def test_unknown_and_ambiguous_names_are_one_line_errors(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     with pytest.raises(UserError, match=r"^nope: no such scenario file, .*quadcosim scenarios"):
         catalogue.find("nope")
+    assert catalogue.find("nope.toml") == Path("nope.toml")  # a path: the loader names it
     for name in ("a/same", "b/same"):
         path = tmp_path / "scenarios" / f"{name}.toml"
         path.parent.mkdir(parents=True)
