@@ -6,7 +6,8 @@ BIN := $(VENV)/bin
 
 # The C sources built by pip install (the models' kernels, the orchestrator's helper) are
 # prerequisites too: editing one reinstalls, so the in-process loop never runs a stale library.
-$(BIN)/.installed: pyproject.toml models/native/quadrotor_kernels.c orchestrator/_speedups.c
+$(BIN)/.installed: pyproject.toml $(wildcard models/native/*.c models/native/*.h) \
+		orchestrator/_speedups.c
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
