@@ -149,7 +149,8 @@ def _models_dir() -> Path:
 
 #: The models' C kernels in models/native/, compiled into one library (as pyproject.toml's
 #: ``sources`` of ``quadcosim.models._kernels``); their headers are there too.
-KERNEL_SOURCES = ("quadrotor_kernels.c", "wind_kernel.c")
+KERNEL_SOURCES = ("quadrotor_kernels.c", "wind_kernel.c", "trajectory_kernel.c",
+                  "esspc_kernel.c")
 
 
 def _kernel_sources() -> list[Path]:

@@ -8,7 +8,10 @@ which stay the readable reference (tested over whole runs, docs/performance.md).
 kernels' structures and their steps in C; everything else (construction, checks, the API) is
 the Python classes'. ``models/native/wind_kernel.c`` (with its header ``wind_kernel.h``, which
 the native FMUs share) is :mod:`.wind` likewise, its construction and seeded random stream
-included: :class:`CompiledWind`.
+included: :class:`CompiledWind`. ``models/native/esspc_kernel.c`` and
+``trajectory_kernel.c`` (header ``quadcosim_kernels.h``) are :mod:`.esspc` and
+:mod:`.trajectories`, the horizon problems' construction included: :class:`CompiledESSPC`,
+:class:`CompiledTrajectory`.
 
 Where the library comes from: ``pip install`` builds it as ``_kernels<EXT_SUFFIX>`` beside
 this file (a setuptools extension of pyproject.toml, plain C without the Python API), and
@@ -28,14 +31,18 @@ import math
 import operator
 import os
 import sysconfig
+import weakref
 from functools import cache
 from pathlib import Path
 
 import numpy as np
 
+from . import esspc
+from .esspc import DisturbanceObserver, ESSPCController, ESSPCOutput
 from .hinf import HinfAttitudeController
-from .parameters import ParameterError
+from .parameters import ESSPCParameters, ParameterError
 from .plant import QuadrotorPlant, RotorAllocation, RotorMixer
+from .trajectories import FigureEight, Helix, Hover, Trajectory, TrajectoryPoint, Waypoints
 from .wind import WindModel, WindParameters
 
 #: The environment variable that chooses the implementation: ``python``, ``compiled`` or
@@ -56,6 +63,11 @@ ABI_VERSION = 1
 #: Must equal QC_WIND_ABI_VERSION of wind_kernel.h (the wind kernel's own version, so that
 #: it and quadrotor_kernels.c's QC_ABI_VERSION are bumped independently).
 WIND_ABI_VERSION = 1
+#: Must equal QC_ESSPC_ABI_VERSION of quadcosim_kernels.h (the E-SSPC and trajectory
+#: kernels' own version, bumped independently like the wind's).
+ESSPC_ABI_VERSION = 1
+#: The header of the E-SSPC and trajectory kernels, which the structures below mirror.
+ESSPC_HEADER = Path(__file__).with_name("native") / "quadcosim_kernels.h"
 #: Columns of one in-process row without wind (qc_closed_loop_run's ROW).
 LOOP_ROW = 32
 
@@ -99,6 +111,48 @@ class WindStruct(ctypes.Structure):
         ("order", ctypes.c_int * 3), ("unused", ctypes.c_int)]
 
 
+class TrajectoryStruct(ctypes.Structure):
+    """ctypes mirror of ``qc_trajectory`` (quadcosim_kernels.h)."""
+
+    _fields_ = [("kind", ctypes.c_int), ("n", ctypes.c_int)] + [
+        (n, ctypes.c_double) for n in ("radius", "omega", "z0", "climb_rate", "yaw",
+                                       "center_x", "center_y")] + [
+        (n, ctypes.c_void_p) for n in ("times", "positions", "yaw_values",
+                                       "second_derivatives")] + [
+        ("error", ctypes.c_int), ("unused", ctypes.c_int)]
+
+
+class TrajectoryPointStruct(ctypes.Structure):
+    """ctypes mirror of ``qc_trajectory_point`` (quadcosim_kernels.h)."""
+
+    _fields_ = [(n, ctypes.c_double * 3) for n in ("position", "velocity", "acceleration")] + [
+        ("yaw", ctypes.c_double)]
+
+
+class HorizonStruct(ctypes.Structure):
+    """ctypes mirror of ``qc_horizon`` (quadcosim_kernels.h)."""
+
+    _fields_ = [(n, ctypes.c_int) for n in ("n", "p", "N2", "Nu", "k", "unused")] + [
+        (n, ctypes.c_void_p) for n in ("M", "F", "r")]
+
+
+class ESSPCStruct(ctypes.Structure):
+    """ctypes mirror of ``qc_esspc`` (quadcosim_kernels.h)."""
+
+    _fields_ = [(n, ctypes.c_double) for n in ("T", "m", "g", "max_tilt", "U1_min", "U1_max",
+                                               "lead", "tau")] + [
+        ("Qz", ctypes.c_double * 2), ("Rz", ctypes.c_double), ("Qxy", ctypes.c_double * 4),
+        ("Rxy", ctypes.c_double * 2)] + [
+        (n, ctypes.c_int) for n in ("N2_z", "Nu_z", "N2_xy", "Nu_xy", "constrained",
+                                    "observer")] + [
+        ("estimate", ctypes.c_double * 3), ("last_t", ctypes.c_double),
+        ("last_v", ctypes.c_double * 3), ("last_U1", ctypes.c_double),
+        ("last_a", ctypes.c_double * 3), ("has_last", ctypes.c_int), ("held", ctypes.c_int),
+        ("trajectory", TrajectoryStruct), ("height", HorizonStruct), ("xy", HorizonStruct)] + [
+        (n, ctypes.c_void_p) for n in ("work", "qp", "qp_context")] + [
+        ("qp_status", ctypes.c_int), ("unused", ctypes.c_int)]
+
+
 def _declare(lib: ctypes.CDLL) -> None:
     # every pointer as c_void_p, passed as an int address: the cheapest ctypes conversion
     pointer, double, long = ctypes.c_void_p, ctypes.c_double, ctypes.c_long
@@ -126,6 +180,19 @@ def _declare(lib: ctypes.CDLL) -> None:
         "qc_wind_turbulence": (None, [pointer, pointer]),
         "qc_wind_sample": (None, [pointer, double, pointer, pointer]),
         "qc_wind_sample_io": (ctypes.c_int, [pointer, double, pointer, pointer]),
+        # esspc_kernel.c, trajectory_kernel.c
+        "qc_esspc_abi_version": (ctypes.c_int, []),
+        "qc_esspc_size": (ctypes.c_size_t, []),
+        "qc_trajectory_size": (ctypes.c_size_t, []),
+        "qc_horizon_size": (ctypes.c_size_t, []),
+        "qc_esspc_has_daqp": (ctypes.c_int, []),
+        "qc_esspc_init": (ctypes.c_int, [pointer]),
+        "qc_esspc_free": (None, [pointer]),
+        "qc_esspc_compute": (ctypes.c_int, [pointer, double, pointer, pointer]),
+        "qc_esspc_compute_io": (ctypes.c_int, [pointer, double, pointer, pointer]),
+        "qc_trajectory_evaluate": (None, [pointer, double, pointer]),
+        "qc_spline_second_derivatives": (None, [ctypes.c_int, pointer, pointer, pointer,
+                                                pointer]),
     }
     for name, (restype, argtypes) in signatures.items():
         function = getattr(lib, name)
@@ -144,9 +211,13 @@ def _load() -> tuple[ctypes.PyDLL | None, str]:
     except (OSError, AttributeError) as exc:
         return None, f"{LIBRARY} cannot be loaded: {exc}"
     found = (lib.qc_abi_version(), lib.qc_plant_size(), lib.qc_hinf_size(),
-             lib.qc_wind_abi_version(), lib.qc_wind_size())
+             lib.qc_wind_abi_version(), lib.qc_wind_size(),
+             lib.qc_esspc_abi_version(), lib.qc_esspc_size(), lib.qc_trajectory_size(),
+             lib.qc_horizon_size())
     wanted = (ABI_VERSION, ctypes.sizeof(PlantStruct), ctypes.sizeof(HinfStruct),
-              WIND_ABI_VERSION, ctypes.sizeof(WindStruct))
+              WIND_ABI_VERSION, ctypes.sizeof(WindStruct),
+              ESSPC_ABI_VERSION, ctypes.sizeof(ESSPCStruct), ctypes.sizeof(TrajectoryStruct),
+              ctypes.sizeof(HorizonStruct))
     if found != wanted:
         return None, (f"{LIBRARY} was built from another version of {SOURCE.name} "
                       f"(ABI, structure sizes {found}, expected {wanted}): reinstall quadcosim")
@@ -666,7 +737,315 @@ class CompiledWind(WindModel):
         self._extra = extra
 
 
-__all__ = ["ABI_VERSION", "COMPILE_FLAGS", "CompiledHinf", "CompiledPlant", "CompiledWind",
-           "ENVIRONMENT_VARIABLE", "LIBRARY", "LOOP_ROW", "SOURCE", "WIND_ABI_VERSION",
-           "closed_loop_run", "hinf_controller", "library", "quadrotor_plant", "status",
-           "substeps_usable", "use_compiled", "wind_model"]
+#: The trajectory classes whose evaluation the kernels have (exactly these types: a subclass
+#: may evaluate otherwise), with qc_trajectory's kind (quadcosim_kernels.h).
+TRAJECTORY_KINDS = {Helix: 0, Hover: 1, FigureEight: 2, Waypoints: 3}
+# qc_esspc_compute's return codes (quadcosim_kernels.h)
+_NOT_POSITIVE_DEFINITE, _QP_FAILED, _DOMAIN, _BAD_TIME, _NOT_HELD, _NO_SOLVER, _NO_MEMORY = \
+    range(2, 9)
+#: qc_bounded_qp: (context, n, G, f, lower, upper, x) -> 0 when solved.
+QP_FUNCTION = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_int, *[ctypes.c_void_p] * 5)
+
+
+def _doubles(values) -> ctypes.Array:
+    values = [float(v) for v in values]
+    return (ctypes.c_double * len(values))(*values)
+
+
+class CompiledTrajectory(Trajectory):
+    """A trajectory of :data:`TRAJECTORY_KINDS` evaluated by ``qc_trajectory_evaluate`` (same
+    bits as its own ``evaluate``; a way-point spline's second derivatives are computed in C,
+    by ``qc_spline_second_derivatives``). The E-SSPC kernel evaluates the same structure.
+
+    Parameters
+    ----------
+    trajectory : Helix, Hover, FigureEight or Waypoints
+        The reference (positions in m, times in s, angles in rad); its values are copied.
+
+    Raises
+    ------
+    TypeError
+        Another kind of trajectory (:meth:`supports`).
+    """
+
+    def __init__(self, trajectory: Trajectory):
+        if not self.supports(trajectory):
+            raise TypeError(f"the kernels cannot evaluate a {type(trajectory).__name__}")
+        self._lib = library()
+        self.trajectory = trajectory
+        c = self._c = TrajectoryStruct()
+        c.kind = TRAJECTORY_KINDS[type(trajectory)]
+        if isinstance(trajectory, Helix):
+            c.radius, c.omega, c.z0 = trajectory.radius, trajectory.omega, trajectory.z0
+            c.climb_rate, c.yaw = trajectory.climb_rate, trajectory.yaw
+            c.center_x, c.center_y = trajectory.center_x, trajectory.center_y
+        elif isinstance(trajectory, Hover):
+            c.center_x, c.center_y, c.z0, c.yaw = (trajectory.x, trajectory.y, trajectory.z,
+                                                   trajectory.yaw)
+        elif isinstance(trajectory, FigureEight):
+            c.radius, c.omega, c.z0 = trajectory.amplitude, trajectory.omega, trajectory.z
+            c.yaw, c.center_x, c.center_y = (trajectory.yaw, trajectory.center_x,
+                                             trajectory.center_y)
+        else:
+            n = c.n = trajectory.times.size
+            self._arrays = (_doubles(trajectory.times), _doubles(trajectory.positions.ravel()),
+                            _doubles(trajectory.yaw_values), (ctypes.c_double * (3 * n))())
+            work = (ctypes.c_double * (3 * n))()
+            times, positions, yaw, m2 = map(ctypes.addressof, self._arrays)
+            self._lib.qc_spline_second_derivatives(n, times, positions, ctypes.addressof(work),
+                                                   m2)
+            c.times, c.positions, c.yaw_values, c.second_derivatives = times, positions, yaw, m2
+        self._point = TrajectoryPointStruct()
+
+    @staticmethod
+    def supports(trajectory: Trajectory) -> bool:
+        """Whether the kernels evaluate ``trajectory`` (its type is one of
+        :data:`TRAJECTORY_KINDS`).
+
+        Parameters
+        ----------
+        trajectory : Trajectory
+            Any reference.
+        """
+        return type(trajectory) in TRAJECTORY_KINDS
+
+    @property
+    def second_derivatives(self) -> np.ndarray | None:
+        """The way-point spline's second derivatives at the knots (n × 3, m/s²) as the kernel
+        computed them, a copy; None for the other kinds."""
+        if self._c.kind != TRAJECTORY_KINDS[Waypoints]:
+            return None
+        return np.array(self._arrays[3][:]).reshape(-1, 3)
+
+    def evaluate(self, t: float) -> TrajectoryPoint:
+        """Same as the trajectory's own ``evaluate`` (s → m, m/s, m/s², rad), in C; raises
+        where it raises (ValueError for sin or cos of an infinite angle, IndexError for a
+        NaN time on a spline)."""
+        c, o = self._c, self._point
+        c.error = 0
+        self._lib.qc_trajectory_evaluate(ctypes.addressof(c), t, ctypes.addressof(o))
+        if c.error:
+            raise (ValueError("math domain error") if c.error == 1 else
+                   IndexError("the way-point spline has no segment at t = nan"))
+        return TrajectoryPoint(tuple(o.position), tuple(o.velocity), tuple(o.acceleration),
+                               o.yaw)
+
+
+def esspc_controller(params: ESSPCParameters, trajectory: Trajectory,
+                     compiled: bool | None = None) -> ESSPCController:
+    """An :class:`~.esspc.ESSPCController`, on the kernels as :func:`use_compiled` decides and
+    when the kernels evaluate the trajectory (:meth:`CompiledTrajectory.supports`; otherwise
+    the Python controller).
+
+    Parameters
+    ----------
+    params : ESSPCParameters
+        Tuning and nominal model.
+    trajectory : Trajectory
+        The reference.
+    compiled : bool or None
+        See :func:`use_compiled`.
+    """
+    if use_compiled(compiled) and CompiledTrajectory.supports(trajectory):
+        return CompiledESSPC(params, trajectory)
+    return ESSPCController(params, trajectory)
+
+
+def _free_esspc(lib, c) -> None:
+    lib.qc_esspc_free(ctypes.addressof(c))
+
+
+def _array(address: int, shape: tuple[int, ...]) -> np.ndarray:
+    """A numpy view of doubles at a C address."""
+    return np.ctypeslib.as_array(ctypes.cast(address, ctypes.POINTER(ctypes.c_double)), shape)
+
+
+class _QPBridge:
+    """qc_bounded_qp for the kernel: the Python model's :func:`~.esspc.bounded_qp` (DAQP) on
+    copies of the kernel's arrays. An exception is kept in ``error`` (for
+    :meth:`CompiledESSPC._raise`) and reported to the kernel as a failure. Holds no reference
+    to its controller, so that the controller is freed as soon as it is unused."""
+
+    def __init__(self):
+        self.error = None
+
+    def __call__(self, context, n, G, f, lower, upper, x) -> int:
+        try:
+            solution = esspc.bounded_qp(_array(G, (n, n)).copy(), _array(f, (n,)).copy(),
+                                        _array(lower, (n,)).copy(), _array(upper, (n,)).copy())
+            _array(x, (n,))[:] = solution
+            return 0
+        except BaseException as exc:  # re-raised by CompiledESSPC._raise, whatever it is
+            self.error = exc
+            return 1
+
+
+class CompiledESSPC(ESSPCController):
+    """:class:`~.esspc.ESSPCController` with its horizon problems, trajectory, disturbance
+    observer and sample in ``qc_esspc`` (same parameters, same bits): the prediction and
+    weight matrices are built in C once, and each sample is one C call.
+
+    The constrained mode's QP is the Python model's own :func:`~.esspc.bounded_qp` (the daqp
+    package), which the kernel calls back with G, f and the bounds: DAQP compiled from its
+    sources would round otherwise than the daqp wheel (docs/performance.md), so this keeps
+    the bits of the reference. Everything else of a constrained sample is C.
+
+    Parameters
+    ----------
+    params : ESSPCParameters
+        Tuning and nominal model (T in s, horizons, weights, m in kg, g in m/s²), validated.
+    trajectory : Helix, Hover, FigureEight or Waypoints
+        The reference the virtual vehicle flies (:class:`CompiledTrajectory`).
+    """
+
+    def __init__(self, params: ESSPCParameters, trajectory: Trajectory):
+        self.params = params.validate()
+        self.trajectory = trajectory
+        self._compiled_trajectory = CompiledTrajectory(trajectory)
+        lib = self._lib = library()
+        c = self._c = ESSPCStruct()
+        p = self.params
+        c.T, c.m, c.g, c.max_tilt = p.sample_time, p.m, p.g, p.max_tilt
+        c.U1_min, c.U1_max, c.lead, c.tau = (p.U1_min, p.U1_max, p.feedforward_lead,
+                                             p.observer_time_constant)
+        c.Qz[:], c.Rz, c.Qxy[:], c.Rxy[:] = p.Qz, p.Rz, p.Qxy, p.Rxy
+        c.N2_z, c.Nu_z, c.N2_xy, c.Nu_xy = p.N2_z, p.Nu_z, p.N2_xy, p.Nu_xy
+        c.constrained, c.observer = bool(p.constrained), bool(p.disturbance_observer)
+        c.trajectory = self._compiled_trajectory._c  # a copy; its arrays stay ours
+        self._bridge = _QPBridge()
+        self._qp = QP_FUNCTION(self._bridge)  # kept alive with the structure that points to it
+        c.qp = ctypes.cast(self._qp, ctypes.c_void_p).value
+        self._address = ctypes.addressof(c)
+        if lib.qc_esspc_init(self._address):
+            raise MemoryError("the E-SSPC kernel could not allocate its horizon problems")
+        weakref.finalize(self, _free_esspc, lib, c)
+        self._state, self._out = (ctypes.c_double * 9)(), (ctypes.c_double * 12)()
+        self._compute = lib.qc_esspc_compute
+        self._state_address, self._out_address = (ctypes.addressof(self._state),
+                                                  ctypes.addressof(self._out))
+
+    def _raise(self, status: int):
+        """Raise what the Python model raises where qc_esspc_compute returned ``status``."""
+        if status == _QP_FAILED and self._bridge.error is not None:
+            error, self._bridge.error = self._bridge.error, None
+            raise error
+        raise {_NOT_POSITIVE_DEFINITE: np.linalg.LinAlgError("matrix is not positive definite"),
+               _QP_FAILED: FloatingPointError(f"the constrained E-SSPC QP failed (DAQP exit "
+                                              f"flag {self._c.qp_status})"),
+               _DOMAIN: ValueError("math domain error"),
+               _BAD_TIME: IndexError("the way-point spline has no segment at t = nan"),
+               _NOT_HELD: TypeError("the disturbance observer's last sample holds no thrust "
+                                    "(that sample failed)"),
+               }.get(status, RuntimeError(f"qc_esspc_compute returned {status}"))
+
+    @property
+    def observer(self) -> DisturbanceObserver | None:
+        """The disturbance observer's memory as a :class:`~.esspc.DisturbanceObserver` (a copy
+        made from the structure), None for the paper's law."""
+        if not self._c.observer:
+            return None
+        p = self.params
+        copy = DisturbanceObserver(p.m, p.g, p.observer_time_constant)
+        copy.set_state(self.get_state())
+        return copy
+
+    def horizon_matrices(self) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """The kernel's horizon problems: ``{"height": (M, F, r), "xy": (M, F, r)}``, copies
+        of the (k × k, k × n, k) arrays of :class:`~.esspc.HorizonProblem` (dimensionless
+        weights times the error units of eqs. 22 and 23)."""
+        def copy(h):
+            return (_array(h.M, (h.k, h.k)).copy(), _array(h.F, (h.k, h.n)).copy(),
+                    _array(h.r, (h.k,)).copy())
+
+        return {"height": copy(self._c.height), "xy": copy(self._c.xy)}
+
+    def get_state(self):
+        """Same as :meth:`ESSPCController.get_state <.esspc.ESSPCController.get_state>`: the
+        same data, from the structure."""
+        c = self._c
+        if not c.observer:
+            return None
+        last = None
+        if c.has_last:
+            last = [c.last_t, c.last_v[:], c.last_U1 if c.held else None,
+                    c.last_a[:] if c.held else None]
+        return {"estimate": c.estimate[:], "last": last}
+
+    def set_state(self, state) -> None:
+        """Same as :meth:`ESSPCController.set_state <.esspc.ESSPCController.set_state>`, into
+        the structure.
+
+        Parameters
+        ----------
+        state : dict or None
+            The disturbance observer's memory (ignored for the paper's law).
+        """
+        c = self._c
+        if not c.observer:
+            return
+        estimate, last = tuple(state["estimate"]), state["last"]
+        if last is not None:
+            t, velocity, U1, acceleration = (float(last[0]), tuple(last[1]), last[2],
+                                             None if last[3] is None else tuple(last[3]))
+        c.estimate[:] = estimate
+        c.has_last = last is not None
+        if last is not None:
+            c.last_t, c.last_v[:] = t, velocity
+            c.held = U1 is not None
+            if U1 is not None:
+                c.last_U1, c.last_a[:] = U1, acceleration
+
+    def compute(self, t: float, state) -> ESSPCOutput:
+        """Same as :meth:`ESSPCController.compute <.esspc.ESSPCController.compute>`, in C.
+
+        Parameters
+        ----------
+        t : float
+            Sample time (s).
+        state : sequence of at least 9 floats
+            The measured plant state (m, m/s, rad).
+        """
+        self._state[:] = tuple(state[:9])
+        status = self._compute(self._address, t, self._state_address, self._out_address)
+        if status:
+            self._raise(status)
+        return ESSPCOutput(*self._out)
+
+    def io_sampler(self, values, inputs: int, outputs: int):
+        """The E-SSPC FMU's sample as one C call on its buffer of Real values.
+
+        Parameters
+        ----------
+        values : ctypes array of doubles
+            The FMU's Real values.
+        inputs : int
+            Index of the 12 measured states in ``values``.
+        outputs : int
+            Index of the 10 outputs U1, φ_ref, θ_ref, ψ_ref, x_ref, y_ref, z_ref, U1_ref, u_x,
+            u_y (N, rad, m, N, 1) in ``values``.
+
+        Returns
+        -------
+        callable
+            ``sample(t)``: computes at t (s), writes the outputs and returns True; returns
+            False, writing nothing, for a non-finite command (the observer advanced, as the
+            Python model's does); raises what :meth:`compute` raises.
+        """
+        compute, ref, base = self._lib.qc_esspc_compute_io, self._address, ctypes.addressof(values)
+        size = ctypes.sizeof(ctypes.c_double)
+        at_in, at_out = base + size * inputs, base + size * outputs
+
+        def sample(t: float) -> bool:
+            status = compute(ref, t, at_in, at_out)
+            if status > 1:
+                self._raise(status)
+            return status == 0
+
+        return sample
+
+
+__all__ = ["ABI_VERSION", "COMPILE_FLAGS", "CompiledESSPC", "CompiledHinf", "CompiledPlant",
+           "CompiledTrajectory", "CompiledWind", "ENVIRONMENT_VARIABLE", "ESSPC_ABI_VERSION",
+           "ESSPC_HEADER", "LIBRARY", "LOOP_ROW", "SOURCE", "TRAJECTORY_KINDS", "WIND_ABI_VERSION",
+           "closed_loop_run", "esspc_controller", "hinf_controller", "library", "quadrotor_plant",
+           "status", "substeps_usable", "use_compiled", "wind_model"]
