@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 from ..models.esspc import ESSPCController as ESSPCModel
+from ..models.kernels import CompiledESSPC, esspc_controller
 from ..models.parameters import ESSPCParameters, ParameterError
 from ..models.trajectories import TRAJECTORY_KINDS, TrajectorySpec
 from .base import SampledDataSlave, Variable, held_outputs, real_inputs
@@ -103,7 +104,8 @@ CALCULATED = (
 
 
 def build_model(values) -> ESSPCModel:
-    """The E-SSPC model of this FMU from the values of its parameters.
+    """The E-SSPC model of this FMU from the values of its parameters (on the C kernels when
+    they are there, :func:`quadcosim.models.kernels.esspc_controller`).
 
     Parameters
     ----------
@@ -142,7 +144,7 @@ def build_model(values) -> ESSPCModel:
                           center_y=v("traj_center_y"), z0=v("traj_z0"), radius=v("traj_radius"),
                           omega=v("traj_omega"), climb_rate=v("traj_climb_rate"),
                           yaw=v("traj_yaw"), waypoints_csv=csv, source=source)
-    return ESSPCModel(params, spec.build())
+    return esspc_controller(params, spec.build())
 
 
 class ESSPCController(SampledDataSlave):
@@ -163,16 +165,22 @@ class ESSPCController(SampledDataSlave):
         self.model = build_model(self.parameter_values())
         self._in = self.vr("x")
         self._out = self.vr("U1")
+        self._advance = (self.model.io_sampler(self._reals, self._in, self._out)
+                         if isinstance(self.model, CompiledESSPC) else self._python_sample)
 
     def _compute_calculated_parameters(self) -> None:
         self.set_value("prediction_time_z", self.value("N2_z") * self.sample_time)
         self.set_value("prediction_time_xy", self.value("N2_xy") * self.sample_time)
 
-    def _sample(self, t: float) -> None:
+    def _python_sample(self, t: float) -> bool:
         out = self.model.compute(t, self._reals[self._in:self._in + 12])
         values = (out.U1, out.phi_ref, out.theta_ref, out.psi_ref, out.x_ref, out.y_ref,
                   out.z_ref, out.U1_ref, out.ux, out.uy)
         if not all(map(math.isfinite, values)):
-            self._error("the E-SSPC produced a non-finite command")
-            return
+            return False
         self._reals[self._out:self._out + 10] = values
+        return True
+
+    def _sample(self, t: float) -> None:
+        if not self._advance(t):
+            self._error("the E-SSPC produced a non-finite command")

@@ -25,7 +25,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import kernels
-from .esspc import ESSPCController
 from .parameters import (
     DISTURBANCE_CHANNELS,
     ROTOR_EFFICIENCY_CHANNELS,
@@ -146,8 +145,9 @@ def simulate(config: ClosedLoopConfig = ClosedLoopConfig(),
     config : ClosedLoopConfig
         The run.
     compiled : bool or None
-        Step the plant, the H∞ controller and the wind with the C kernels (True), in pure Python
-        (False), or as :func:`.kernels.use_compiled` decides (None: the kernels when they are
+        Step the plant, the H∞ controller, the wind and the E-SSPC
+        (:func:`.kernels.esspc_controller`) with the C kernels (True), in pure Python (False),
+        or as :func:`.kernels.use_compiled` decides (None: the kernels when they are
         built, unless ``QUADCOSIM_KERNELS=python``). Both give the same bits. Compiled and
         without wind, the steps between two E-SSPC samples or disturbance steps run in one C
         call (:func:`.kernels.closed_loop_run`); the Python loop below is its reference.
@@ -169,7 +169,7 @@ def simulate(config: ClosedLoopConfig = ClosedLoopConfig(),
     plant = kernels.quadrotor_plant(config.plant, config.initial_state,
                                     config.plant_internal_step, config.rotor_limits,
                                     compiled=compiled)
-    mpc = ESSPCController(config.esspc, config.trajectory)
+    mpc = kernels.esspc_controller(config.esspc, config.trajectory, compiled=compiled)
     hinf = kernels.hinf_controller(config.hinf, h, compiled=compiled)
     if compiled and config.wind is None and kernels.substeps_usable(h, plant.internal_step):
         data = _run_compiled(config, plant, mpc, hinf, mpc_every, n_steps)

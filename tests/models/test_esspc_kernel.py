@@ -1,7 +1,8 @@
 """The E-SSPC and trajectory kernels (models/native/esspc_kernel.c, trajectory_kernel.c) give
 the Python models' bits: every trajectory kind at many instants, the spline's second
 derivatives, the horizon problems' matrices up to the longest horizons, sample by sample in
-every mode (paper, lead, observer, constrained); the header and the ctypes mirror agree."""
+every mode (paper, lead, observer, constrained), and over whole in-process runs of every
+scenario in scenarios/ that has the E-SSPC; the header and the ctypes mirror agree."""
 
 from __future__ import annotations
 
@@ -15,10 +16,12 @@ import numpy as np
 import pytest
 
 from quadcosim.models import esspc, kernels
+from quadcosim.models.closed_loop import ClosedLoopConfig, simulate
 from quadcosim.models.esspc import ESSPCController
 from quadcosim.models.parameters import (
     MAX_HORIZON,
     ESSPCParameters,
+    ParameterError,
     enhanced_esspc_parameters,
 )
 from quadcosim.models.trajectories import (
@@ -29,6 +32,8 @@ from quadcosim.models.trajectories import (
     Waypoints,
     circle,
 )
+
+from ..conftest import assert_same_run
 
 REPO = Path(__file__).resolve().parents[2]
 SLALOM = (REPO / "scenarios" / "tracking" / "slalom.csv").read_text()
@@ -210,6 +215,90 @@ def test_the_qp_gets_the_pythons_problem(monkeypatch):
     assert len(calls["python"]) == len(calls["compiled"]) == 80
     for a, b in zip(calls["python"], calls["compiled"]):
         assert all(np.array_equal(x, y) for x, y in zip(a, b))
+
+
+def _scenarios() -> list[Path]:
+    folder = REPO / "scenarios"
+    return sorted([*folder.glob("*.toml"), *folder.glob("tracking/*.toml"),
+                   *folder.glob("limits/*.toml")])
+
+
+def _run(config, monkeypatch=None):
+    """The run's table, or the message of its divergence."""
+    try:
+        return simulate(config, compiled=True)
+    except FloatingPointError as exc:
+        return str(exc)
+
+
+@pytest.mark.parametrize("path", _scenarios(), ids=lambda p: str(p.relative_to(REPO)))
+def test_whole_scenario_runs_with_the_compiled_esspc_are_bit_identical(path, monkeypatch):
+    """Every scenario with the E-SSPC, in-process: the compiled E-SSPC against the Python one,
+    everything else on the kernels in both runs (they equal the Python models,
+    test_kernels.py, test_wind_kernel.py; test_kernels.py also runs the paper's and the enhanced
+    mode's scenario entirely in Python against entirely compiled). A scenario that diverges
+    diverges at the same instant, and its run up to then is compared too."""
+    from quadcosim.paper.inprocess import closed_loop_config
+    from quadcosim.paper.project import load
+
+    config = closed_loop_config(load(path))
+    compiled = _run(config)
+    with monkeypatch.context() as patch:
+        patch.setattr(kernels, "esspc_controller",
+                      lambda params, trajectory, compiled=None: ESSPCController(params,
+                                                                                trajectory))
+        python = _run(config)
+    if isinstance(python, str):
+        assert compiled == python
+        diverged = float(re.search(r"t = ([\d.]+) s", python).group(1))
+        config = dataclasses.replace(config, stop_time=math.floor(diverged * 10 - 1) / 10)
+        compiled = _run(config)
+        with monkeypatch.context() as patch:
+            patch.setattr(kernels, "esspc_controller",
+                          lambda params, trajectory, compiled=None: ESSPCController(
+                              params, trajectory))
+            python = _run(config)
+    assert_same_run(python, compiled)
+
+
+def test_the_loop_uses_the_compiled_esspc_unless_python_is_asked_for(monkeypatch):
+    built = []
+    factory = kernels.esspc_controller
+
+    def spy(*args, **kwargs):
+        built.append(factory(*args, **kwargs))
+        return built[-1]
+
+    monkeypatch.setattr(kernels, "esspc_controller", spy)
+    simulate(ClosedLoopConfig(stop_time=0.4))
+    assert type(built[-1]) is kernels.CompiledESSPC
+    monkeypatch.setenv(kernels.ENVIRONMENT_VARIABLE, "python")
+    simulate(ClosedLoopConfig(stop_time=0.4))
+    assert type(built[-1]) is ESSPCController
+
+
+def test_the_factory_chooses_as_the_environment_says(monkeypatch):
+    params = ESSPCParameters()
+    assert type(kernels.esspc_controller(params, Helix())) is kernels.CompiledESSPC
+    assert type(kernels.esspc_controller(params, Helix(), compiled=False)) is ESSPCController
+    custom = type("Custom", (Hover,), {})()  # a subclass may evaluate otherwise: Python's
+    assert type(kernels.esspc_controller(params, custom, compiled=True)) is ESSPCController
+    monkeypatch.setenv(kernels.ENVIRONMENT_VARIABLE, "python")
+    assert type(kernels.esspc_controller(params, Helix())) is ESSPCController
+    monkeypatch.setenv(kernels.ENVIRONMENT_VARIABLE, "compiled")
+    assert type(kernels.esspc_controller(params, Helix())) is kernels.CompiledESSPC
+    monkeypatch.setattr(kernels, "library", lambda: None)
+    with pytest.raises(ParameterError, match="required but unavailable"):
+        kernels.esspc_controller(params, Helix())
+
+
+def test_the_fmu_builds_its_model_on_the_kernels(monkeypatch):
+    from quadcosim.fmus import esspc_fmu
+
+    values = {variable.name: variable.start for variable in esspc_fmu.PARAMETERS}
+    assert type(esspc_fmu.build_model(values)) is kernels.CompiledESSPC
+    monkeypatch.setenv(kernels.ENVIRONMENT_VARIABLE, "python")
+    assert type(esspc_fmu.build_model(values)) is ESSPCController
 
 
 # ----------------------------------------------------------- the header and the ctypes mirror
