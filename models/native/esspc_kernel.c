@@ -152,8 +152,8 @@ static void normal_equations(const qc_horizon *h, double b, const double *x0, do
 #ifdef QC_WITH_DAQP
 /* bounded_qp by DAQP's C API, as the daqp package's solve() calls it: no general
  * constraints, the bounds as simple bounds, default settings; exit flag < 1 is a failure. */
-static int daqp_bounded_qp(void *context, int n, const double *G, const double *f,
-                           const double *lower, const double *upper, double *x) {
+int qc_daqp_bounded_qp(void *context, int n, const double *G, const double *f,
+                       const double *lower, const double *upper, double *x) {
     (void)context;
     int *sense = calloc((size_t)n, sizeof(int));
     double *lam = malloc(sizeof(double) * n);
@@ -218,7 +218,7 @@ int qc_esspc_init(qc_esspc *c) {
         if (!c->work) status = QC_ESSPC_NO_MEMORY;
     }
 #ifdef QC_WITH_DAQP
-    if (c->qp == NULL) c->qp = daqp_bounded_qp;
+    if (c->qp == NULL) c->qp = qc_daqp_bounded_qp;
 #endif
     if (status) qc_esspc_free(c);
     return status;

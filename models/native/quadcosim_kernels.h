@@ -110,6 +110,11 @@ void qc_esspc_free(qc_esspc *c);
 int qc_esspc_compute(qc_esspc *c, double t, const double state[9], double out[12]);
 int qc_esspc_compute_io(qc_esspc *c, double t, const double in[12], double out[10]);
 int qc_esspc_has_daqp(void);
+#ifdef QC_WITH_DAQP
+/* bounded_qp by DAQP's daqp_quadprog (linked from DAQP's C sources): a qc_bounded_qp. */
+int qc_daqp_bounded_qp(void *context, int n, const double *G, const double *f,
+                       const double *lower, const double *upper, double *x);
+#endif
 int qc_esspc_abi_version(void);
 
 size_t qc_esspc_size(void);
