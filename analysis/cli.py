@@ -44,22 +44,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def _operating_point(args, esspc):
-    from quadcosim.errors import UserError
-
-    from .esspc_loops import OperatingPoint
-
-    hover = esspc.m * esspc.g
-    thrust = hover if args.thrust is None else args.thrust
-    if not (math.isfinite(thrust) and 0 < thrust <= MAX_THRUST_OVER_HOVER * hover):
-        raise UserError(f"--thrust must be a thrust in (0, {MAX_THRUST_OVER_HOVER * hover:g}] N "
-                        f"(at most {MAX_THRUST_OVER_HOVER:g} m g), got {thrust:g}")
-    if not (math.isfinite(args.tilt) and abs(args.tilt) < 90.0):
-        raise UserError(f"--tilt must be within (-90, 90) degrees, got {args.tilt:g} "
-                        "(at ±90° the height loop loses its input)")
-    return OperatingPoint(U1=thrust, phi=math.radians(args.tilt))
-
-
 def variant_label(nominal, plant) -> str:
     """``inertia +20%`` for a plant whose inertia is the nominal one scaled, else its values.
 
@@ -74,38 +58,83 @@ def variant_label(nominal, plant) -> str:
     return "inertia " + ", ".join(f"{getattr(plant, a):g}" for a in ("Ixx", "Iyy", "Izz"))
 
 
-def main(args: argparse.Namespace) -> int:
+def report_options(scenario, variants=(), *, thrust: float | None = None, tilt: float = 0.0,
+                   gamma: float | None = None, tilt_limit: float = math.radians(80.0),
+                   progress: bool = True):
+    """What :func:`~quadcosim.analysis.report.build_report` analyses, from resolved scenarios.
+
+    Parameters
+    ----------
+    scenario : quadcosim.orchestrator.structure.Scenario
+        The scenario analysed (the project's FMUs).
+    variants : sequence of Scenario
+        Scenarios whose plant inertia gives the attitude loop's robustness cases.
+    thrust : float, optional
+        Operating-point thrust of the E-SSPC error models (N), in (0, 1000 m g]; default
+        the nominal hover m g.
+    tilt : float
+        Operating-point roll (rad), in (−π/2, π/2).
+    gamma : float, optional
+        Design attenuation level of the H∞ loop, > ω_u (default 1).
+    tilt_limit : float
+        Largest tilt of the envelope grid (rad), in (0, π/2).
+    progress : bool
+        A progress bar on stderr.
+
+    Returns
+    -------
+    quadcosim.analysis.report.ReportOptions
+
+    Raises
+    ------
+    UserError
+        A value out of its range (named as the command's option).
+    """
     from quadcosim.errors import UserError
-    from quadcosim.fileio import check_output_folder
-    from quadcosim.paper.catalogue import find
-    from quadcosim.paper.inprocess import DEFAULT_SCENARIOS, closed_loop_config
-    from quadcosim.paper.project import load
-    from quadcosim.places import results_root
+    from quadcosim.paper.inprocess import closed_loop_config
 
     from .attitude import DEFAULT_GAMMA
-    from .report import ReportOptions, build_report, write_report
+    from .esspc_loops import OperatingPoint
+    from .report import ReportOptions
+
+    config = closed_loop_config(scenario)
+    labels = {}
+    for variant in variants:
+        plant = closed_loop_config(variant).plant
+        labels[variant_label(config.plant, plant)] = (plant.Ixx, plant.Iyy, plant.Izz)
+    hover = config.esspc.m * config.esspc.g
+    thrust = hover if thrust is None else thrust
+    if not (math.isfinite(thrust) and 0 < thrust <= MAX_THRUST_OVER_HOVER * hover):
+        raise UserError(f"--thrust must be a thrust in (0, {MAX_THRUST_OVER_HOVER * hover:g}] N "
+                        f"(at most {MAX_THRUST_OVER_HOVER:g} m g), got {thrust:g}")
+    if not (math.isfinite(tilt) and abs(tilt) < math.pi / 2):
+        raise UserError(f"--tilt must be within (-90, 90) degrees, got {math.degrees(tilt):g} "
+                        "(at ±90° the height loop loses its input)")
+    gamma = DEFAULT_GAMMA if gamma is None else gamma
+    if not (math.isfinite(gamma) and gamma > config.hinf.wu):
+        raise UserError(f"--gamma must exceed w_u = {config.hinf.wu:g}, got {gamma:g}")
+    if not (math.isfinite(tilt_limit) and 0.0 < tilt_limit < math.pi / 2):
+        raise UserError(f"--tilt-limit must be within (0, 90) degrees, got "
+                        f"{math.degrees(tilt_limit):g}")
+    return ReportOptions(scenario=scenario.name, config=config, variants=labels,
+                         point=OperatingPoint(U1=thrust, phi=tilt), gamma=gamma,
+                         tilt_limit=tilt_limit, progress=progress)
+
+
+def main(args: argparse.Namespace) -> int:
+    from quadcosim.api import load_scenario, report
+    from quadcosim.fileio import check_output_folder
+    from quadcosim.paper.inprocess import DEFAULT_SCENARIOS
+    from quadcosim.places import results_root
 
     out = args.out if args.out is not None else results_root() / "report"
     check_output_folder(out)  # before the analysis, which takes a while
-    paths = [find(p) for p in args.scenarios or DEFAULT_SCENARIOS]
-    scenario = load(paths[0])
-    config = closed_loop_config(scenario)
-    variants = {}
-    for path in paths[1:]:
-        plant = closed_loop_config(load(path)).plant
-        variants[variant_label(config.plant, plant)] = (plant.Ixx, plant.Iyy, plant.Izz)
-    point = _operating_point(args, config.esspc)
-    gamma = DEFAULT_GAMMA if args.gamma is None else args.gamma
-    if not (math.isfinite(gamma) and gamma > config.hinf.wu):
-        raise UserError(f"--gamma must exceed w_u = {config.hinf.wu:g}, got {gamma:g}")
-    if not (math.isfinite(args.tilt_limit) and 0.0 < args.tilt_limit < 90.0):
-        raise UserError(f"--tilt-limit must be within (0, 90) degrees, got {args.tilt_limit:g}")
-    options = ReportOptions(scenario=scenario.name, config=config, variants=variants,
-                            point=point, gamma=gamma, tilt_limit=math.radians(args.tilt_limit),
-                            progress=not args.no_progress)
-    report = build_report(options)
-    written = write_report(report, out, args.format)
-    for verdict in report.data["verdicts"]:
+    main_scenario, *variants = [load_scenario(p) for p in args.scenarios or DEFAULT_SCENARIOS]
+    built = report(main_scenario, variants, format=args.format, out=out,
+                   thrust=args.thrust, tilt=math.radians(args.tilt), gamma=args.gamma,
+                   tilt_limit=math.radians(args.tilt_limit), progress=not args.no_progress)
+    for verdict in built.data["verdicts"]:
         print(f"{verdict['verdict']:4s}  {verdict['loop']}: {verdict['value']}")
-    print(f"wrote {written[-2]} and {written[-1]} ({len(written) - 2} figures) in {out}")
+    name = "report.html" if args.format == "html" else "report.md"
+    print(f"wrote {out / name} and {out / 'report.json'} ({len(built.figures)} figures) in {out}")
     return 0

@@ -98,6 +98,17 @@ class Report:
     data: dict
     figures: dict
 
+    def markdown(self) -> str:
+        """The report as Markdown (its figures referenced by file name)."""
+        return render_markdown(self)
+
+    def html(self) -> str:
+        """The report as one self-contained HTML page (the figures embedded)."""
+        return render_html(self)
+
+    def _repr_html_(self) -> str:  # shown as a page in a notebook
+        return self.html()
+
 
 def build_report(options: ReportOptions = ReportOptions()) -> Report:
     """Run the closed loop of the scenario, analyse both levels, draw the figures.

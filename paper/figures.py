@@ -84,15 +84,38 @@ def plot_results(out_dir: Path, time: np.ndarray, columns: dict[str, np.ndarray]
     import matplotlib
 
     matplotlib.use("Agg")
+    figures = paper_figures(time, columns, trajectory, plant, mpc, hinf)
+    return [save_figure(fig, out_dir / f"{name}.png") for name, fig in figures.items()]
+
+
+def paper_figures(time: np.ndarray, columns: dict[str, np.ndarray], trajectory=None,
+                  plant: str = "plant", mpc: str = "mpc", hinf: str = "hinf") -> dict:
+    """The figures of :func:`plot_results` as matplotlib Figures, by file stem.
+
+    Parameters
+    ----------
+    time, columns : arrays
+        The results table (s; ``instance.variable`` columns).
+    trajectory : Trajectory, optional
+        The reference (see :func:`plot_results`).
+    plant, mpc, hinf : str
+        Instance names.
+
+    Returns
+    -------
+    dict of str to matplotlib.figure.Figure
+        ``fig2_path_3d``, ``fig3_positions``, ``fig4_attitudes``,
+        ``fig5_inputs_disturbances``: those whose columns the table has.
+    """
     import matplotlib.pyplot as plt
 
     def col(instance: str, name: str):
         return columns.get(f"{instance}.{name}")
 
-    written: list[str] = []
+    figures = {}
     position = [col(plant, a) for a in "xyz"]
     if any(p is None for p in position):
-        return written
+        return figures
     if trajectory is not None:
         ref = reference_positions(trajectory, time)
         reference = [ref[:, i] for i in range(3)]
@@ -112,7 +135,7 @@ def plot_results(out_dir: Path, time: np.ndarray, columns: dict[str, np.ndarray]
     ax.set_zlabel("z (m)")
     ax.set_title("Path in 3-D (paper Fig. 2)")
     ax.legend(loc="upper left")
-    written.append(save_figure(fig, out_dir / "fig2_path_3d.png"))
+    figures["fig2_path_3d"] = fig
 
     fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
     for ax, axis, actual, ref in zip(axes, "xyz", position, reference):
@@ -125,7 +148,7 @@ def plot_results(out_dir: Path, time: np.ndarray, columns: dict[str, np.ndarray]
     axes[0].set_title("Positions and references (paper Fig. 3)")
     axes[-1].set_xlabel("time (s)")
     fig.tight_layout()
-    written.append(save_figure(fig, out_dir / "fig3_positions.png"))
+    figures["fig3_positions"] = fig
 
     angles = [col(plant, a) for a in ("phi", "theta", "psi")]
     if all(a is not None for a in angles):
@@ -144,7 +167,7 @@ def plot_results(out_dir: Path, time: np.ndarray, columns: dict[str, np.ndarray]
         axes[0].set_title("Attitudes and references (paper Fig. 4)")
         axes[-1].set_xlabel("time (s)")
         fig.tight_layout()
-        written.append(save_figure(fig, out_dir / "fig4_attitudes.png"))
+        figures["fig4_attitudes"] = fig
 
     thrust = col(mpc, "U1")
     torques = {name: col(hinf, name) for name in ("tau_phi", "tau_theta", "tau_psi")}
@@ -172,8 +195,8 @@ def plot_results(out_dir: Path, time: np.ndarray, columns: dict[str, np.ndarray]
         for ax in axes:
             ax.grid(alpha=0.3)
         fig.tight_layout()
-        written.append(save_figure(fig, out_dir / "fig5_inputs_disturbances.png"))
-    return written
+        figures["fig5_inputs_disturbances"] = fig
+    return figures
 
 
-__all__ = ["MAX_POINTS", "RunFigures", "plot_results"]
+__all__ = ["MAX_POINTS", "RunFigures", "paper_figures", "plot_results"]

@@ -27,11 +27,19 @@ ALLOWED = {
     "campaigns": {"models", "orchestrator", "paper", "core"},
     "scenarios": set(),  # data: the packaged scenario files
 }
-#: The command line is the composition root: it may import every package (lazily).
-COMPOSITION_ROOT = "quadcosim.cli"
+#: The command line and the Python API are the composition roots: they may import every
+#: package (lazily).
+COMPOSITION_ROOTS = {"quadcosim.cli", "quadcosim.api"}
 #: What models/ may import besides the standard library: the FMUs bundle models/, and need
 #: only numpy where they run (daqp only for the E-SSPC's optional constrained mode).
 THIRD_PARTY_IN_MODELS = {"numpy", "daqp"}
+#: The two flavours of the FMUs (issue 20) do not import each other: the native FMUs'
+#: package, and the pythonfmu adapters with their build. The native flavour imports no
+#: pythonfmu either; both take their tables from quadcosim.fmus.variables, and quadcosim.fmus.cli
+#: (the build command) runs both.
+NATIVE_FLAVOUR = "quadcosim.fmus.native"
+PYTHONFMU_FLAVOUR = {f"quadcosim.fmus.{m}" for m in ("base", "plant_fmu", "hinf_fmu",
+                                                     "esspc_fmu", "wind_fmu", "build")}
 
 
 def _modules() -> dict[str, tuple[str, Path]]:
@@ -86,13 +94,39 @@ def test_package_dependencies_point_one_way():
     modules = _modules()
     violations = []
     for name, (package, path) in modules.items():
-        if name == COMPOSITION_ROOT:
+        if name in COMPOSITION_ROOTS:
             continue
         for target in _imports(name, path):
             other = _package_of(target)
             if other is not None and other != package and other not in ALLOWED[package]:
                 violations.append(f"{path.relative_to(REPO)} ({package}) imports {target} "
                                   f"({other})")
+    assert not violations, "\n".join(violations)
+
+
+def _within(module: str, prefixes) -> bool:
+    return any(module == p or module.startswith(p + ".") for p in prefixes)
+
+
+def test_the_native_and_the_pythonfmu_flavours_do_not_import_each_other():
+    modules = _modules()
+    assert _within("quadcosim.fmus.native.build", [NATIVE_FLAVOUR])
+    assert any(_within(name, [NATIVE_FLAVOUR]) for name in modules), "fmus/native not listed"
+    violations = []
+    for name, (_, path) in modules.items():
+        if _within(name, [NATIVE_FLAVOUR]):
+            wrong = {t for t in _imports(name, path) if _within(t, PYTHONFMU_FLAVOUR)}
+            tree = ast.parse(path.read_text(encoding="utf-8"))
+            wrong |= {alias.name for node in ast.walk(tree) if isinstance(node, ast.Import)
+                      for alias in node.names if alias.name.split(".")[0] == "pythonfmu"}
+            wrong |= {node.module for node in ast.walk(tree)
+                      if isinstance(node, ast.ImportFrom) and not node.level
+                      and (node.module or "").split(".")[0] == "pythonfmu"}
+        elif name in PYTHONFMU_FLAVOUR:
+            wrong = {t for t in _imports(name, path) if _within(t, [NATIVE_FLAVOUR])}
+        else:
+            continue
+        violations += [f"{path.relative_to(REPO)} imports {t}" for t in sorted(wrong)]
     assert not violations, "\n".join(violations)
 
 
@@ -112,7 +146,7 @@ def test_models_use_only_the_standard_library_and_numpy():
 def test_no_module_imports_in_a_cycle():
     modules = _modules()
     graph = {name: {t for t in _imports(name, path) if t in modules and t != name}
-             for name, (_, path) in modules.items() if name != COMPOSITION_ROOT}
+             for name, (_, path) in modules.items() if name not in COMPOSITION_ROOTS}
     # a package's __init__ re-exporting its modules is not a cycle with them
     for name in graph:
         graph[name] = {t for t in graph[name] if not name.startswith(t + ".")}
