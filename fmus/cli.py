@@ -1,4 +1,6 @@
-"""``quadcosim build``: build the three FMUs (skipped when their sources have not changed)."""
+"""``quadcosim build``: build the FMUs of both flavours (skipped when their sources have not
+changed): the pythonfmu FMUs into ``DIR/``, the native FMI 2.0 and FMI 3.0 FMUs into
+``DIR/native/fmi2/`` and ``DIR/native/fmi3/``."""
 
 from __future__ import annotations
 
@@ -7,10 +9,17 @@ from pathlib import Path
 
 from .build import DEFAULT_OUT, build_all
 
+FLAVOURS = ("all", "pythonfmu", "native")
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR",
-                        help=f"destination folder (default: {DEFAULT_OUT})")
+                        help=f"destination folder (default: {DEFAULT_OUT}): the pythonfmu FMUs "
+                             "go there, the native FMUs into DIR/native/fmi2/ and "
+                             "DIR/native/fmi3/")
+    parser.add_argument("--flavour", choices=FLAVOURS, default="all",
+                        help="which FMUs to build: the pythonfmu FMUs (they run the Python "
+                             "models), the native FMUs (C, no Python), or all (default)")
     parser.add_argument("--force", action="store_true",
                         help="rebuild even if the FMUs are up to date")
 
@@ -19,5 +28,10 @@ def main(args: argparse.Namespace) -> int:
     from quadcosim.fileio import check_output_folder
 
     check_output_folder(args.out)
-    build_all(args.out, force=args.force, log=print)
+    if args.flavour in ("all", "pythonfmu"):
+        build_all(args.out, force=args.force, log=print)
+    if args.flavour in ("all", "native"):
+        from .native.build import build_native
+
+        build_native(args.out / "native", force=args.force, log=print)
     return 0

@@ -1,0 +1,377 @@
+"""Build the native FMUs: for each FMU with a ``model.c`` here and each FMI version, an
+``.fmu`` that needs nothing but the C runtime.
+
+Each FMU is first staged as a folder under ``<out>/generated/fmi2|fmi3/<FMU>/``, exactly as it
+is zipped:
+
+* ``sources/``: the generated ``config.h``, ``model.c``, the layers (``instance.c``,
+  ``fmi2Functions.c`` or ``fmi3Functions.c``, ``model.h``, ``libm_calls.h``), the kernels
+  (``models/native/quadrotor_kernels.c`` copied as ``quadrotor_kernels.inc``, which ``model.c``
+  includes: a tool that compiles every ``.c`` of the folder does not compile it twice) and the
+  FMI headers (FMPy's copy of the standard's); FMI 3.0 adds ``buildDescription.xml``, FMI 2.0
+  lists the files in the model description's ``<SourceFiles>``;
+* ``binaries/``: ``linux64`` (FMI 3.0: ``x86_64-linux``), compiled from that ``sources/``
+  folder by the command :func:`compile_command` gives, run in it, so that the sources alone
+  give the same binary; ``win64`` (``x86_64-windows``) cross-compiled the same way with
+  mingw-w64 (Debian's ``gcc-mingw-w64-x86-64``) when it is installed, linked statically
+  against the compiler's runtime so that it needs no DLL beyond Windows' own;
+* ``modelDescription.xml``, ``documentation/index.html`` and ``resources/quadcosim_build.json``
+  (content hash, FMI version, platforms).
+
+The folder is zipped with fixed file times: the same sources give the same ``.fmu``. A build
+is skipped when the FMU's recorded content hash (:func:`content_hash`: the generated files,
+the sources, the compilers' versions) is that of the sources.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import zipfile
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+
+from ...errors import UserError
+from ...fileio import write_bytes_atomic
+from ..variables import INTERFACES, Interface
+from . import generate
+from .documentation import fmu_documentation
+
+NATIVE_DIR = Path(__file__).resolve().parent
+SRC_DIR = NATIVE_DIR / "src"
+INCLUDE_DIR = NATIVE_DIR / "include"
+_ROOT = NATIVE_DIR.parents[1]
+#: The models' C kernels each FMU includes (in ``models/native/``), copied into ``sources/``
+#: as ``<name>.inc``.
+NATIVE_FMUS = {
+    "QuadrotorPlant": ("quadrotor_kernels.c",),
+    "HinfAttitudeController": ("quadrotor_kernels.c",),
+}
+#: The files of ``sources/`` a tool compiles, per FMI version (model.c includes the rest).
+COMPILED = {"2.0": ("fmi2Functions.c", "instance.c", "model.c"),
+            "3.0": ("fmi3Functions.c", "instance.c", "model.c")}
+_HEADERS = {"2.0": ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
+            "3.0": ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}
+#: binaries/ folder per FMI version and platform
+PLATFORM_FOLDERS = {("2.0", "linux"): "linux64", ("3.0", "linux"): "x86_64-linux",
+                    ("2.0", "windows"): "win64", ("3.0", "windows"): "x86_64-windows"}
+WINDOWS_COMPILER = "x86_64-w64-mingw32-gcc"
+BUILD_INFO = "resources/quadcosim_build.json"
+DOCUMENTATION = "documentation/index.html"
+#: Flags of both compilers besides the target's: C99, optimised, and (Linux) only the FMI
+#: functions exported; the models' floats need no flag (model.h, libm_calls.h).
+C_FLAGS = ("-std=c99", "-O2")
+_ZIP_TIME = (1980, 1, 1, 0, 0, 0)
+
+
+def _default_out() -> Path:
+    """``build/fmus/native/`` of the source checkout this package runs from, else the user's
+    cache (``$XDG_CACHE_HOME/quadcosim/fmus/native``): beside the pythonfmu FMUs."""
+    if (_ROOT / "pyproject.toml").is_file() and (_ROOT / "models").is_dir():
+        return _ROOT / "build" / "fmus" / "native"
+    cache_home = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(cache_home) / "quadcosim" / "fmus" / "native"
+
+
+DEFAULT_OUT = _default_out()
+
+
+@dataclass(frozen=True)
+class Target:
+    """One platform binary to build.
+
+    Attributes
+    ----------
+    platform : str
+        ``linux`` or ``windows``.
+    compiler : str
+        The path of its C compiler (``cc``, ``x86_64-w64-mingw32-gcc``).
+    """
+
+    platform: str
+    compiler: str
+
+
+def _models_native() -> Path:
+    from ... import models
+
+    return Path(models.__file__).resolve().parent / "native"
+
+
+def _fmi_headers() -> Path:
+    import fmpy
+
+    return Path(fmpy.__file__).resolve().parent / "c-code"
+
+
+def compile_command(compiler: str, platform: str, fmi_version: str, output: str) -> list[str]:
+    """The command that compiles an FMU's ``sources/`` into its binary, run in that folder.
+
+    Parameters
+    ----------
+    compiler : str
+        ``cc`` (or a path to it) for Linux, ``x86_64-w64-mingw32-gcc`` for Windows.
+    platform : str
+        ``linux`` or ``windows``.
+    fmi_version : str
+        ``"2.0"`` or ``"3.0"``: which layer is compiled.
+    output : str
+        The binary to write (``QuadrotorPlant.so`` …).
+
+    Returns
+    -------
+    list of str
+        For Linux ``cc -std=c99 -O2 -fPIC -shared -fvisibility=hidden -o X.so
+        fmiNFunctions.c instance.c model.c -lm``; for Windows the same without ``-fPIC
+        -fvisibility=hidden`` and with ``-static-libgcc -Wl,--no-insert-timestamp`` (no
+        runtime DLL, a reproducible file).
+    """
+    if platform == "linux":
+        target = ["-fPIC", "-shared", "-fvisibility=hidden"]
+    else:
+        target = ["-shared", "-static-libgcc", "-Wl,--no-insert-timestamp"]
+    return [compiler, *C_FLAGS, *target, "-o", output, *COMPILED[fmi_version], "-lm"]
+
+
+@cache
+def _compiler_version(compiler: str) -> str:
+    try:
+        done = subprocess.run([compiler, "--version"], capture_output=True, text=True,
+                              timeout=60)
+    except OSError as exc:
+        raise UserError(f"cannot run the C compiler {compiler}: {exc}") from None
+    return done.stdout.splitlines()[0] if done.stdout else compiler
+
+
+def targets() -> list[Target]:
+    """The platforms this machine builds: Linux with the system C compiler (required), Windows
+    with mingw-w64 when it is installed.
+
+    Raises
+    ------
+    UserError
+        No C compiler.
+    """
+    compiler = shutil.which("cc") or shutil.which("gcc")
+    if compiler is None:
+        raise UserError("building the native FMUs needs a C compiler: install gcc")
+    found = [Target("linux", compiler)]
+    windows = shutil.which(WINDOWS_COMPILER)
+    if windows:
+        found.append(Target("windows", windows))
+    return found
+
+
+def fmu_paths(out_dir: Path = DEFAULT_OUT) -> dict[tuple[str, str], Path]:
+    """Where :func:`build_native` puts the FMUs (whether they exist or not).
+
+    Parameters
+    ----------
+    out_dir : path
+        The native build folder.
+
+    Returns
+    -------
+    dict
+        (FMU name, FMI version) → ``out_dir/fmi2/<name>.fmu`` or ``out_dir/fmi3/<name>.fmu``.
+    """
+    return {(name, version): Path(out_dir) / generate.short(version) / f"{name}.fmu"
+            for version in generate.FMI_VERSIONS for name in NATIVE_FMUS}
+
+
+def _sources(interface: Interface, fmi_version: str) -> dict[str, bytes]:
+    """File name → content of the FMU's ``sources/`` folder."""
+    name = interface.name
+    files = {"config.h": generate.config_header(interface, fmi_version).encode(),
+             "model.c": (NATIVE_DIR / name / "model.c").read_bytes(),
+             "instance.c": (SRC_DIR / "instance.c").read_bytes(),
+             COMPILED[fmi_version][0]: (SRC_DIR / COMPILED[fmi_version][0]).read_bytes(),
+             "model.h": (INCLUDE_DIR / "model.h").read_bytes(),
+             "libm_calls.h": (INCLUDE_DIR / "libm_calls.h").read_bytes()}
+    for kernel in NATIVE_FMUS[name]:
+        files[Path(kernel).stem + ".inc"] = (_models_native() / kernel).read_bytes()
+    for header in _HEADERS[fmi_version]:
+        files[header] = (_fmi_headers() / header).read_bytes()
+    if fmi_version == "3.0":
+        files["buildDescription.xml"] = generate.build_description(interface,
+                                                                   COMPILED[fmi_version])
+    return files
+
+
+def content_hash(name: str, fmi_version: str, found: list[Target] | None = None) -> str:
+    """SHA-256 (12 hex digits) of everything FMU ``name``'s ``.fmu`` for ``fmi_version`` is
+    made of: its sources (generated and copied), model description, documentation fragment,
+    this build procedure and the compilers' versions.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`NATIVE_FMUS`.
+    fmi_version : str
+        ``"2.0"`` or ``"3.0"``.
+    found : list of Target, optional
+        The compilers (default: :func:`targets`).
+    """
+    interface = INTERFACES[name]
+    digest = hashlib.sha256()
+    parts = sorted(_sources(interface, fmi_version).items())
+    parts.append(("modelDescription.xml", generate.model_description(
+        interface, fmi_version, COMPILED[fmi_version])))
+    for module in ("build.py", "generate.py", "documentation.py"):
+        parts.append((module, (NATIVE_DIR / module).read_bytes()))
+    parts.append(("docs.py", (NATIVE_DIR.parent / "docs.py").read_bytes()))
+    fragment = NATIVE_DIR.parent / "documentation" / f"{name}.html"
+    parts.append((fragment.name, fragment.read_bytes()))
+    for target in found if found is not None else targets():
+        parts.append((target.platform, _compiler_version(target.compiler).encode()))
+    for file_name, data in parts:
+        digest.update(file_name.encode() + b"\0" + hashlib.sha256(data).digest())
+    return digest.hexdigest()[:12]
+
+
+def built_hash(fmu: Path) -> str | None:
+    """The content hash recorded in a native FMU built here, or None (missing file, not a zip,
+    no record).
+
+    Parameters
+    ----------
+    fmu : path
+        An ``.fmu`` file.
+    """
+    try:
+        with zipfile.ZipFile(fmu) as zf:
+            return json.loads(zf.read(BUILD_INFO))["content_hash"]
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+        return None
+
+
+def _compile(target: Target, fmi_version: str, sources: Path, binary: Path) -> None:
+    command = compile_command(target.compiler, target.platform, fmi_version, binary.name)
+    # our build also asks for every warning, as errors (warnings do not change the code)
+    command[1:1] = ["-Wall", "-Wextra", "-Werror"]
+    done = subprocess.run(command, cwd=sources, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise UserError(f"{sources}: compiling the {target.platform} binary failed "
+                        f"({' '.join(command)}): {done.stderr.strip()}")
+    binary.parent.mkdir(parents=True, exist_ok=True)
+    shutil.move(str(sources / binary.name), binary)
+
+
+def stage(name: str, fmi_version: str, folder: Path, found: list[Target],
+          digest: str) -> Path:
+    """Write FMU ``name`` for ``fmi_version`` as a folder (module docstring) and compile it.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`NATIVE_FMUS`.
+    fmi_version : str
+        ``"2.0"`` or ``"3.0"``.
+    folder : path
+        Where the FMU's tree goes (emptied first).
+    found : list of Target
+        The platforms to compile.
+    digest : str
+        The content hash to record.
+
+    Returns
+    -------
+    Path
+        ``folder``.
+    """
+    interface = INTERFACES[name]
+    if folder.exists():
+        shutil.rmtree(folder)
+    sources = folder / "sources"
+    sources.mkdir(parents=True)
+    for file_name, data in _sources(interface, fmi_version).items():
+        (sources / file_name).write_bytes(data)
+    (folder / "modelDescription.xml").write_bytes(
+        generate.model_description(interface, fmi_version, COMPILED[fmi_version]))
+    platforms = []
+    for target in found:
+        extension = ".so" if target.platform == "linux" else ".dll"
+        platform_folder = PLATFORM_FOLDERS[(fmi_version, target.platform)]
+        _compile(target, fmi_version, sources,
+                 folder / "binaries" / platform_folder / f"{name}{extension}")
+        platforms.append(platform_folder)
+    (folder / "documentation").mkdir()
+    (folder / DOCUMENTATION).write_text(fmu_documentation(folder), encoding="utf-8")
+    (folder / "resources").mkdir()
+    info = {"content_hash": digest, "fmu": name, "flavour": "native",
+            "fmi_version": fmi_version,
+            "instantiation_token": generate.instantiation_token(interface, fmi_version),
+            "platforms": platforms, "compilers": [_compiler_version(t.compiler) for t in found]}
+    (folder / BUILD_INFO).write_text(json.dumps(info, indent=2) + "\n", encoding="utf-8")
+    return folder
+
+
+def pack(folder: Path) -> bytes:
+    """The ``.fmu`` (zip) of a staged FMU folder, its members in sorted order with fixed
+    times.
+
+    Parameters
+    ----------
+    folder : path
+        A folder written by :func:`stage`.
+    """
+    import io
+
+    out = io.BytesIO()
+    with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zf:
+        for path in sorted(p for p in folder.rglob("*") if p.is_file()):
+            info = zipfile.ZipInfo(path.relative_to(folder).as_posix(), _ZIP_TIME)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            zf.writestr(info, path.read_bytes())
+    return out.getvalue()
+
+
+def build_native(out_dir: Path = DEFAULT_OUT, force: bool = False,
+                 log=None) -> dict[tuple[str, str], Path]:
+    """Build every native FMU for FMI 2.0 and FMI 3.0 into ``out_dir`` unless up to date.
+
+    Parameters
+    ----------
+    out_dir : path
+        Destination: ``out_dir/fmi2/*.fmu`` and ``out_dir/fmi3/*.fmu``, the staged folders in
+        ``out_dir/generated/``.
+    force : bool
+        Rebuild even when the recorded content hash matches.
+    log : callable, optional
+        Called with one line per FMU (built or up to date), and once if no Windows compiler
+        was found.
+
+    Returns
+    -------
+    dict
+        (FMU name, FMI version) → path of the ``.fmu`` file.
+    """
+    out_dir = Path(out_dir)
+    found = targets()
+    if log and not any(t.platform == "windows" for t in found):
+        log(f"{WINDOWS_COMPILER} not found: the native FMUs get no Windows binary "
+            "(install Debian's gcc-mingw-w64-x86-64)")
+    paths = fmu_paths(out_dir)
+    for (name, version), path in paths.items():
+        digest = content_hash(name, version, found)
+        if not force and built_hash(path) == digest:
+            if log:
+                log(f"{path} is up to date ({digest})")
+            continue
+        folder = stage(name, version, out_dir / "generated" / generate.short(version) / name,
+                       found, digest)
+        write_bytes_atomic(path, pack(folder))
+        if log:
+            log(f"built {path} ({digest}, FMI {version}, native: "
+                f"{', '.join(t.platform for t in found)})")
+    return paths
+
+
+__all__ = ["BUILD_INFO", "COMPILED", "DEFAULT_OUT", "NATIVE_FMUS", "PLATFORM_FOLDERS",
+           "Target", "build_native", "built_hash", "compile_command", "content_hash",
+           "fmu_paths", "pack", "stage", "targets"]
