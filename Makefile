@@ -13,8 +13,17 @@ $(BIN)/.installed: pyproject.toml $(wildcard models/native/*.c models/native/*.h
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
 	touch $@
 
-.PHONY: paper test bench install
+.PHONY: paper test bench install chromium
 install: $(BIN)/.installed
+
+# The interactive pages' tests (tests/browser.py) load them in Debian's Chromium. Installed
+# here when it is missing, as root (CI is root on a fresh Debian machine); a machine that has
+# it spends no time here. Without it, and not as root, apt-get fails and so does make test.
+chromium:
+	@command -v chromium >/dev/null 2>&1 || { \
+	  echo "make: installing Debian's chromium for the page tests (apt-get)"; \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium \
+	    >/dev/null; }
 
 # The paper's scenario through the three FMUs (built on the way), nominal and with the plant's
 # inertia at +20 % and -20 %, then the linear stability report: results/ and results/report/.
@@ -24,7 +33,7 @@ paper: $(BIN)/.installed
 	$(BIN)/quadcosim run scenarios/paper-inertia-minus20.toml
 	$(BIN)/quadcosim report
 
-test: $(BIN)/.installed
+test: $(BIN)/.installed chromium
 	$(BIN)/ruff check --output-format concise .
 	$(BIN)/python -m pytest
 

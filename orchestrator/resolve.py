@@ -411,7 +411,8 @@ def resolve_scenario(document: ScenarioDocument, overrides: Sequence[str] = (),
     recordable = _recordable(instances, connected, event_parameters(instances, events))
     recording = Recording(tuple(_resolve_record(doc, instances, connected, recordable)),
                           record_every, record.get("format", "csv"),
-                          bool(record.get("plots", True)))
+                          bool(record.get("plots", True)),
+                          None if "html" not in record else bool(record["html"]))
 
     options = {key: MappingProxyType(dict(data[key])) for key in ("metrics",) if key in data}
     return Scenario(

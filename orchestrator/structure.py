@@ -194,12 +194,15 @@ class Recording:
         ``csv`` or ``parquet``.
     plots : bool
         Whether the application's figures are drawn.
+    html : bool or None
+        Whether the application's interactive page is written; None: as ``plots``.
     """
 
     variables: tuple[tuple[str, str], ...]
     every: int = 1
     format: str = "csv"
     plots: bool = True
+    html: bool | None = None
 
     @property
     def columns(self) -> tuple[str, ...]:

@@ -1,8 +1,9 @@
 """``quadcosim run``: co-simulate a scenario through its FMUs and leave readable results.
 
-Writes ``results.csv`` (or ``.parquet``), ``summary.json`` and the PNG plots into the output
-folder, prints the tracking table and the run statistics. Bad input is a one-line error
-and exit code 2, a failed run exit code 3 (handled by ``quadcosim.cli``).
+Writes ``results.csv`` (or ``.parquet``), ``summary.json``, the PNG plots and the interactive
+``results.html`` into the output folder, prints the tracking table and the run statistics.
+Bad input is a one-line error and exit code 2, a failed run exit code 3 (handled by
+``quadcosim.cli``).
 """
 
 from __future__ import annotations
@@ -30,7 +31,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"),
                         help="master algorithm (default: the scenario's, else gauss-seidel)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
-    parser.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
+    parser.add_argument("--no-plots", action="store_true",
+                        help="do not write the PNG plots (nor results.html, unless --html)")
+    parser.add_argument("--html", action=argparse.BooleanOptionalAction, default=None,
+                        help="write the interactive page results.html (default: the "
+                             "scenario's record.html, else as the plots: on)")
 
 
 def print_report(result) -> None:
@@ -69,6 +74,6 @@ def main(args: argparse.Namespace) -> int:
     scenario = load(find(args.scenario) if args.scenario is not None else default_scenario(),
                     args.overrides, args.algorithm)
     result = run(scenario, out=args.out, progress=not args.no_progress and sys.stderr.isatty(),
-                 plots=False if args.no_plots else None)
+                 plots=False if args.no_plots else None, html=args.html)
     print_report(result)
     return 0

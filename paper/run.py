@@ -1,10 +1,17 @@
-"""A co-simulation run with the paper's observers: tracking metrics and figures.
+"""A co-simulation run with the paper's observers: tracking metrics, figures, the page.
 
 :func:`run` is :func:`quadcosim.orchestrator.run` plus, when the scenario's instances play
 the paper's roles (``[metrics]``, docs/scenarios.md), the streaming
-:class:`~.metrics.TrackingMetrics` (``summary.json`` → ``metrics``) and the figures of
-:mod:`.figures`. A scenario of other FMUs runs the same, with ``metrics_skipped`` saying why
-there are none.
+:class:`~.metrics.TrackingMetrics` (``summary.json`` → ``metrics``), the PNG figures of
+:mod:`.figures` and the interactive ``results.html`` of :mod:`.interactive`. A scenario of
+other FMUs runs the same, with ``metrics_skipped`` saying why there are none.
+
+The page is on by default, as the PNG figures are: it is what a person opens first, and
+its cost is bounded — about 6 MB and 0.2 s for any run length, because it is drawn from the
+figures' decimated rows (at most 20,000 per curve) and 4.8 MB of it is plotly.js — beside a
+results table of 27 MB for the paper's 40 s run. ``plots=False`` (``--no-plots``, which
+the tests and campaigns use) turns off both unless ``html=True`` asks for the page;
+``record.html`` in the scenario and ``--no-html`` / ``--html`` choose the page alone.
 """
 
 from __future__ import annotations
@@ -17,40 +24,72 @@ from quadcosim.orchestrator.observers import Observer
 from quadcosim.orchestrator.structure import Scenario
 
 from .figures import RunFigures
+from .interactive import RunPage
 from .metrics import SkippedMetrics, reference_trajectory, roles, tracking_observer
 
 
-def paper_observers(scenario: Scenario, out_dir: Path | None, plots: bool) -> list[Observer]:
+def paper_observers(scenario: Scenario, out_dir: Path | None, plots: bool,
+                    html: bool = False) -> list[Observer]:
     """The paper's observers of a run.
 
     Parameters
     ----------
     scenario : Scenario
     out_dir : Path or None
-        The run's folder (None: no figures).
+        The run's folder (None: no figures, no page).
     plots : bool
-        Draw the figures.
+        Draw the PNG figures.
+    html : bool
+        Write the interactive page ``results.html``.
 
     Returns
     -------
     list of Observer
-        The tracking metrics (or the reason there are none) and, with ``plots`` and a folder,
-        the figures.
+        The tracking metrics (or the reason there are none) and, with a folder, the figures
+        (``plots``) and the page (``html``), after the metrics so that the page shows them.
     """
     metrics, reason = tracking_observer(scenario)
     observers: list[Observer] = [metrics if metrics is not None else SkippedMetrics(reason)]
-    if plots and out_dir is not None:
+    if (plots or html) and out_dir is not None:
         r = roles(scenario)
         trajectory = metrics.trajectory if metrics is not None else \
             reference_trajectory(scenario, r.mpc)
-        observers.append(RunFigures(out_dir, trajectory, r.plant, r.mpc, r.hinf))
+        if plots:
+            observers.append(RunFigures(out_dir, trajectory, r.plant, r.mpc, r.hinf))
+        if html:
+            observers.append(RunPage(out_dir, trajectory, r.plant, r.mpc, r.hinf))
     return observers
 
 
+def wants_html(scenario: Scenario, plots: bool | None = None, html: bool | None = None) -> bool:
+    """Whether a run writes ``results.html``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Its ``record.html`` and ``record.plots``.
+    plots, html : bool, optional
+        The caller's choices (``--no-plots``, ``--html`` / ``--no-html``).
+
+    Returns
+    -------
+    bool
+        ``html`` when given; else False when ``plots`` is False; else the scenario's
+        ``record.html`` when it has one; else its ``record.plots``.
+    """
+    if html is not None:
+        return html
+    if plots is False:
+        return False
+    recording = scenario.recording
+    return recording.plots if recording.html is None else recording.html
+
+
 def run(scenario: Scenario, out: str | Path | None = None, *, progress: bool = False,
-        plots: bool | None = None, write: bool = True, collect: bool = False,
-        observers: Sequence[Observer] = (), **options) -> execution.RunResult:
-    """Co-simulate ``scenario`` with the paper's metrics and figures.
+        plots: bool | None = None, html: bool | None = None, write: bool = True,
+        collect: bool = False, observers: Sequence[Observer] = (),
+        **options) -> execution.RunResult:
+    """Co-simulate ``scenario`` with the paper's metrics, figures and page.
 
     Parameters
     ----------
@@ -61,15 +100,20 @@ def run(scenario: Scenario, out: str | Path | None = None, *, progress: bool = F
     progress : bool
         Progress bar on stderr.
     plots : bool, optional
-        Draw the figures; default the scenario's ``record.plots``.
+        Draw the PNG figures; default the scenario's ``record.plots``. False also leaves out
+        the page unless ``html`` is True.
+    html : bool, optional
+        Write ``results.html``; default :func:`wants_html` (the scenario's ``record.html``,
+        else as ``plots``).
     write, collect, observers, **options
         As for :func:`quadcosim.orchestrator.run`.
     """
     out_dir = scenario.output_folder(out)
     want_plots = scenario.recording.plots if plots is None else plots
-    extra = paper_observers(scenario, out_dir if write else None, want_plots)
+    extra = paper_observers(scenario, out_dir if write else None, want_plots,
+                            wants_html(scenario, plots, html))
     return execution.run(scenario, out_dir, observers=[*extra, *observers], progress=progress,
                          write=write, collect=collect, **options)
 
 
-__all__ = ["paper_observers", "run"]
+__all__ = ["paper_observers", "run", "wants_html"]
