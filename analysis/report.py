@@ -102,9 +102,10 @@ class Report:
         """The report as Markdown (its figures referenced by file name)."""
         return render_markdown(self)
 
-    def html(self) -> str:
-        """The report as one self-contained HTML page (the figures embedded)."""
-        return render_html(self)
+    def html(self, interactive: bool = False) -> str:
+        """The report as one self-contained HTML page (the figures embedded; with
+        ``interactive``, also the pole maps with plotly.js inline: :func:`render_html`)."""
+        return render_html(self, interactive)
 
     def _repr_html_(self) -> str:  # shown as a page in a notebook
         return self.html()
@@ -490,22 +491,112 @@ def render_markdown(report: Report) -> str:
     return "\n".join(lines)
 
 
-def render_html(report: Report) -> str:
+def _number(value) -> float:
+    """A pole coordinate or property as a float (a Value's number; NaN when undefined)."""
+    if isinstance(value, Value):
+        value = value.number
+    return math.nan if value is None else float(value)
+
+
+def _pole_hover(poles: list, plane: str) -> list[str]:
+    """One hover text per pole: its value and, where the report has them, |z|, the rate,
+    the natural frequency and the damping."""
+    texts = []
+    for p in poles:
+        re, im = _number(p["re"]), _number(p["im"])
+        lines = [f"{plane} = {re:.6g} {'+' if im >= 0 else '−'} {abs(im):.6g}j"]
+        for key, label, unit in (("abs", "|z|", ""), ("rate_per_s", "rate", " 1/s"),
+                                 ("natural_frequency_rad_s", "ω_n", " rad/s"),
+                                 ("damping", "ζ", "")):
+            if key in p and math.isfinite(_number(p[key])):
+                lines.append(f"{label} = {_number(p[key]):.6g}{unit}")
+        texts.append("<br>".join(lines))
+    return texts
+
+
+#: Colours and markers of the interactive pole maps, by loop or case.
+POLE_STYLES = (("#1f77b4", "x"), ("#d62728", "cross"), ("#2ca02c", "diamond"),
+               ("#9467bd", "circle-open"), ("#ff7f0e", "square-open"))
+
+
+def _pole_trace(name: str, poles: list, plane: str, style: int) -> dict:
+    colour, symbol = POLE_STYLES[style % len(POLE_STYLES)]
+    return {"type": "scatter", "mode": "markers", "name": name,
+            "x": [_number(p["re"]) for p in poles], "y": [_number(p["im"]) for p in poles],
+            "text": _pole_hover(poles, plane), "hovertemplate": f"{name}<br>%{{text}}"
+                                                                "<extra></extra>",
+            "marker": {"color": colour, "symbol": symbol, "size": 11,
+                       "line": {"width": 2, "color": colour}}}
+
+
+def _esspc_pole_map(page, data: dict) -> None:
+    """The E-SSPC loops' closed-loop poles in the z-plane with the unit circle: zoom near
+    z = 1 where they sit, hover for |z|, the rate and the damping."""
+    angle = np.linspace(0.0, 2.0 * math.pi, 361)
+    traces = [{"type": "scatter", "mode": "lines", "name": "unit circle",
+               "x": np.cos(angle).tolist(), "y": np.sin(angle).tolist(), "hoverinfo": "skip",
+               "line": {"color": "#999", "width": 1}}]
+    style = 0
+    for name, loop in data["esspc"]["loops"].items():
+        traces.append(_pole_trace(f"{name} loop (design point)", loop["poles"], "z", style))
+        style += 1
+    closed = data.get("loops_as_closed", {})
+    for name, loop in closed.get("loops", {}).items():
+        traces.append(_pole_trace(f"{name} loop as closed ({closed.get('mode', '')})",
+                                  loop["poles"], "z", style))
+        style += 1
+    layout = {"title": {"text": "E-SSPC closed-loop poles (z-plane): drag to zoom near z = 1"},
+              "xaxis": {"title": {"text": "Re z"}, "range": [-1.15, 1.15], "zeroline": True},
+              "yaxis": {"title": {"text": "Im z"}, "range": [-1.15, 1.15],
+                        "scaleanchor": "x", "zeroline": True},
+              "hovermode": "closest", "margin": {"l": 60, "r": 20, "t": 50, "b": 50},
+              "legend": {"x": 0.01, "y": 0.01, "bgcolor": "rgba(255,255,255,0.8)"}}
+    page.figure("esspc-poles", traces, layout, 560)
+
+
+def _attitude_pole_map(page, data: dict) -> None:
+    """The attitude loop's poles in the s-plane for each inertia case (they span three
+    decades: zoom on the slow ones)."""
+    traces = [_pole_trace(case["label"], case["poles"], "s", i)
+              for i, case in enumerate(data["attitude"]["cases"])]
+    layout = {"title": {"text": "Attitude loop poles (s-plane), each inertia case: drag to zoom"},
+              "xaxis": {"title": {"text": "Re s (1/s)"}, "zeroline": True},
+              "yaxis": {"title": {"text": "Im s (1/s)"}, "zeroline": True},
+              "hovermode": "closest", "margin": {"l": 60, "r": 20, "t": 50, "b": 50}}
+    page.figure("attitude-poles", traces, layout, 460)
+
+
+#: Interactive figures placed after a PNG figure of the interactive page.
+INTERACTIVE_AFTER = {"esspc_pole_zero.png": _esspc_pole_map,
+                     "attitude_poles.png": _attitude_pole_map}
+
+
+def render_html(report: Report, interactive: bool = False) -> str:
     """The report as one self-contained HTML page (figures embedded as base64 PNG).
 
     Parameters
     ----------
     report : Report
         The numbers and figures of :func:`build_report`.
+    interactive : bool
+        Also interactive pole maps (z-plane of the E-SSPC loops, s-plane of the attitude
+        loop: zoom, hover for each pole's value, rate and damping) after their PNG figures,
+        with plotly.js inline (:mod:`quadcosim.pages`; about 5 MB more, still one file that
+        needs no network). ``quadcosim report --format html`` writes this one.
     """
     style = ("body{font-family:sans-serif;max-width:1000px;margin:2em auto;color:#222}"
              "table{border-collapse:collapse;margin:1em 0;font-size:0.85em}"
              "td,th{border:1px solid #ccc;padding:3px 6px;vertical-align:top}"
              "th{background:#f0f0f0}img{max-width:100%}.PASS{color:#070;font-weight:bold}"
              ".FAIL{color:#b00;font-weight:bold}")
+    title = f"quadcosim report {report.data['scenario']}"
+    page = None
+    if interactive:
+        from quadcosim.pages import Page
+
+        page = Page(title, style=style)
     parts = ["<!DOCTYPE html><html><head><meta charset='utf-8'>",
-             f"<title>quadcosim report {html.escape(report.data['scenario'])}</title>",
-             f"<style>{style}</style></head><body>"]
+             f"<title>{html.escape(title)}</title>", f"<style>{style}</style></head><body>"]
     for kind, payload in _sections(report):
         if kind in ("h1", "h2"):
             parts.append(f"<{kind}>{html.escape(payload)}</{kind}>")
@@ -515,6 +606,10 @@ def render_html(report: Report) -> str:
             encoded = base64.b64encode(report.figures[payload]).decode("ascii")
             parts.append(f"<figure><img alt='{payload}' src='data:image/png;base64,{encoded}'>"
                          f"<figcaption>{payload}</figcaption></figure>")
+            if page is not None and payload in INTERACTIVE_AFTER:
+                page.add_html("\n".join(parts[3:]))
+                del parts[3:]
+                INTERACTIVE_AFTER[payload](page, report.data)
         else:
             header, rows = payload
             parts.append("<table><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in header)
@@ -525,6 +620,9 @@ def render_html(report: Report) -> str:
                     else f"<td>{html.escape(str(c))}</td>" for c in row)
                 parts.append(f"<tr>{cells}</tr>")
             parts.append("</table>")
+    if page is not None:
+        page.add_html("\n".join(parts[3:]))
+        return page.html()
     parts.append("</body></html>")
     return "\n".join(parts)
 
@@ -559,7 +657,8 @@ def write_report(report: Report, out_dir: Path, fmt: str = "md") -> list[Path]:
     out_dir : Path
         Destination folder.
     fmt : {"md", "html"}
-        ``html`` writes ``report.html``; any other value ``report.md``.
+        ``html`` writes ``report.html`` (with the interactive pole maps:
+        :func:`render_html`); any other value ``report.md``.
 
     Returns
     -------
@@ -573,7 +672,7 @@ def write_report(report: Report, out_dir: Path, fmt: str = "md") -> list[Path]:
         written.append(out_dir / name)
     if fmt == "html":
         path = out_dir / "report.html"
-        write_text_atomic(path, render_html(report))
+        write_text_atomic(path, render_html(report, interactive=True))
     else:
         path = out_dir / "report.md"
         write_text_atomic(path, render_markdown(report))
