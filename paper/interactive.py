@@ -320,16 +320,15 @@ def _header(summary: dict, description: str, time: np.ndarray, every: int) -> st
             line += (f" in {stats['loop_time_s']:.2f} s (real-time factor "
                      f"{stats['real_time_factor']:.1f})")
         meta.append(line)
-    meta.append(f"drawn from every {every}{_ordinal(every)} recorded row: {time.size:,} points "
-                f"per curve")
+    which = "every recorded row" if every == 1 else \
+        f"every {every}{_ordinal(every)} recorded row"
+    meta.append(f"drawn from {which}: {time.size:,} points per curve")
     parts.append(f'<p class="meta">{" · ".join(meta)}</p>')
     return "\n".join(parts)
 
 
 def _ordinal(n: int) -> str:
-    if n == 1:
-        return "st"
-    return {2: "nd", 3: "rd"}.get(n % 10 if n % 100 not in (11, 12, 13) else 0, "th")
+    return {1: "st", 2: "nd", 3: "rd"}.get(n % 10 if n % 100 not in (11, 12, 13) else 0, "th")
 
 
 def _cell(value, fmt: str) -> str:

@@ -331,7 +331,10 @@ def scene(x: str = "x (m)", y: str = "y (m)", z: str = "z (m)",
         return {"title": {"text": title}, "showbackground": True, "backgroundcolor": "#eef2f8",
                 "gridcolor": "white", "zerolinecolor": "#c8d0dc"}
 
-    return {"xaxis": axis(x), "yaxis": axis(y), "zaxis": axis(z), "aspectmode": aspectmode}
+    # the camera a little further than Plotly's default (1.25, 1.25, 1.25), so that the
+    # axes' labels stay inside the figure
+    return {"xaxis": axis(x), "yaxis": axis(y), "zaxis": axis(z), "aspectmode": aspectmode,
+            "camera": {"eye": {"x": 1.5, "y": 1.5, "z": 1.05}}}
 
 
 def escape(value) -> str:
