@@ -7,7 +7,7 @@ BIN := $(VENV)/bin
 # The C sources built by pip install (the models' kernels, the orchestrator's helper) are
 # prerequisites too: editing one reinstalls, so the in-process loop never runs a stale library.
 $(BIN)/.installed: pyproject.toml $(wildcard models/native/*.c models/native/*.h) \
-		orchestrator/_speedups.c
+		$(wildcard fmus/shim/*.c fmus/shim/*.h) orchestrator/_speedups.c
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[dev]'

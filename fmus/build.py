@@ -63,13 +63,21 @@ ADAPTER_FILES = ("variables.py", "base.py", "plant_fmu.py", "esspc_fmu.py", "hin
                  "wind_fmu.py")
 
 
+#: The FMI standard's C headers (fmi2*.h, fmi3*.h), as the Modelica Association publishes them.
+FMI_HEADERS = FMUS_DIR / "include"
+#: Whether this package runs from its source checkout (an editable install), not from an
+#: installed wheel: a checkout compiles the C parts of the FMUs from its sources, an installed
+#: package uses the libraries its wheel was built with (no C compiler needed).
+IN_CHECKOUT = (FMUS_DIR.parent / "pyproject.toml").is_file() and \
+    (FMUS_DIR.parent / "models").is_dir()
+
+
 def _default_out() -> Path:
     """Where the project's FMUs are built unless told otherwise (the one rule for it):
     ``build/fmus/`` of the source checkout this package runs from, else the user's cache
     (``$XDG_CACHE_HOME/quadcosim/fmus``, by default ``~/.cache/quadcosim/fmus``)."""
-    root = FMUS_DIR.parent
-    if (root / "pyproject.toml").is_file() and (root / "models").is_dir():
-        return root / "build" / "fmus"
+    if IN_CHECKOUT:
+        return FMUS_DIR.parent / "build" / "fmus"
     return user_folder("XDG_CACHE_HOME", ".cache") / "fmus"
 
 
@@ -225,10 +233,14 @@ def _pythonfmu_library() -> Path:
     return library
 
 
-def _fmi_headers() -> Path:
-    import fmpy
-
-    return Path(fmpy.__file__).resolve().parent / "c-code"
+def _prebuilt(name: str) -> Path:
+    """The library ``pip install`` built as the extension ``name`` of this package."""
+    suffix = sysconfig.get_config_var("EXT_SUFFIX") or ".so"
+    path = {"_shim": FMUS_DIR, "_kernels": _models_dir()}[name] / f"{name}{suffix}"
+    if not path.is_file():
+        raise UserError(f"{path} is missing: reinstall quadcosim (its wheel carries the "
+                        "compiled status shim and kernels)")
+    return path
 
 
 def _compiler() -> str:
@@ -247,6 +259,9 @@ def _compile(command: list[str], folder: Path) -> None:
 
 
 def _compile_shim(work: Path) -> Path:
+    """The status shim: compiled from fmus/shim/ in a checkout, else the wheel's."""
+    if not IN_CHECKOUT:
+        return _prebuilt("_shim")
     compiler = _compiler()
     python_include = Path(sysconfig.get_paths()["include"])
     if not (python_include / "Python.h").is_file():
@@ -254,7 +269,7 @@ def _compile_shim(work: Path) -> Path:
                         f"({python_include}/Python.h) for {SHIM_SOURCES[1].name}: install "
                         f"the python{sys.version_info[0]}.{sys.version_info[1]}-dev package")
     out = work / "shim.so"
-    _compile([compiler, "-O2", "-shared", "-fPIC", "-Wall", f"-I{_fmi_headers()}",
+    _compile([compiler, "-O2", "-shared", "-fPIC", "-Wall", f"-I{FMI_HEADERS}",
               f"-I{python_include}", "-o", str(out), *map(str, SHIM_SOURCES), "-ldl",
               "-pthread"], SHIM_DIR)
     return out
@@ -265,6 +280,8 @@ def _compile_kernels(work: Path) -> Path:
     from ..models.kernels import COMPILE_FLAGS
 
     out = work / "kernels.so"
+    if not IN_CHECKOUT:
+        return _prebuilt("_kernels")
     sources = _kernel_sources()
     _compile([_compiler(), "-shared", "-fPIC", "-Wall", *COMPILE_FLAGS, "-o", str(out),
               *map(str, sources), "-lm"], sources[0].parent)
