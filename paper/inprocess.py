@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 #: The packaged scenarios run by default: the paper's, and its ±20 % inertia variants.
@@ -117,15 +118,67 @@ def closed_loop_config(scenario):
         rotor_limits=plant.mixer.limits if plant.mixer is not None else None, wind=wind)
 
 
+@dataclass(frozen=True)
+class InprocessRun:
+    """One scenario stepped in-process, with its tracking metrics.
+
+    Attributes
+    ----------
+    config : ClosedLoopConfig
+        The closed loop the scenario describes (:func:`closed_loop_config`).
+    time : ndarray
+        Instants (s).
+    columns : dict of str to ndarray
+        ``instance.variable`` → values.
+    metrics : dict
+        The tracking metrics (``quadcosim.models.metrics.tracking_metrics``).
+    wall_time_s : float
+        The loop's wall time (s).
+    """
+
+    config: object
+    time: object
+    columns: dict
+    metrics: dict
+    wall_time_s: float
+
+
+def run_inprocess(scenario) -> InprocessRun:
+    """Step a resolved scenario in-process and measure it (``quadcosim inprocess``, and
+    ``quadcosim.inprocess``).
+
+    Parameters
+    ----------
+    scenario : quadcosim.orchestrator.structure.Scenario
+        A scenario of the project's FMUs (:func:`closed_loop_config` says which).
+
+    Returns
+    -------
+    InprocessRun
+    """
+    from quadcosim.models.closed_loop import simulate
+    from quadcosim.models.metrics import tracking_metrics
+
+    from .metrics import disturbance_steps, roles
+
+    config = closed_loop_config(scenario)
+    start = time.perf_counter()
+    result = simulate(config)
+    wall = time.perf_counter() - start
+    r = roles(scenario)
+    metrics = tracking_metrics(result.time, result.columns, config.trajectory,
+                               disturbance_steps(scenario, r.plant), window=r.window,
+                               tolerance=r.tolerance)
+    return InprocessRun(config, result.time, dict(result.columns), metrics, wall)
+
+
 def main(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from quadcosim.fileio import check_output_file, write_json_atomic
-    from quadcosim.models.closed_loop import simulate
-    from quadcosim.models.metrics import tracking_metrics, tracking_table
+    from quadcosim.models.metrics import tracking_table
 
     from .catalogue import find
-    from .metrics import disturbance_steps, roles
     from .project import load
 
     if args.json:
@@ -136,17 +189,13 @@ def main(args: argparse.Namespace) -> int:
         scenario = load(path)
         if scenario.name in cases:
             raise_duplicate(scenario.name, path)
-        cases[scenario.name] = (scenario, closed_loop_config(scenario))
+        closed_loop_config(scenario)  # every scenario checked before the first run
+        cases[scenario.name] = scenario
     metrics, wall = {}, {}
-    for name, (scenario, config) in tqdm(cases.items(), desc="in-process runs", unit="run",
-                                         delay=1.0, file=sys.stderr):
-        start = time.perf_counter()
-        result = simulate(config)
-        wall[name] = time.perf_counter() - start
-        r = roles(scenario)
-        metrics[name] = tracking_metrics(result.time, result.columns, config.trajectory,
-                                         disturbance_steps(scenario, r.plant), window=r.window,
-                                         tolerance=r.tolerance)
+    for name, scenario in tqdm(cases.items(), desc="in-process runs", unit="run", delay=1.0,
+                               file=sys.stderr):
+        done = run_inprocess(scenario)
+        metrics[name], wall[name] = done.metrics, done.wall_time_s
     print(tracking_table(metrics))
     print("\nwall time per run: " + ", ".join(f"{k} {v:.2f} s" for k, v in wall.items()))
     if args.json:

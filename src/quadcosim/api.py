@@ -334,24 +334,13 @@ def inprocess(scenario: Scenario | str | Path) -> Result:
     UserError
         A scenario the in-process loop cannot run.
     """
-    import time as clock
-
-    from .models.closed_loop import simulate as closed_loop
-    from .models.metrics import tracking_metrics
-    from .paper.inprocess import closed_loop_config
-    from .paper.metrics import disturbance_steps, roles
+    from .paper.inprocess import run_inprocess
 
     structure = _as_scenario(scenario).structure
-    config = closed_loop_config(structure)
-    start = clock.perf_counter()
-    run = closed_loop(config)
-    wall = clock.perf_counter() - start
-    r = roles(structure)
-    metrics = tracking_metrics(run.time, run.columns, config.trajectory,
-                               disturbance_steps(structure, r.plant), window=r.window,
-                               tolerance=r.tolerance)
-    return Result(structure.name, run.time, dict(run.columns),
-                  {"metrics": metrics, "wall_time_s": wall}, _trajectory=config.trajectory)
+    done = run_inprocess(structure)
+    return Result(structure.name, done.time, done.columns,
+                  {"metrics": done.metrics, "wall_time_s": done.wall_time_s},
+                  _trajectory=done.config.trajectory)
 
 
 def sweep(campaign: str | Path, *, workers: int | None = None, scheduler: str | None = None,
