@@ -13,7 +13,7 @@ $(BIN)/.installed: pyproject.toml $(wildcard models/native/*.c models/native/*.h
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
 	touch $@
 
-.PHONY: paper test bench install chromium
+.PHONY: paper test bench install chromium native-toolchain
 install: $(BIN)/.installed
 
 # The interactive pages' tests (tests/browser.py) load them in Debian's Chromium. Installed
@@ -25,6 +25,15 @@ chromium:
 	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium \
 	    >/dev/null; }
 
+# The native FMUs' Windows binaries are cross-compiled with mingw-w64, and their from-source
+# test builds sources/ with FMPy's CMake project (tests/fmus/test_native.py): Debian's
+# gcc-mingw-w64-x86-64 and cmake, installed here when missing, as for chromium.
+native-toolchain:
+	@command -v x86_64-w64-mingw32-gcc >/dev/null 2>&1 && command -v cmake >/dev/null 2>&1 || { \
+	  echo "make: installing Debian's gcc-mingw-w64-x86-64 and cmake for the native FMUs (apt-get)"; \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
+	    gcc-mingw-w64-x86-64 cmake >/dev/null; }
+
 # The paper's scenario through the three FMUs (built on the way), nominal and with the plant's
 # inertia at +20 % and -20 %, then the linear stability report: results/ and results/report/.
 paper: $(BIN)/.installed
@@ -33,7 +42,7 @@ paper: $(BIN)/.installed
 	$(BIN)/quadcosim run scenarios/paper-inertia-minus20.toml
 	$(BIN)/quadcosim report
 
-test: $(BIN)/.installed chromium
+test: $(BIN)/.installed chromium native-toolchain
 	$(BIN)/ruff check --output-format concise .
 	$(BIN)/python -m pytest
 

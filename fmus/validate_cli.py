@@ -6,13 +6,15 @@ values, causality/variability, units):
 * every variable has a description, and every Real variable a unit;
 * output dependencies refer only to inputs, initial-unknown dependencies only to inputs and
   parameters;
-* the archive is a zip with a model description and a binary for this platform;
-* an FMU built by quadcosim carries the GUID it was built with (``resources/
-  quadcosim_build.json``): a model description whose GUID differs was swapped or edited;
+* the archive is a zip with a model description and a binary for this platform
+  (``binaries/linux64/``, FMI 3.0 ``binaries/x86_64-linux/``);
+* an FMU built by quadcosim carries the GUID (FMI 3.0: instantiation token) it was built with
+  (``resources/quadcosim_build.json``): a model description whose GUID differs was swapped or
+  edited;
 * the FMU instantiates, initialises with its start values and takes one step of its default
-  step size with status fmi2OK (a runtime smoke test). **This runs the FMU's code** (an FMU
-  is a program: validate only FMUs you would run); ``--no-run`` makes only the static
-  checks.
+  step size with status OK (a runtime smoke test; FMI 2.0 and FMI 3.0 FMUs alike). **This
+  runs the FMU's code** (an FMU is a program: validate only FMUs you would run);
+  ``--no-run`` makes only the static checks.
 
 Exit code 0 when no FMU has a problem, 1 otherwise; bad arguments exit 2.
 """
@@ -57,12 +59,14 @@ def archive_checks(path: Path) -> tuple[list[str], object]:
     if md.coSimulation is None:
         problems.append("no CoSimulation interface")
     else:
-        binary = f"binaries/linux64/{md.coSimulation.modelIdentifier}.so"
+        platform = "x86_64-linux" if md.fmiVersion.startswith("3") else "linux64"
+        binary = f"binaries/{platform}/{md.coSimulation.modelIdentifier}.so"
         if binary not in names:
             problems.append(f"no binary for this platform ({binary})")
-    if recorded.get("guid") and recorded["guid"] != md.guid:
+    built_with = recorded.get("guid") or recorded.get("instantiation_token")
+    if built_with and built_with != md.guid:
         problems.append(f"the GUID of modelDescription.xml ({md.guid}) is not the one the FMU "
-                        f"was built with ({recorded['guid']}): the description was replaced "
+                        f"was built with ({built_with}): the description was replaced "
                         f"or edited")
     return problems, md
 
@@ -87,7 +91,8 @@ def model_checks(path: Path, run: bool = True, md=None) -> list[str]:
     for v in md.modelVariables:
         if not v.description:
             problems.append(f'variable "{v.name}" has no description')
-        if v.type == "Real" and not (v.unit or (v.declaredType and v.declaredType.unit)):
+        if v.type in ("Real", "Float64") and not (v.unit or (v.declaredType
+                                                             and v.declaredType.unit)):
             problems.append(f'Real variable "{v.name}" has no unit')
     for unknown in md.outputs:
         for dep in unknown.dependencies or []:
@@ -107,6 +112,7 @@ def model_checks(path: Path, run: bool = True, md=None) -> list[str]:
 def _smoke_test(path: Path, md) -> list[str]:
     from fmpy import extract
     from fmpy.fmi2 import FMU2Slave
+    from fmpy.fmi3 import FMU3Slave
 
     step = md.defaultExperiment.stepSize if md.defaultExperiment else None
     if not step:
@@ -114,11 +120,16 @@ def _smoke_test(path: Path, md) -> list[str]:
     unzipped = extract(str(path))
     fmu = None
     try:
-        fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipped,
-                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName="validate")
+        fmi3 = md.fmiVersion.startswith("3")
+        fmu = (FMU3Slave if fmi3 else FMU2Slave)(
+            guid=md.guid, unzipDirectory=unzipped,
+            modelIdentifier=md.coSimulation.modelIdentifier, instanceName="validate")
         fmu.instantiate()
-        fmu.setupExperiment(startTime=0.0)
-        fmu.enterInitializationMode()
+        if fmi3:
+            fmu.enterInitializationMode(startTime=0.0)
+        else:
+            fmu.setupExperiment(startTime=0.0)
+            fmu.enterInitializationMode()
         fmu.exitInitializationMode()
         fmu.doStep(0.0, float(step))
         fmu.terminate()

@@ -28,6 +28,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 import shutil
 import subprocess
 import zipfile
@@ -46,11 +47,13 @@ SRC_DIR = NATIVE_DIR / "src"
 INCLUDE_DIR = NATIVE_DIR / "include"
 _ROOT = NATIVE_DIR.parents[1]
 #: The models' C kernels each FMU includes (in ``models/native/``), copied into ``sources/``
-#: as ``<name>.inc``.
+#: as ``<name>.inc``, with the headers of ``models/native/`` they include.
 NATIVE_FMUS = {
     "QuadrotorPlant": ("quadrotor_kernels.c",),
     "HinfAttitudeController": ("quadrotor_kernels.c",),
+    "WindDisturbance": ("wind_kernel.c",),
 }
+_LOCAL_INCLUDE = re.compile(rb'^\s*#\s*include\s+"([^"]+)"', re.M)
 #: The files of ``sources/`` a tool compiles, per FMI version (model.c includes the rest).
 COMPILED = {"2.0": ("fmi2Functions.c", "instance.c", "model.c"),
             "3.0": ("fmi3Functions.c", "instance.c", "model.c")}
@@ -193,7 +196,10 @@ def _sources(interface: Interface, fmi_version: str) -> dict[str, bytes]:
              "model.h": (INCLUDE_DIR / "model.h").read_bytes(),
              "libm_calls.h": (INCLUDE_DIR / "libm_calls.h").read_bytes()}
     for kernel in NATIVE_FMUS[name]:
-        files[Path(kernel).stem + ".inc"] = (_models_native() / kernel).read_bytes()
+        source = (_models_native() / kernel).read_bytes()
+        files[Path(kernel).stem + ".inc"] = source
+        for header in _LOCAL_INCLUDE.findall(source):
+            files[header.decode()] = (_models_native() / header.decode()).read_bytes()
     for header in _HEADERS[fmi_version]:
         files[header] = (_fmi_headers() / header).read_bytes()
     if fmi_version == "3.0":

@@ -136,12 +136,21 @@ class Native:
             status = self.call("GetBoolean", vrs, c_size_t(n), values, c_size_t(n))
         return status, [bool(v) for v in values]
 
+    def set_integer(self, **values) -> int:
+        vrs, n = self._vrs(list(values))
+        array = (c_int * max(n, 1))(*map(int, values.values()))
+        if self.version == "2.0":
+            return self.call("SetInteger", vrs, c_size_t(n), array)
+        return self.call("SetInt32", vrs, c_size_t(n), array, c_size_t(n))
+
     def set(self, **values) -> int:
         """Set variables of any type by name; the worst status."""
         worst = OK
         for name, value in values.items():
             if self.types[name] == "Boolean":
                 status = self.set_boolean(**{name: value})
+            elif self.types[name] in ("Integer", "Int32"):
+                status = self.set_integer(**{name: value})
             else:
                 status = self.set_real(**{name: value})
             worst = max(worst, status)

@@ -35,7 +35,7 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
 from quadcosim.annotations import sample_period_parameter
-from quadcosim.fmus import hinf_fmu, plant_fmu
+from quadcosim.fmus import hinf_fmu, plant_fmu, wind_fmu
 from quadcosim.fmus.native import build as native_build
 from quadcosim.fmus.native.generate import model_description, short
 from quadcosim.fmus.variables import INTERFACES
@@ -213,6 +213,10 @@ def hinf_inputs(k: int) -> list[float]:
             0.05 * np.sin(0.029 * k)]
 
 
+def wind_inputs(k: int) -> list[float]:
+    return [0.5 * np.sin(0.003 * k), -0.4 * np.cos(0.002 * k), 0.1 * np.sin(0.005 * k)]
+
+
 RUNS = {
     "QuadrotorPlant": {
         "inputs": [v.name for v in plant_fmu.INPUTS], "make": plant_inputs,
@@ -229,7 +233,26 @@ RUNS = {
                   "other tuning": {"ref_filter_omega": 55.0, "ref_filter_zeta": 0.7,
                                    "w1": 0.07, "wu": 0.9}},
     },
+    "WindDisturbance": {
+        "inputs": [v.name for v in wind_fmu.INPUTS], "make": wind_inputs,
+        "outputs": [v.name for v in wind_fmu.OUTPUTS],
+        "cases": {"calm": {},
+                  "turbulence and gust": {"sigma_u": 1.2, "sigma_v": 0.9, "sigma_w": 0.6,
+                                          "mean_wind_x": 4.0, "mean_wind_y": -1.5,
+                                          "turbulence_airspeed": 4.3, "seed": 12345,
+                                          "gust_start": 1.0, "gust_duration": 1.5,
+                                          "gust_y": 2.0, "linear_drag_x": 0.1}},
+    },
 }
+MODULES = {"QuadrotorPlant": plant_fmu, "HinfAttitudeController": hinf_fmu,
+           "WindDisturbance": wind_fmu}
+#: per FMU: a fixed parameter, and a value out of its range with the message it gives
+FIXED = {"QuadrotorPlant": "m", "HinfAttitudeController": "w1", "WindDisturbance": "air_density"}
+BAD = {"QuadrotorPlant": ("m", 0.0, "parameter 'm' must be a finite number > 0, got 0.0"),
+       "HinfAttitudeController": ("w1", -1.0,
+                                  "parameter 'w1' must be a finite number > 0, got -1.0"),
+       "WindDisturbance": ("sigma_w", -1.0,
+                           "parameter 'sigma_w' must be a finite number >= 0, got -1.0")}
 STEPS, H = 4000, 1e-3
 #: a rotor fault in the middle of the rotor-mode runs (a tunable parameter)
 FAULT_STEP, FAULT = 3700, {"rotor_efficiency_2": 0.9}
@@ -262,7 +285,9 @@ def run_pythonfmu(path, name, params, h=H, steps=STEPS) -> np.ndarray:
     fmu.setupExperiment(startTime=0.0)
     fmu.enterInitializationMode()
     for key, value in params.items():
-        (fmu.setBoolean if isinstance(value, bool) else fmu.setReal)([vr[key]], [value])
+        setter = fmu.setBoolean if isinstance(value, bool) else \
+            fmu.setInteger if isinstance(value, int) else fmu.setReal
+        setter([vr[key]], [value])
     fmu.exitInitializationMode()
     inputs, outputs = [vr[n] for n in spec["inputs"]], [vr[n] for n in spec["outputs"]]
     rows = [fmu.getReal(outputs)]
@@ -281,11 +306,22 @@ def run_python_model(name, params, monkeypatch, steps=STEPS) -> np.ndarray:
     """The Python model (QUADCOSIM_KERNELS=python: no C at all) stepped as the FMU steps it."""
     monkeypatch.setenv("QUADCOSIM_KERNELS", "python")
     spec = RUNS[name]
-    module = plant_fmu if name == "QuadrotorPlant" else hinf_fmu
+    module = MODULES[name]
     values = {v.name: v.start for v in module.PARAMETERS} | params
     model = module.build_model(values)
-    assert type(model).__module__.endswith(("models.plant", "models.hinf"))
+    assert type(model).__module__.endswith(("models.plant", "models.hinf", "models.wind"))
     rows = []
+    if name == "WindDisturbance":
+        def wind(t, u):
+            air = model.sample(t, u)
+            return [*air["force"], *air["wind"]]
+
+        saved = model.get_state()
+        rows.append(wind(0.0, [0.0, 0.0, 0.0]))  # the preview at t0 from the start inputs
+        model.set_state(saved)
+        period = values["sample_time"]
+        rows += [wind(0.0 + k * period, spec["make"](k)) for k in range(steps)]
+        return np.array(rows)
     if name == "QuadrotorPlant":
         hover = values["m"] * values["g"]
         rows.append([*model.state, 0.0, 0.0, 0.0, 0.0, hover])
@@ -361,6 +397,18 @@ def test_fmpy_simulate_fmu_equals_the_pythonfmu_fmu(native_fmus, fmus, name, ver
 
 # ----------------------------------------------------------------- model descriptions
 
+def test_the_adapters_use_the_tables_of_fmus_variables():
+    """One table per FMU (fmus/variables.py): the pythonfmu adapters' variables and
+    descriptions are those the native FMUs are generated from."""
+    classes = {"QuadrotorPlant": plant_fmu.QuadrotorPlant,
+               "HinfAttitudeController": hinf_fmu.HinfAttitudeController,
+               "WindDisturbance": wind_fmu.WindDisturbance}
+    for name in NAMES:
+        assert classes[name].VARIABLES == INTERFACES[name].variables, name
+        assert classes[name].description == INTERFACES[name].description, name
+        assert classes[name].SAMPLE_PERIOD_PARAMETER == INTERFACES[name].sample_period_parameter
+
+
 def _facts(md) -> list[tuple]:
     return [(v.name, v.valueReference, v.causality, v.variability, v.initial,
              v.type.replace("Float64", "Real").replace("Int32", "Integer"), v.start, v.unit,
@@ -419,7 +467,8 @@ def test_documented_parameter_ranges_are_what_the_native_fmu_enforces(native_fmu
         inst = Native(extracted[name, version], version)
         values = {k: v == "true" for k, v in
                   (item.split("=") for item in filter(None, [row.get("with")]))}
-        values[row["parameter"]] = float(row["invalid"])
+        convert = int if inst.types[row["parameter"]] in ("Integer", "Int32") else float
+        values[row["parameter"]] = convert(row["invalid"])
         assert inst.init(**values) == ERROR, row
         stem = row["parameter"].rstrip("0123456789").rstrip("_")
         assert any(f"'{stem}" in m for m in inst.errors()), (row, inst.errors())
@@ -456,7 +505,7 @@ def test_misuse_is_refused_with_a_message_and_changes_nothing(case):
     assert inst.exit_initialization() == ERROR and "not allowed in state Step Mode" in \
         inst.errors()[-1]
     first = steps(inst, 0, 50, name)
-    parameter = "m" if name == "QuadrotorPlant" else "w1"
+    parameter = FIXED[name]
     output = RUNS[name]["outputs"][0]
     refused = [
         (lambda: inst.set_real(**{parameter: 1.0}), "is fixed and cannot be changed"),
@@ -478,7 +527,7 @@ def test_misuse_is_refused_with_a_message_and_changes_nothing(case):
                                                                    else 8))),
          "is not supported"),
     ]
-    if name == "HinfAttitudeController":
+    if INTERFACES[name].sample_period_parameter:
         refused.append((lambda: inst.step(0.05, 0.7e-3), "does not divide sample_time"))
     for call, message in refused:
         assert call() == ERROR, message
@@ -498,10 +547,8 @@ def test_misuse_is_refused_with_a_message_and_changes_nothing(case):
 def test_a_failure_of_the_model_refuses_later_steps_until_reset(case):
     name, version, folder = case
     inst = Native(folder, version)
-    bad = {"m": 0.0} if name == "QuadrotorPlant" else {"w1": -1.0}
-    assert inst.init(**bad) == ERROR
-    expected = ("parameter 'm' must be a finite number > 0, got 0.0" if "m" in bad
-                else "parameter 'w1' must be a finite number > 0, got -1.0")
+    parameter, value, expected = BAD[name]
+    assert inst.init(**{parameter: value}) == ERROR
     assert expected in inst.errors()
     assert inst.step(0.0, H) == ERROR
     assert f"not allowed after an error ({expected})" in inst.errors()[-1]
@@ -513,14 +560,15 @@ def test_a_failure_of_the_model_refuses_later_steps_until_reset(case):
 def test_a_bad_parameter_read_in_initialization_mode_can_be_corrected(case):
     name, version, folder = case
     inst = Native(folder, version)
-    calculated = "hover_thrust" if name == "QuadrotorPlant" else "kd"
-    parameter = "m" if name == "QuadrotorPlant" else "w1"
+    calculated = {"QuadrotorPlant": "hover_thrust", "HinfAttitudeController": "kd",
+                  "WindDisturbance": "dist_fx"}[name]
+    parameter, bad, _ = BAD[name]
     assert inst.enter_initialization() == OK
-    assert inst.set_real(**{parameter: 0.0}) == OK
+    assert inst.set_real(**{parameter: bad}) == OK
     assert inst.get_real(calculated)[0] == ERROR  # computed on demand: the model refuses it
     assert inst.set_real(**{parameter: 0.5}) == OK
     status, (value,) = inst.get_real(calculated)
-    assert status == OK and value > 0
+    assert status == OK and np.isfinite(value)
     assert inst.exit_initialization() == OK
     inst.free()
 
@@ -709,7 +757,7 @@ def test_fmpy_cmake_build_of_the_sources_gives_the_same_bits(native_fmus, extrac
     build_platform_binary(unzipped, build_dir=tmp_path / "cmake")
     compiled = binary(unzipped, version)
     assert compiled.is_file()
-    params = RUNS[name]["cases"]["rotor mode" if name == "QuadrotorPlant" else "torque limits"]
+    params = list(RUNS[name]["cases"].values())[-1]  # the most involved case
     library = ctypes.CDLL(str(compiled))
     ours = run_native(extracted[name, version], version, name, params, steps=1500)
     theirs = run_native(unzipped, version, name, params, steps=1500, library=library)
@@ -726,6 +774,21 @@ def test_build_is_cached_and_reproducible(native_fmus, tmp_path):
     assert sum(line.startswith("built") for line in lines) == len(CASES)
     for key, path in native_fmus.items():
         assert path.read_bytes() == elsewhere[key].read_bytes(), key
+
+
+def test_the_build_and_validate_commands_take_the_native_fmus(native_fmus, tmp_path, capsys):
+    """``quadcosim build --flavour native`` writes DIR/native/fmi2|fmi3/; ``quadcosim
+    validate`` checks and runs FMUs of both FMI versions."""
+    from quadcosim.cli import main
+
+    assert main(["build", "--flavour", "native", "--out", str(tmp_path)]) == 0
+    assert sorted(p.relative_to(tmp_path).as_posix() for p in tmp_path.glob("native/fmi*/*.fmu")) \
+        == sorted(f"native/{short(v)}/{n}.fmu" for n, v in CASES)
+    assert not list(tmp_path.glob("*.fmu"))  # no pythonfmu FMU with --flavour native
+    capsys.readouterr()
+    assert main(["validate", *map(str, native_fmus.values())]) == 0
+    assert capsys.readouterr().out.count("no problems (FMPy validation and quadcosim checks "
+                                         "and a run)") == len(native_fmus)
 
 
 def test_generated_files_are_under_the_build_folder_only():
