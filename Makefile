@@ -50,3 +50,16 @@ test: $(BIN)/.installed chromium native-toolchain
 # bench_memory.py measure campaigns and memory.
 bench: $(BIN)/.installed
 	$(BIN)/python bench/bench_speed.py
+
+# The API page (Sphinx with numpydoc, docs/api/): build/docs/api/html/index.html. Warnings are
+# errors and every cross-reference must resolve (-W -n), as tests/core/test_examples.py builds it.
+.PHONY: docs examples
+docs: $(BIN)/.installed
+	$(BIN)/python -m sphinx -W --keep-going -n -q -b html -d build/docs/api/doctrees \
+	  docs/api build/docs/api/html
+	@echo "make: the API page is build/docs/api/html/index.html"
+
+# The notebooks of examples/, executed as the tests execute them: the executed copies (with
+# their figures) and each one's run time (run-times.json) go to build/examples/.
+examples: $(BIN)/.installed
+	$(BIN)/python -m pytest -q tests/core/test_examples.py -k notebook

@@ -25,7 +25,9 @@ of the project (lazily, so that ``import quadcosim`` stays light).
 
 from __future__ import annotations
 
+import contextlib
 import math
+import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,7 +37,7 @@ import numpy as np
 
 from .errors import UserError
 
-#: The FMU flavours :func:`simulate` knows.
+#: The FMU flavours :func:`quadcosim.simulate` knows.
 FLAVOURS = ("pythonfmu",)
 
 
@@ -210,7 +212,23 @@ class Result:
     _trajectory: Any = None
 
     def __getitem__(self, name: str) -> np.ndarray:
-        """The column ``name`` (``"time"`` or ``"instance.variable"``)."""
+        """The column ``name``: ``result["plant.x"]`` (SI units, rad).
+
+        Parameters
+        ----------
+        name : str
+            ``"time"`` or ``"instance.variable"``, a key of ``columns``.
+
+        Returns
+        -------
+        ndarray
+            One value per recorded instant.
+
+        Raises
+        ------
+        KeyError
+            No such column (the message lists them).
+        """
         if name == "time":
             return self.time
         try:
@@ -226,9 +244,13 @@ class Result:
 
     @property
     def metrics(self) -> dict:
-        """The tracking metrics of the summary (``position``, ``attitude``,
-        ``disturbances``, ``effort``; a metric the run does not cover is None with its
-        reason), {} when the scenario has none."""
+        """The tracking metrics of the summary, {} when the scenario has none.
+
+        ``position`` (RMSE and maxima over the metrics window, m), ``attitude`` (rad),
+        ``disturbance_responses`` (one dict per disturbance step: ``axis``, ``peak_deg``,
+        ``settling_time_2pct_s`` …) and ``effort``; a metric the run does not cover is None,
+        with the reason under ``unavailable``.
+        """
         return self.summary.get("metrics") or {}
 
     def to_pandas(self):
@@ -251,6 +273,28 @@ class Result:
         from .paper.figures import paper_figures
 
         return paper_figures(self.time, self.columns, self._trajectory)
+
+
+@contextlib.contextmanager
+def _backend_kept():
+    """matplotlib's backend as the caller had it after the block.
+
+    The project's figure writers (the PNGs of ``plots``, the report's figures) select Agg,
+    which is right for the command line but would leave a notebook's ``%matplotlib inline``
+    (or a script's interactive backend) switched to Agg: no later figure would be shown.
+    """
+    import matplotlib
+
+    before = dict.__getitem__(matplotlib.rcParams, "backend")  # unresolved: may be "auto"
+    try:
+        yield
+    finally:
+        if dict.__getitem__(matplotlib.rcParams, "backend") != before:
+            pyplot = sys.modules.get("matplotlib.pyplot")
+            if pyplot is not None:
+                pyplot.switch_backend(before)
+            else:
+                dict.__setitem__(matplotlib.rcParams, "backend", before)
 
 
 def _reference(structure):
@@ -304,8 +348,9 @@ def simulate(scenario: Scenario | str | Path, fmus: str = "pythonfmu", *,
     if algorithm is not None and algorithm != scenario.algorithm_choice:
         scenario = _load(scenario.source, scenario.changes, algorithm)
     structure = scenario.structure
-    done = run(structure, out=out, progress=progress, plots=plots and out is not None,
-               write=out is not None, collect=True)
+    with _backend_kept():
+        done = run(structure, out=out, progress=progress, plots=plots and out is not None,
+                   write=out is not None, collect=True)
     return Result(structure.name, done.time, dict(done.columns), done.summary, done.out_dir,
                   list(done.files), done.complete, _reference(structure))
 
@@ -406,7 +451,8 @@ def sweep(campaign: str | Path, *, workers: int | None = None, scheduler: str | 
         scheduler = client.scheduler.address
     spec = load_campaign(find(campaign, kind="campaign"), samples=samples, seed=seed)
     plan = prepare(spec)
-    with tempfile.TemporaryDirectory(prefix="quadcosim-sweep-") as temporary:
+    with tempfile.TemporaryDirectory(prefix="quadcosim-sweep-") as temporary, \
+            _backend_kept():
         folder = Path(out) if out is not None else Path(temporary) / spec.name
         done = run_campaign(plan, folder, scheduler=scheduler, n_workers=workers,
                             resume=resume, progress=progress, plots=plots and out is not None)
@@ -435,7 +481,10 @@ class LinearModels:
         x̃(k+1) = (A − B K) x̃(k) + B d(k), d an input disturbance of the inputs' units.
     height_loop, xy_loop_x, xy_loop_y : control.StateSpace
         The loop broken at the plant input, L(z) = K (zI − A)⁻¹ B (one channel at a time,
-        the other closed): ``control.margin`` gives the E-SSPC's gain and phase margins.
+        the other closed): ``control.margin`` gives its phase margin (deg) and gain
+        crossover (rad/s). Its gain margin there is the spurious crossover of the double
+        integrator at z = 1; the upper gain margin is the largest factor k that keeps
+        A − k B K stable (what the report gives).
     attitude : control.StateSpace
         The H∞ attitude loop linearised at rest (eqs. 34–41, sign-corrected): states
         (∫e rad·s, e rad, ė rad/s per axis), inputs the disturbance torques τ_d (N·m),
@@ -565,21 +614,22 @@ def report(scenario: Scenario | str | Path = "paper", variants: Sequence = (
     UserError
         Bad input (format, operating point, scenarios).
     """
-    from .analysis.cli import report_options
-    from .analysis.report import build_report, write_report
-
     if format not in ("md", "html"):
         raise UserError(f"format: expected 'md' or 'html', got {format!r}")
-    main = _as_scenario(scenario)
-    others = [_as_scenario(v).structure for v in variants]
-    options = report_options(main.structure, others, thrust=thrust, tilt=tilt, gamma=gamma,
-                             tilt_limit=tilt_limit, progress=progress)
-    built = build_report(options)
-    if out is not None:
-        from .fileio import check_output_folder
+    with _backend_kept():  # analysis.plots selects Agg when imported
+        from .analysis.cli import report_options
+        from .analysis.report import build_report, write_report
 
-        check_output_folder(Path(out))
-        write_report(built, Path(out), format)
+        main = _as_scenario(scenario)
+        others = [_as_scenario(v).structure for v in variants]
+        options = report_options(main.structure, others, thrust=thrust, tilt=tilt,
+                                 gamma=gamma, tilt_limit=tilt_limit, progress=progress)
+        built = build_report(options)
+        if out is not None:
+            from .fileio import check_output_folder
+
+            check_output_folder(Path(out))
+            write_report(built, Path(out), format)
     return built
 
 
