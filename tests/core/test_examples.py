@@ -17,8 +17,10 @@ from __future__ import annotations
 import inspect
 import json
 import re
+import shutil
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -111,7 +113,7 @@ def _outputs(nb) -> list[dict]:
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
-def test_notebook_runs_and_draws_its_figures(path, kernel_specs, project_fmus, tmp_path):
+def test_notebook_runs_and_draws_its_figures(path, kernel_specs, project_fmus):
     nb = nbformat.read(path, as_version=4)
     nbformat.validate(nb)
     code = [cell for cell in nb.cells if cell.cell_type == "code"]
@@ -120,9 +122,11 @@ def test_notebook_runs_and_draws_its_figures(path, kernel_specs, project_fmus, t
     assert nb.metadata["kernelspec"]["language"] == "python"
     nb.cells.insert(0, nbformat.v4.new_code_cell("import sys\nprint(sys.executable)"))
 
-    # IPC sockets in the test's folder: no TCP port, no plain-text transport warning
+    # IPC sockets (no TCP port, no plain-text transport warning) in a short folder: a socket's
+    # path has at most 107 bytes
+    sockets = Path(tempfile.mkdtemp(prefix="qc-kernel-"))
     manager = KernelManager(kernel_name=KERNEL, kernel_spec_manager=kernel_specs,
-                            transport="ipc", ip=str(tmp_path / "kernel"))
+                            transport="ipc", ip=str(sockets / "k"))
     client = NotebookClient(nb, km=manager, timeout=CELL_TIMEOUT_S, allow_errors=True,
                             resources={"metadata": {"path": str(EXAMPLES)}})
     start = time.perf_counter()
@@ -131,6 +135,7 @@ def test_notebook_runs_and_draws_its_figures(path, kernel_specs, project_fmus, t
     finally:
         if manager.has_kernel:
             manager.shutdown_kernel(now=True)
+        shutil.rmtree(sockets, ignore_errors=True)
     seconds = time.perf_counter() - start
     _run_times[path.name] = seconds
     EXECUTED.mkdir(parents=True, exist_ok=True)
