@@ -276,12 +276,13 @@ def _compile_shim(work: Path) -> Path:
 
 
 def _compile_kernels(work: Path) -> Path:
-    """The models' kernel library, as ``pip install`` builds it (plain C, no Python API)."""
+    """The models' kernel library, as ``pip install`` builds it (plain C, no Python API):
+    compiled from models/native/ in a checkout, else the wheel's."""
     from ..models.kernels import COMPILE_FLAGS
 
-    out = work / "kernels.so"
     if not IN_CHECKOUT:
         return _prebuilt("_kernels")
+    out = work / "kernels.so"
     sources = _kernel_sources()
     _compile([_compiler(), "-shared", "-fPIC", "-Wall", *COMPILE_FLAGS, "-o", str(out),
               *map(str, sources), "-lm"], sources[0].parent)
