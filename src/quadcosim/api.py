@@ -142,7 +142,9 @@ def _change_texts(changes: Mapping[str, Any]) -> tuple[str, ...]:
 def _load(source: Path, changes: tuple[str, ...], algorithm: str | None) -> Scenario:
     from .paper.project import load
 
-    return Scenario(source, changes, algorithm, load(source, list(changes), algorithm))
+    # the source kept absolute, so that with_changes works after a change of folder
+    return Scenario(Path(source).absolute(), changes, algorithm,
+                    load(source, list(changes), algorithm))
 
 
 def load_scenario(name_or_path: str | Path, *, algorithm: str | None = None,

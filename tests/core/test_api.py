@@ -52,6 +52,12 @@ def test_load_scenario_by_name_and_path_and_change_it(short):
     assert "changes=" in repr(heavier) and "paper" in repr(heavier)
 
 
+def test_with_changes_works_after_a_change_of_folder(short, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert short.source.is_absolute()
+    assert short.with_changes(stop_time=1.0).stop_time == 1.0
+
+
 @pytest.mark.parametrize("call, message", [
     (lambda s: s.with_changes({"plant.Ixx": "heavy"}), "Ixx is Real, expected a number"),
     (lambda s: s.with_changes({"plant.nope": 1.0}), "nope"),
