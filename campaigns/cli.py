@@ -65,6 +65,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    from quadcosim import signals
+    from quadcosim.errors import QuadcosimError
+
+    try:
+        return _main(args)
+    except QuadcosimError:
+        raise
+    except Exception as exc:
+        # a signal raised inside the initialisation of a compiled module (scipy's pybind11
+        # ones, imported when the samples are drawn) surfaces as that import's ImportError,
+        # the interruption as its cause: it is the interruption, not an internal error
+        interruption = signals.interruption(exc)
+        if interruption is None:
+            raise
+        raise interruption from None
+
+
+def _main(args: argparse.Namespace) -> int:
     import math
 
     from quadcosim.errors import UserError
@@ -110,9 +128,10 @@ def main(args: argparse.Namespace) -> int:
     import distributed  # noqa: F401 - its logging configuration, adjusted here
 
     # distributed logs to stderr itself (a lost scheduler: its reconnection errors, with
-    # tracebacks); the failure is reported by quadcosim's own line
+    # tracebacks); while samples run its records go to the campaign's log file instead
+    # (execute.logging_to), and a failure is reported by quadcosim's own line
     for handler in logging.getLogger("distributed").handlers:
-        handler.setLevel(logging.CRITICAL)
+        handler.setLevel(logging.CRITICAL + 1)
     result = run_campaign(plan, out, scheduler=args.scheduler, connect_timeout=timeout,
                           tls=tls, n_workers=args.workers,
                           allowed_failures=args.allowed_failures, resume=args.resume,

@@ -10,11 +10,19 @@ The table (``samples.csv``) is append-only while the campaign runs: each row is 
 ``write`` followed by ``fsync``, so an interrupted campaign leaves every finished row; a row
 torn by a crash mid-write is dropped when the table is read again. At the end the table is
 rewritten in sample order through an atomic rename.
+
+Nothing of Dask reaches the terminal: distributed's logging in this process (the embedded
+scheduler and nannies, the client) and everything the embedded cluster's worker processes
+write go to the campaign's log file, ``campaign.log`` in the output folder. The cluster and
+its client are started and shut down with SIGINT/SIGTERM held (``quadcosim.signals.held``),
+so a signal never cuts one of those steps in half: the shut-down always runs client, then
+workers, then scheduler.
 """
 
 from __future__ import annotations
 
 import contextlib
+import logging
 import math
 import os
 import time
@@ -22,6 +30,7 @@ import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from quadcosim import signals
 from quadcosim.errors import SimulationError, UserError, exception_line
 
 from .files import (
@@ -34,10 +43,16 @@ from .files import (
     write_table,
 )
 from .spec import Campaign, Sample
-from .worker import PLUGIN_NAME, FMUCachePlugin, run_sample, sha256
+from .worker import OUTPUT_ENV, PLUGIN_NAME, CampaignWorker, FMUCachePlugin, run_sample, sha256
 
 #: Default time allowed to reach an existing scheduler (s); ``--connect-timeout`` changes it.
 CONNECT_TIMEOUT_S = 5.0
+#: The campaign's log file in its output folder: what Dask says during the calls that run
+#: samples (appended to by each one; nothing of it is shown on the terminal).
+LOG_NAME = "campaign.log"
+#: The loggers whose console output is sent to the log file instead: distributed's and those
+#: of the libraries it runs on (distributed's own configuration gives each a stderr handler).
+ROUTED_LOGGERS = ("distributed", "tornado", "asyncio", "bokeh")
 
 
 @dataclass
@@ -174,8 +189,75 @@ class CampaignResult:
     files: list[str] = field(default_factory=list)
 
 
+class _LogFileHandler(logging.StreamHandler):
+    """Log records appended to the campaign's log file; a failed write (a full disk) is
+    dropped silently, never reported on stderr as logging does by default."""
+
+    def handleError(self, record) -> None:
+        pass
+
+
+def _routed_loggers() -> list[logging.Logger]:
+    names = set(ROUTED_LOGGERS)
+    names.update(name for name in logging.root.manager.loggerDict
+                 if name.startswith(tuple(f"{n}." for n in ROUTED_LOGGERS)))
+    return [logging.getLogger(name) for name in sorted(names)]
+
+
 @contextlib.contextmanager
-def local_cluster(n_workers: int | None = None, allowed_failures: int = 0):
+def logging_to(path: str | Path | None):
+    """Within the block, distributed's logging in this process goes to ``path``, not stderr.
+
+    A context manager. The console handlers (``StreamHandler`` that is not a
+    ``FileHandler``) of the loggers of distributed, tornado, asyncio and bokeh are muted
+    for the block, and a handler appending to ``path`` is added: to those top-level loggers
+    and to the ones below them that do not propagate (distributed's configuration gives
+    ``distributed.client`` its own handler). Levels are the loggers' own (distributed's
+    configuration: INFO for ``distributed``). Everything is put back at the end.
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        The log file, appended to; None: the records are dropped. A file that cannot be
+        opened or written (a full disk) loses records silently: logging here never fails
+        the campaign nor writes to stderr.
+    """
+    loggers = _routed_loggers()
+    muted = {}  # handler -> its level (distributed gives one handler to several loggers)
+    for logger in loggers:
+        for handler in logger.handlers:
+            if isinstance(handler, logging.StreamHandler) and handler not in muted and \
+                    not isinstance(handler, logging.FileHandler):
+                muted[handler] = handler.level
+                handler.setLevel(logging.CRITICAL + 1)
+    stream = None
+    if path is not None:
+        with contextlib.suppress(OSError):
+            stream = open(path, "a", encoding="utf-8", errors="backslashreplace")
+    added = []
+    if stream is not None:
+        handler = _LogFileHandler(stream)
+        handler.setFormatter(logging.Formatter(
+            f"%(asctime)s - driver {os.getpid()} - %(name)s - %(levelname)s - %(message)s"))
+        for logger in loggers:
+            if logger.name in ROUTED_LOGGERS or not logger.propagate:
+                logger.addHandler(handler)
+                added.append(logger)
+    try:
+        yield
+    finally:
+        for logger in added:
+            logger.removeHandler(handler)
+        if stream is not None:
+            with contextlib.suppress(OSError):
+                stream.close()
+        for handler, level in muted.items():
+            handler.setLevel(level)
+
+
+@contextlib.contextmanager
+def local_cluster(n_workers: int | None = None, allowed_failures: int = 0,
+                  log_file: str | Path | None = None):
     """An embedded ``LocalCluster`` of worker processes, one thread each, on this machine only.
 
     A context manager: the cluster is closed when the block ends.
@@ -188,6 +270,10 @@ def local_cluster(n_workers: int | None = None, allowed_failures: int = 0):
         How many times a task may be on a worker that dies before it is reported failed
         (``KilledWorker``); 0: a sample that kills its worker fails at once instead of
         killing the next one too.
+    log_file : str or Path, optional
+        Where the cluster's output goes: distributed's logging in this process (scheduler,
+        nannies) while the cluster lives, and everything the worker processes write (their
+        logging, warnings, tracebacks, stdout and stderr). Appended to. Default: dropped.
 
     Notes
     -----
@@ -195,55 +281,98 @@ def local_cluster(n_workers: int | None = None, allowed_failures: int = 0):
     be turned off); here they listen on loopback, on ports the system chooses, and serve no
     route (no dashboard, no metrics), so nothing about the campaign is visible through them.
 
+    The scheduler and the nannies run in this process (on distributed's event-loop thread);
+    each worker is a process of its own. A worker process writes to the terminal it was
+    started from unless told otherwise: the workers are
+    :class:`~quadcosim.campaigns.worker.CampaignWorker`, which points the process's stdout
+    and stderr at ``log_file`` before distributed's worker code runs. distributed logs an
+    ERROR with a traceback when a worker closes while its heartbeat waits for the
+    scheduler's answer (frequent when the driver is busy); that record, like every other,
+    lands in the log file.
+
+    The cluster is started, and later closed, with SIGINT and SIGTERM held
+    (:func:`quadcosim.signals.held`; a signal that came is raised as ``Interrupted`` once
+    the step is over). distributed runs those steps on its event-loop thread while this
+    thread waits; an exception raised in the waiting thread would let the step go on behind
+    the caller's back: a cluster starting after the command had given up on it, or the
+    scheduler closed by the interpreter's exit before its workers. Held, the close always
+    goes workers first (each closed and its process joined, killed after 4 s), then the
+    scheduler.
+
     The worker processes ignore SIGINT and SIGTERM: this process stops them (and they exit
     when it dies, through distributed's parent-alive pipe). A Ctrl-C reaches every process
     of the terminal's group, and a worker that took it would print a traceback and be
     restarted while the campaign shuts down. Workers are forked by multiprocessing's fork
     server, started here with both signals ignored (an ignored signal stays ignored through
     fork and exec; a handler does not), so every worker, also one restarted later, ignores
-    them from its first instruction. Workers log errors only (a cancelled sample's warnings
-    are the campaign's business, reported in its table).
+    them from its first instruction.
     """
-    import logging
+    import functools
 
     import dask
-    from distributed import LocalCluster
+    from distributed import LocalCluster, Nanny
 
+    output = str(log_file) if log_file is not None else os.devnull
+    cluster = None
     with dask.config.set({"distributed.scheduler.http.routes": [],
                           "distributed.worker.http.routes": [],
-                          "distributed.worker.multiprocessing-method": "forkserver"}):
-        _start_fork_server_ignoring_signals()
-        # dashboard=False: no dashboard even where bokeh is installed (the scheduler would
-        # serve it, or its "install bokeh" page); a worker without a dashboard address has
-        # none and binds its HTTP server to its own host, loopback
-        with LocalCluster(n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1,
-                          processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                          silence_logs=logging.ERROR,
-                          scheduler_kwargs={"allowed_failures": allowed_failures,
-                                            "dashboard": False}) as cluster:
+                          "distributed.worker.multiprocessing-method": "forkserver"}), \
+            logging_to(log_file):
+        try:
+            with signals.held():
+                _start_fork_server_ignoring_signals()
+                # dashboard=False: no dashboard even where bokeh is installed (the scheduler
+                # would serve it, or its "install bokeh" page); a worker without a dashboard
+                # address has none and binds its HTTP server to its own host, loopback.
+                # silence_logs=False: distributed leaves the handlers' levels alone (it
+                # would set this process's stderr handler to that level while the cluster
+                # lives); logging_to and CampaignWorker route the records instead.
+                cluster = LocalCluster(
+                    n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1,
+                    processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                    worker_class=functools.partial(Nanny, worker_class=CampaignWorker),
+                    silence_logs=False, env={OUTPUT_ENV: output},
+                    scheduler_kwargs={"allowed_failures": allowed_failures,
+                                      "dashboard": False})
             yield cluster
+        finally:
+            if cluster is not None:
+                with signals.held():
+                    cluster.close()
 
 
 def _start_fork_server_ignoring_signals() -> None:
     """Start multiprocessing's fork server with SIGINT and SIGTERM ignored (it and the
-    processes it forks keep that). A signal sent during the few milliseconds of the start is
-    lost; none is once the server runs."""
+    processes it forks keep that).
+
+    While it starts, this thread also blocks both signals: one sent then stays pending and
+    is taken by this process's handler once the server runs, instead of being lost to the
+    moment's SIG_IGN. multiprocessing's resource tracker, which the fork server needs, is
+    started first: its own start unblocks the two signals.
+    """
     import multiprocessing.forkserver
+    import multiprocessing.resource_tracker
     import signal
     import threading
 
     from distributed.utils import get_mp_context
 
     get_mp_context()  # distributed's preload of the fork server
+    multiprocessing.resource_tracker.ensure_running()
     if threading.current_thread() is not threading.main_thread():
         multiprocessing.forkserver.ensure_running()
         return
-    previous = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
+    numbers = (signal.SIGINT, signal.SIGTERM)
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, numbers)
     try:
-        multiprocessing.forkserver.ensure_running()
+        previous = {s: signal.signal(s, signal.SIG_IGN) for s in numbers}
+        try:
+            multiprocessing.forkserver.ensure_running()
+        finally:
+            for number, handler in previous.items():
+                signal.signal(number, handler)
     finally:
-        for number, handler in previous.items():
-            signal.signal(number, handler)
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
 
 
 def scheduler_security(address: str, tls: dict | None = None):
@@ -355,7 +484,10 @@ def run_campaign(plan: Plan, out_dir: str | Path, *, scheduler: str | None = Non
     ----------
     plan : Plan
     out_dir : str or Path
-        Output folder: ``samples.csv``, ``trajectories.jsonl``, ``campaign.json``, plots.
+        Output folder: ``samples.csv``, ``trajectories.jsonl``, ``campaign.json``, plots, and
+        ``campaign.log`` (:data:`LOG_NAME`): what Dask logged while this call ran samples
+        (this process's distributed loggers, and all the output of the embedded cluster's
+        worker processes), appended to.
     scheduler : str, optional
         Address of an existing Dask scheduler (``tcp://HOST:PORT`` or ``tls://HOST:PORT``);
         default an embedded ``LocalCluster`` of ``n_workers`` processes.
@@ -474,6 +606,8 @@ def _run_and_report(plan, out_dir, table_path, traj_path, columns, todo, done, s
 
         result.summary, files = write_campaign_report(plan, result, plots=plots)
         result.files += files
+    if (out_dir / LOG_NAME).is_file():
+        result.files.append(LOG_NAME)
     return result
 
 
@@ -486,15 +620,22 @@ def _run_samples(plan: Plan, todo: list[Sample], table_path: Path, traj_path: Pa
 
     campaign = plan.campaign
     futures: list = []
+    log_file = table_path.parent / LOG_NAME
+    _log_header(log_file, f"{campaign.name}: {len(todo)} samples to run on "
+                          f"{scheduler or 'the embedded cluster'}")
     # Everything started here is stopped on the way out, however the loop ends (a failure,
-    # Ctrl-C): callbacks run last-registered first.
-    with contextlib.ExitStack() as stack:
+    # Ctrl-C): callbacks run last-registered first (the client, then the cluster: its
+    # workers, then its scheduler), with SIGINT/SIGTERM held until all have run.
+    with _HeldExitStack() as stack:
         cluster = None
         if scheduler is None:
             cluster = stack.enter_context(local_cluster(
-                n_workers, 0 if allowed_failures is None else allowed_failures))
-            client = Client(cluster)
+                n_workers, 0 if allowed_failures is None else allowed_failures, log_file))
+            with signals.held():  # a Client() cut short would go on connecting
+                client = Client(cluster)
+                stack.callback(client.close)
         else:
+            stack.enter_context(logging_to(log_file))
             try:
                 _handshake(scheduler, connect_timeout, security)
                 client = Client(scheduler, timeout=connect_timeout, security=security)
@@ -504,7 +645,7 @@ def _run_samples(plan: Plan, todo: list[Sample], table_path: Path, traj_path: Pa
                     exc, (OSError, TimeoutError)) else \
                     "what answers there does not speak dask's protocol"  # a MemoryError …
                 raise SimulationError(f"--scheduler {scheduler}: {what} ({reason})") from None
-        stack.callback(client.close)
+            stack.callback(client.close)
         stack.callback(_cancel_unfinished, futures)
         if scheduler is None or allowed_failures is not None:
             client.run_on_scheduler(_attribute_crashes,
@@ -588,6 +729,25 @@ def _run_samples(plan: Plan, todo: list[Sample], table_path: Path, traj_path: Pa
             if on_result is not None:
                 on_result(row)
         result.wall_time_s = time.perf_counter() - start
+
+
+class _HeldExitStack(contextlib.ExitStack):
+    """An ``ExitStack`` whose unwinding runs with SIGINT/SIGTERM held
+    (:func:`quadcosim.signals.held`): every callback runs, in order, whatever the moment of
+    a signal, which is raised once they all have."""
+
+    def __exit__(self, *exc_info):
+        with signals.held():
+            return super().__exit__(*exc_info)
+
+
+def _log_header(path: Path, text: str) -> None:
+    """One line in the campaign's log file that starts a call's records (best effort: a
+    full disk must not stop the campaign)."""
+    line = f"==== {time.strftime('%Y-%m-%d %H:%M:%S')} quadcosim sweep (pid {os.getpid()}): " \
+           f"{text}\n"
+    with contextlib.suppress(OSError), open(path, "a", encoding="utf-8") as f:
+        f.write(line)
 
 
 def _handshake(address: str, timeout: float, security) -> None:

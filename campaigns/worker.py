@@ -9,11 +9,16 @@ resolves that data with the instances pointing at the cached FMUs (no file is pa
 runs it without writing a table and returns the metrics and a decimated trajectory (an
 observer keeps it while the run goes). It never raises for a bad sample: the reason is
 returned, so one sample cannot stop the campaign.
+
+The embedded cluster's workers are :class:`CampaignWorker`: the worker process's output
+(distributed's logging, warnings, anything written to its stdout or stderr) goes to the
+campaign's log file, so that nothing a worker says reaches the terminal.
 """
 
 from __future__ import annotations
 
 import hashlib
+import logging
 import math
 import os
 import shutil
@@ -24,6 +29,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from distributed import Worker
 from distributed.diagnostics.plugin import WorkerPlugin
 
 from quadcosim.errors import exception_line
@@ -38,6 +44,10 @@ CACHE_FOLDER = "quadcosim-fmus"
 # the worker's environment, and test_action can only be set from Python (never from a
 # campaign file or the command line).
 TEST_HOOKS_ENV = "QUADCOSIM_CAMPAIGN_TEST_HOOKS"
+#: Names the file the embedded cluster's worker processes write their output to (set in the
+#: worker's environment by ``quadcosim.campaigns.execute.local_cluster``; read by
+#: :class:`CampaignWorker`).
+OUTPUT_ENV = "QUADCOSIM_CAMPAIGN_WORKER_OUTPUT"
 # Trajectories are kept to 1 nm / 1 ns: the spread between samples can be a few µm (the
 # paper's ±20 % inertia moves the position by ~10 µm), which a µm grid would hide.
 _ROUND_DECIMALS = 9
@@ -117,6 +127,65 @@ class FMUCachePlugin(WorkerPlugin):
 
 #: Why this worker could not write its FMU cache (the samples report it).
 _CACHE_FAILURES: list[str] = []
+
+
+class CampaignWorker(Worker):
+    """The embedded cluster's worker: its process's output goes to the campaign's log file.
+
+    A ``distributed.Worker`` whose construction, in the worker process, first points the
+    process's file descriptors 1 and 2 at the file named by :data:`OUTPUT_ENV` (see
+    :func:`redirect_output`), before distributed's own code runs there: distributed's log
+    records (its handler writes to stderr), Python's warnings and tracebacks, and whatever
+    an FMU prints go there instead of the terminal the driver was started from. Without the
+    variable it is a plain ``Worker``.
+
+    Parameters
+    ----------
+    *args, **kwargs
+        Those of ``distributed.Worker`` (the nanny passes them).
+    """
+
+    def __init__(self, *args, **kwargs):
+        path = os.environ.get(OUTPUT_ENV)
+        if path:
+            redirect_output(path, f"worker {os.getpid()}")
+        super().__init__(*args, **kwargs)
+
+
+def redirect_output(path: str, who: str) -> None:
+    """Point this process's stdout and stderr (file descriptors 1 and 2) at ``path``.
+
+    Parameters
+    ----------
+    path : str
+        A file, appended to (created if missing); ``os.devnull`` if it cannot be opened (a
+        full disk, a removed folder): the output is lost rather than shown on a terminal.
+    who : str
+        Put in the format of distributed's log lines (``worker 1234``) so that the lines of
+        several processes in one file can be told apart.
+    """
+    import sys
+
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+    except OSError:
+        fd = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(fd, 1)
+    os.dup2(fd, 2)
+    os.close(fd)
+    form = logging.Formatter(f"%(asctime)s - {who} - %(name)s - %(levelname)s - %(message)s")
+    for logger in (logging.getLogger(name) for name in ("distributed", "distributed.client",
+                                                          "distributed.gc", "tornado",
+                                                          "tornado.application", "bokeh")):
+        for handler in logger.handlers:
+            if isinstance(handler, logging.StreamHandler) and \
+                    not isinstance(handler, logging.FileHandler):
+                handler.setFormatter(form)
 
 
 def _trajectory(decimated, plant: str, trajectory) -> dict:

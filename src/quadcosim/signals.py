@@ -7,8 +7,11 @@ interpreter, and an exception raised by a signal handler in the middle of an FMU
 would surface as that FMU's fmi2Fatal. The loop calls :func:`check` at each step boundary
 and stops there, so an interruption is reported with the simulated time it reached and
 every recorded row is kept. A second signal while one is recorded ends the process at once
-(an FMU that never returns cannot hold it). Once the command is over, :func:`ignore` keeps a
-late signal from turning the interpreter's clean-up into a traceback.
+(an FMU that never returns cannot hold it). :func:`held` holds them over a step that must not
+be cut in half (a Dask cluster's start or shut-down) and raises once it is over;
+:func:`interruption` finds the signal behind an exception a library made of it. Once the
+command is over, :func:`ignore` keeps a late signal from turning the interpreter's clean-up
+into a traceback.
 """
 
 from __future__ import annotations
@@ -95,4 +98,51 @@ def deferred():
             signal.signal(signum, handler)
 
 
-__all__ = ["SIGNALS", "check", "deferred", "ignore", "install", "pending"]
+@contextlib.contextmanager
+def held():
+    """Within the block, SIGINT/SIGTERM wait; at its end a signal that came is raised.
+
+    :func:`deferred` followed by :func:`check`, also when the block raised (the
+    :class:`Interrupted` then replaces its exception: the user asked to stop), so no request
+    is left pending for a later, unrelated :func:`check`. For steps that must happen whole:
+    a thread that another thread waits on (Dask's ``sync``) goes on after an exception
+    raised in the waiting one, so a signal raised there would leave the step running behind
+    the command's back.
+    """
+    try:
+        with deferred():
+            yield
+    finally:
+        check()
+
+
+def interruption(exc: BaseException) -> Interrupted | None:
+    """The :class:`Interrupted` behind ``exc``, if it was raised from or while handling one.
+
+    Some libraries turn any exception into one of their own: pybind11's module
+    initialisation makes a signal's :class:`Interrupted` raised in it an
+    ``ImportError("initialization failed")`` whose cause is the interruption. The command
+    line reports such an exception as the interruption it is (exit 130/143), not as a bug.
+
+    Parameters
+    ----------
+    exc : BaseException
+        An exception that reached the command line.
+
+    Returns
+    -------
+    Interrupted or None
+        The first one in the chain of causes and contexts of ``exc`` (``exc`` itself
+        included); None if there is none.
+    """
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, Interrupted):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ if exc.__cause__ is not None else exc.__context__
+    return None
+
+
+__all__ = ["SIGNALS", "check", "deferred", "held", "ignore", "install", "interruption",
+           "pending"]

@@ -21,7 +21,15 @@ docs/reliability.md). After every kill:
 - sweeps: every row in ``samples.csv`` is a sample of the campaign, at most once, and rows
   once written never change; ``quadcosim sweep --resume`` finishes the campaign with every
   sample exactly once, and a killed ``--resume`` of a finished campaign leaves its table
-  byte-identical.
+  byte-identical; stderr is empty after exit 0 and holds no line of a Dask process after a
+  SIGKILL (what the cluster says goes to ``campaign.log``).
+
+Some sweep kills wait for an event instead of a moment: a new row (between samples), or the
+campaign's last row (its shut-down: client, workers, scheduler). In half of the sweeps the
+embedded scheduler answers the workers' heartbeats late (a scheduler preload, through dask's
+configuration in the environment), as a busy driver does, so that a worker that closes has a
+heartbeat in flight, which distributed logs as an ERROR with a traceback: it must land in
+``campaign.log``, and the test checks that it did at least once (else it lost its aim).
 
 Kills run two at a time (the CI machine has two cores).
 """
@@ -98,22 +106,27 @@ def marked(case: str) -> list[psutil.Process]:
     return found
 
 
-def kill_at(argv: list, cwd: Path, case: str, signum: int, delay: float) -> Killed:
+def kill_at(argv: list, cwd: Path, case: str, signum: int, delay: float,
+            env: dict | None = None, after=None) -> Killed:
     """Start ``quadcosim ARGV``, send ``signum`` after ``delay`` s, wait for the tree's end.
 
     For SIGINT and SIGTERM the delay counts from the moment quadcosim's handlers are
-    installed; for SIGKILL from the start.
+    installed; for SIGKILL from the start; with ``after`` (a callable), from the moment it
+    first returns True (polled every 2 ms). ``env``: variables added to the environment.
     """
-    env = dict(os.environ, **{MARKER: case})
+    env = dict(os.environ, **(env or {}), **{MARKER: case})
     err = cwd / f"{case}.stderr"
     with open(err, "wb") as stderr:
         proc = subprocess.Popen([str(QUADCOSIM), *map(str, argv)], cwd=cwd, env=env,
                                 stdout=subprocess.DEVNULL, stderr=stderr,
                                 start_new_session=True)
+    deadline = time.monotonic() + 120
     if signum != signal.SIGKILL:
-        deadline = time.monotonic() + 60
         while proc.poll() is None and time.monotonic() < deadline and \
                 not handlers_installed(proc.pid):
+            time.sleep(0.002)
+    if after is not None:
+        while proc.poll() is None and time.monotonic() < deadline and not after():
             time.sleep(0.002)
     time.sleep(delay)
     tree = len(marked(case))
@@ -267,6 +280,39 @@ SWEEP_SAMPLES = 24
 #: A sweep's phases with another sweep on the second core (s): start-up (imports, the base
 #: scenario, the cluster, the first sample), then each sample, then the table and summary.
 SWEEP_START_S, SWEEP_SAMPLE_S, SWEEP_FINISH_S = 1.6, 0.1, 0.6
+#: Besides the chains' kills, AIMED kills (2 of each signal) aimed at the shut-down: a
+#: campaign with its last AIMED_SAMPLES samples to run is resumed and the signal comes within
+#: AIM_WINDOW_S (s) of its last row, while the driver closes its client, its workers and its
+#: scheduler (≈ 25 ms on an idle machine) and writes its files.
+AIMED, AIMED_SAMPLES, AIM_WINDOW_S = 6, 2, 0.05
+#: Every MID_EVERY-th kill of a chain comes within MID_WINDOW_S (s) of the sweep's first new
+#: row: between samples, whatever the machine's load.
+MID_EVERY, MID_WINDOW_S = 5, 0.2
+#: In every other chain and aimed kill the embedded scheduler answers a worker's heartbeat
+#: this late (s; a worker beats every 0.5 s), as a busy driver does: a worker that closes
+#: then often has a heartbeat in flight, which distributed logs as an ERROR with a 30-line
+#: traceback. Without the delay that happens in about 1 of 60 kills under load (how the
+#: defect was found).
+SLOW_HEARTBEAT_S = 0.4
+#: The start of that record.
+HEARTBEAT_FAILURE = "Failed to communicate with scheduler during heartbeat"
+#: A line only a Dask process writes (its logging), or a Python traceback.
+DASK_LINE = re.compile(r" - (distributed|tornado|asyncio)[. ]|Traceback")
+#: The scheduler preload of the slow cases (written into the test's folder; dask's
+#: configuration hands it to the embedded scheduler through the environment).
+SLOW_HEARTBEATS = f'''# scheduler preload: answer each worker's heartbeat {SLOW_HEARTBEAT_S} s late
+import asyncio
+
+
+def dask_setup(scheduler):
+    answer = scheduler.handlers["heartbeat_worker"]
+
+    async def slowly(**message):
+        await asyncio.sleep({SLOW_HEARTBEAT_S!r})
+        return answer(**message)
+
+    scheduler.handlers["heartbeat_worker"] = slowly
+'''
 
 
 @pytest.fixture(scope="module")
@@ -291,6 +337,12 @@ def judge_sweep(killed: Killed, folder: Path, before: dict[int, dict],
                 keys: dict[int, str]) -> list[str]:
     """What is wrong after a killed sweep; ``before``: the rows the table held."""
     found, _ = judge_process(killed)
+    if killed.code == 0 and killed.lines:
+        found.append(f"exit 0 with stderr {killed.stderr!r}")
+    if killed.signal == signal.SIGKILL and any(DASK_LINE.search(x) for x in killed.lines):
+        # the driver is gone at once, its scheduler first: its workers notice, into the
+        # campaign's log (multiprocessing's resource tracker may warn: docs/reliability.md)
+        found.append(f"a Dask process wrote to the terminal: {killed.stderr!r}")
     rows = table_rows(folder)  # parses (a torn last row is dropped)
     indices = [r["sample"] for r in rows]
     if len(indices) != len(set(indices)):
@@ -309,25 +361,65 @@ def judge_sweep(killed: Killed, folder: Path, before: dict[int, dict],
     return found
 
 
+def _sweep(campaign_file: Path, folder: Path, resume: bool) -> list:
+    return ["sweep", campaign_file, "--out", folder, "--workers", "1", "--no-plots",
+            "--no-progress"] + (["--resume"] if resume else [])
+
+
+
 def test_killed_sweeps_leave_no_orphan_and_resume_completes(sweep_setup):
-    """20 SIGINT, 20 SIGTERM, 20 SIGKILL at seeded random moments of ``quadcosim sweep``:
-    a campaign is killed until it is complete and once more, then the next one begins; the
-    last of each chain is finished by ``--resume``, every sample exactly once."""
+    """20 SIGINT, 20 SIGTERM, 20 SIGKILL of ``quadcosim sweep`` at seeded random moments
+    (every :data:`MID_EVERY`-th one just after a new row): a campaign is killed until it is
+    complete and once more, then the next one begins; the last of each chain is finished by
+    ``--resume``, every sample exactly once. Then :data:`AIMED` kills aimed at the
+    shut-down, each just after the last row of a resumed campaign.
+
+    In every other chain and aimed kill the embedded scheduler answers heartbeats late
+    (:data:`SLOW_HEARTBEATS`), so that workers close with one in flight: that ERROR and its
+    traceback must stay in ``campaign.log``. On the terminal: the one line of an
+    interruption, nothing after exit 0, and no line of a Dask process even after SIGKILL.
+    """
     from quadcosim.campaigns.spec import load_campaign
 
     root, campaign_file = sweep_setup
     keys = {s.index: s.key for s in load_campaign(campaign_file).draw()}
+    preload = root / "slow_heartbeats.py"
+    preload.write_text(SLOW_HEARTBEATS)
+    slow = {"DASK_DISTRIBUTED__SCHEDULER__PRELOAD": json.dumps([str(preload)])}
     rng = random.Random(SEED)
     chains = 6  # each killed 10 times in a row, going on with a new campaign folder once one
     # finished campaign has been killed again, the last one then resumed to the end
     plan = [[(chain, step, SIGNALS[(chain + step) % 3], rng.uniform(0.0, 1.0))
              for step in range(KILLS_PER_SIGNAL * len(SIGNALS) // chains)]
             for chain in range(chains)]
+    aimed = [(number, SIGNALS[number % 3], rng.uniform(0.0, AIM_WINDOW_S))
+             for number in range(AIMED)]
 
     phases: dict[str, int] = {}
+    seconds: dict[str, float] = {}
+    in_shutdown: list[str] = []  # aimed kills that interrupted a sweep as it shut down
+
+    def kill(case, argv, folder, signum, delay, env, before, after=None) -> tuple:
+        start = time.monotonic()
+        killed = kill_at(argv, root, case, signum, delay, env=env, after=after)
+        found = judge_sweep(killed, folder, before, keys)
+        rows = len(table_rows(folder))
+        phase = (f"{signal.Signals(signum).name} "
+                 + ("aimed, " if after is not None and not case.startswith("sweep") else
+                    "after a row, " if after is not None else "")
+                 + ("with workers, " if killed.tree > 1 else "")
+                 + ("campaign already complete" if len(before) == SWEEP_SAMPLES else
+                    "completed" if rows == SWEEP_SAMPLES else
+                    "mid-campaign" if rows > len(before) else "no new row"))
+        phases[phase] = phases.get(phase, 0) + 1
+        seconds[phase] = seconds.get(phase, 0.0) + time.monotonic() - start
+        failures = [f"{case} {signal.Signals(signum).name} after {delay:.3f} s (exit "
+                    f"{killed.code}): {'; '.join(found)}"] if found else []
+        return killed, rows, failures
 
     def run_chain(kills) -> list[str]:
         chain = kills[0][0]
+        env = slow if chain % 2 else {}
         generation, killed_here = 0, 0
         folder = root / f"campaign-{chain}-0"
         failures = []
@@ -336,46 +428,92 @@ def test_killed_sweeps_leave_no_orphan_and_resume_completes(sweep_setup):
             if finished_table is not None and killed_here > 1:
                 generation, killed_here, finished_table = generation + 1, 0, None
                 folder = root / f"campaign-{chain}-{generation}"
-            argv = ["sweep", campaign_file, "--out", folder, "--workers", "1", "--no-plots",
-                    "--no-progress"] + (["--resume"] if killed_here else [])
             before = {r["sample"]: r for r in table_rows(folder)}
-            # the signal at a random fraction of the sweep's expected length
-            delay = fraction * (SWEEP_START_S + SWEEP_SAMPLE_S * (SWEEP_SAMPLES - len(before))
-                                + SWEEP_FINISH_S)
-            killed = kill_at(argv, root, f"sweep-{chain}-{step}", signum, delay)
+            after = None
+            if step % MID_EVERY == MID_EVERY // 2:  # within MID_WINDOW_S of a new row
+                delay = fraction * MID_WINDOW_S
+
+                def after(folder=folder, had=len(before)) -> bool:
+                    return len(table_rows(folder)) > had
+            else:  # at a random fraction of the sweep's expected length (on a loaded
+                # machine mostly in the start-up)
+                delay = fraction * (SWEEP_START_S + SWEEP_SAMPLE_S *
+                                    (SWEEP_SAMPLES - len(before)) + SWEEP_FINISH_S)
+            _, rows, found = kill(f"sweep-{chain}-{step}",
+                                  _sweep(campaign_file, folder, killed_here > 0), folder,
+                                  signum, delay, env, before, after)
             killed_here += 1
-            found = judge_sweep(killed, folder, before, keys)
             if finished_table is not None and \
                     (folder / "samples.csv").read_bytes() != finished_table:
-                found.append("the finished campaign's samples.csv changed")
-            rows = len(table_rows(folder))
+                found.append(f"sweep-{chain}-{step}: the finished campaign's samples.csv "
+                             f"changed")
             if rows == SWEEP_SAMPLES and finished_table is None:
                 finished_table = (folder / "samples.csv").read_bytes()
-            phase = (f"{signal.Signals(signum).name} "
-                     + ("with workers, " if killed.tree > 1 else "")
-                     + ("campaign already complete" if len(before) == SWEEP_SAMPLES else
-                        "completed" if rows == SWEEP_SAMPLES else
-                        "mid-campaign" if rows > len(before) else "no new row"))
-            phases[phase] = phases.get(phase, 0) + 1
-            if found:
-                failures.append(f"sweep-{chain}-{step} {signal.Signals(signum).name} after "
-                                f"{delay:.3f} s (exit {killed.code}): {'; '.join(found)}")
-        done = subprocess.run([str(QUADCOSIM), "sweep", str(campaign_file), "--out",
-                               str(folder), "--resume", "--workers", "1", "--no-plots",
-                               "--no-progress"], capture_output=True, text=True, cwd=root)
+            failures += found
+        done = subprocess.run([str(QUADCOSIM), *map(str, _sweep(campaign_file, folder, True))],
+                              capture_output=True, text=True, cwd=root,
+                              env=dict(os.environ, **env))
         indices = sorted(r["sample"] for r in table_rows(folder))
-        if done.returncode != 0 or indices != list(range(SWEEP_SAMPLES)):
+        if done.returncode != 0 or indices != list(range(SWEEP_SAMPLES)) or done.stderr:
             failures.append(f"{folder.name}: --resume exit {done.returncode}, samples "
-                            f"{indices}: {done.stderr.strip()[-300:]}")
+                            f"{indices}: {done.stderr.strip()[-300:]!r}")
         return failures
 
+    def run_aimed(case) -> list[str]:
+        number, signum, delay = case
+        folder = root / f"aimed-{number}"
+        folder.mkdir()
+        with open(root / f"campaign-{number % 2}-0" / "samples.csv") as complete:
+            head = complete.readlines()[:1 + SWEEP_SAMPLES - AIMED_SAMPLES]
+        (folder / "samples.csv").write_text("".join(head))
+        before = {r["sample"]: r for r in table_rows(folder)}
+        killed, rows, failures = kill(
+            f"aimed-{number}", _sweep(campaign_file, folder, True), folder, signum, delay,
+            slow if number % 2 else {}, before,
+            after=lambda: len(table_rows(folder)) == SWEEP_SAMPLES)
+        if killed.code == expected_code(signum) and rows == SWEEP_SAMPLES:
+            in_shutdown.append(f"aimed-{number}")
+        return failures
+
+    start = time.monotonic()
     with ThreadPoolExecutor(2) as pool:
         failures = [f for found in pool.map(run_chain, plan) for f in found]
-    kills = sum(len(k) for k in plan)
-    print(f"\nsweep kills: {kills}, failed {len(failures)}; {dict(sorted(phases.items()))}")
+        failures += [f for found in pool.map(run_aimed, aimed) for f in found]
+    logged = sum(log.read_text(errors="replace").count(HEARTBEAT_FAILURE)
+                 for log in root.glob("*/campaign.log"))
+    print(f"\nsweep kills: {sum(len(k) for k in plan)} + {AIMED} aimed in "
+          f"{time.monotonic() - start:.0f} s, failed {len(failures)}; aimed kills that "
+          f"interrupted a shut-down: {len(in_shutdown)}; heartbeat ERRORs kept in "
+          f"campaign.log: {logged}; {dict(sorted(phases.items()))}; seconds "
+          f"{ {k: round(v) for k, v in sorted(seconds.items())} }")
     assert not failures, "\n".join(failures)
     # ... and to stop a campaign between samples, with finished rows on both sides
     assert any(p.endswith("mid-campaign") for p in phases), phases
+    # the aimed kills reached the shut-down, and the slow heartbeats made workers close with
+    # a heartbeat in flight (what, before campaign.log, came out on the terminal)
+    assert in_shutdown, phases
+    assert logged > 0, "no worker closed with a heartbeat in flight: the test lost its aim"
+
+
+def test_an_interrupted_import_is_the_interruption(monkeypatch, capfd):
+    """A signal raised inside a compiled module's initialisation comes back as that import's
+    ``ImportError`` (pybind11: "initialization failed", the interruption as its cause): the
+    sweep reports the interruption, one line and exit 130, not an internal error."""
+    import quadcosim.campaigns.cli as sweep_cli
+    from quadcosim.cli import main
+    from quadcosim.errors import Interrupted
+
+    def interrupted_import(args):
+        try:
+            raise Interrupted("interrupted (SIGINT)", signal.SIGINT)
+        except Interrupted as exc:
+            raise ImportError("initialization failed") from exc
+
+    monkeypatch.setattr(sweep_cli, "_main", interrupted_import)
+    capfd.readouterr()
+    code = main(["sweep", "--scenario", "x.toml"])
+    err = capfd.readouterr().err
+    assert code == 130 and err == "quadcosim sweep: error: interrupted (SIGINT)\n", err
 
 
 # --------------------------------------------------------------------------- a full disk
