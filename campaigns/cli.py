@@ -16,8 +16,9 @@ from pathlib import Path
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("campaign", nargs="?", type=Path, default=None,
-                        help="campaign file (TOML, docs/campaigns.md); options below override it")
+    parser.add_argument("campaign", nargs="?", default=None,
+                        help="campaign file (TOML, docs/campaigns.md) or a packaged campaign's "
+                             "name ('quadcosim scenarios'); options below override it")
     parser.add_argument("--scenario", type=Path, help="base scenario file")
     parser.add_argument("--param", dest="params", action="append", default=[],
                         metavar="NAME=KIND(k=v,...)",
@@ -36,7 +37,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="fixed override of the base scenario in every sample; repeatable")
     parser.add_argument("--out", type=Path, metavar="DIR",
                         help="output folder (default: the campaign's 'out', else "
-                             "results/campaigns/<name>/)")
+                             "results/campaigns/<name>/, in the user's data folder outside a "
+                             "project folder)")
     parser.add_argument("--scheduler", metavar="tcp://HOST:PORT",
                         help="use an existing Dask scheduler, tcp:// or tls:// (default: an "
                              "embedded LocalCluster on this machine); tcp:// is not "
@@ -115,10 +117,14 @@ def _main(args: argparse.Namespace) -> int:
     from .spec import load_campaign
 
     params = dict(parse_distribution_option(text) for text in args.params)
-    campaign = load_campaign(args.campaign, scenario=args.scenario, parameters=params,
+    from quadcosim.paper.catalogue import find
+    from quadcosim.places import results_root
+
+    path = find(args.campaign, kind="campaign") if args.campaign is not None else None
+    campaign = load_campaign(path, scenario=args.scenario, parameters=params,
                              samples=args.samples, sampling=args.sampling, seed=args.seed,
                              metrics=args.metrics or None, overrides=args.overrides)
-    out = args.out or campaign.out or Path("results") / "campaigns" / campaign.name
+    out = args.out or campaign.out or results_root() / "campaigns" / campaign.name
     from quadcosim.fileio import check_output_folder
 
     check_output_folder(out)  # before anything is computed

@@ -81,6 +81,25 @@ def test_run_with_no_argument_and_by_name_gives_the_checkouts_bits(installed, tm
         assert (results / name / "results.csv").read_bytes() == ours, name
 
 
+def test_a_packaged_campaign_runs_by_name_from_the_wheel(installed, tmp_path):
+    """Four samples of the inertia campaign, by name: the checkout's rows, bit for bit."""
+    _, bin_dir, env, work = installed
+    run([bin_dir / "quadcosim", "sweep", "paper-inertia", "--samples", "4", "--workers", "1",
+         "--no-progress", "--no-plots"], env, work)
+    table = Path(env["XDG_DATA_HOME"]) / "quadcosim" / "results" / "campaigns" / \
+        "paper-inertia" / "samples.csv"
+    assert main(["sweep", "paper-inertia", "--samples", "4", "--workers", "1", "--out",
+                 str(tmp_path / "ours"), "--no-progress", "--no-plots"]) == 0
+    from quadcosim.campaigns.files import read_samples
+
+    columns, theirs = read_samples(table)
+    _, ours = read_samples(tmp_path / "ours" / "samples.csv")
+    assert len(theirs) == 4 and all(row["status"] == "ok" for row in theirs)
+    metrics = [c for c in columns if c not in ("wall_time_s", "worker")]
+    assert [[row[c] for c in metrics] for row in theirs] == \
+        [[row[c] for c in metrics] for row in ours]
+
+
 def test_report_and_the_api_run_from_the_wheel(installed, tmp_path):
     _, bin_dir, env, work = installed
     run([bin_dir / "quadcosim", "report", "--no-progress"], env, work)
