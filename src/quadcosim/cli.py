@@ -5,7 +5,8 @@ Each sub-command lives beside the code it drives (a module with ``add_arguments(
 ``quadcosim --help`` imports neither numpy nor FMPy. Every failure ends in one line on stderr
 and an exit code (quadcosim.errors): bad input 2, a failed run 3, SIGINT 130, SIGTERM 143;
 an unexpected exception (a bug) 1, with the full traceback in a log file whose path the line
-gives. Warnings are one line each too.
+gives. Warnings are one line each too. A closed stdout (the output piped into ``head``) ends
+the command quietly with 141, as a shell's own tools do.
 """
 
 from __future__ import annotations
@@ -42,6 +43,8 @@ SUBCOMMANDS = {
 }
 
 
+#: Exit code when stdout's reader went away (128 + SIGPIPE, as a shell reports it).
+BROKEN_PIPE = 141
 #: Longest message line; a longer one (a long value quoted back) loses its middle.
 MAX_LINE = 500
 
@@ -127,6 +130,12 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:  # a SIGINT outside quadcosim's handler (not the main thread)
         print(f"{command}: error: interrupted (SIGINT)", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # the reader of stdout has gone (``quadcosim scenarios | head``): nothing to report;
+        # stdout to /dev/null, so that the interpreter's final flush does not fail again
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return BROKEN_PIPE
     except Exception as exc:
         from .models.parameters import ParameterError
 

@@ -79,3 +79,12 @@ def test_inprocess_prints_the_table_and_writes_json(tmp_path, capsys):
     assert set(data["metrics"]) == {"paper", "paper-inertia-plus20", "paper-inertia-minus20"}
     for m in data["metrics"].values():
         assert m["position"]["rmse_3d_m"] < 0.05
+
+
+def test_a_closed_stdout_ends_quietly_not_in_an_internal_error():
+    """``quadcosim scenarios | head -1``: the reader goes away; no traceback, exit 141."""
+    process = subprocess.Popen([sys.executable, "-m", "quadcosim", "scenarios", "--paths"],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    process.stdout.close()  # before it writes: its first write meets a closed pipe
+    stderr = process.stderr.read().decode()
+    assert process.wait(timeout=60) == 141 and stderr == "", stderr
