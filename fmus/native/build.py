@@ -52,7 +52,13 @@ NATIVE_FMUS = {
     "QuadrotorPlant": ("quadrotor_kernels.c",),
     "HinfAttitudeController": ("quadrotor_kernels.c",),
     "WindDisturbance": ("wind_kernel.c",),
+    "ESSPCController": ("trajectory_kernel.c", "esspc_kernel.c"),
 }
+#: The FMU whose kernel solves QPs with DAQP, compiled from the daqp source distribution's
+#: ``csrc/`` (MIT; the version of the installed daqp package, which the Python model uses).
+DAQP_FMU = "ESSPCController"
+#: A daqp source distribution (.tar.gz) to take instead of downloading one.
+DAQP_ENVIRONMENT = "QUADCOSIM_DAQP_SDIST"
 _LOCAL_INCLUDE = re.compile(rb'^\s*#\s*include\s+"([^"]+)"', re.M)
 #: The files of ``sources/`` a tool compiles, per FMI version (model.c includes the rest).
 COMPILED = {"2.0": ("fmi2Functions.c", "instance.c", "model.c"),
@@ -83,6 +89,98 @@ def _default_out() -> Path:
 DEFAULT_OUT = _default_out()
 
 
+def _default_daqp_cache() -> Path:
+    """``build/daqp/`` of the checkout, else ``$XDG_CACHE_HOME/quadcosim/daqp``."""
+    if (_ROOT / "pyproject.toml").is_file() and (_ROOT / "models").is_dir():
+        return _ROOT / "build" / "daqp"
+    cache_home = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(cache_home) / "quadcosim" / "daqp"
+
+
+DAQP_CACHE = _default_daqp_cache()
+
+
+def daqp_sources(cache: Path = DAQP_CACHE, log=None) -> Path | None:
+    """The unpacked daqp source distribution whose ``csrc/`` the E-SSPC FMU compiles: that of
+    the installed daqp version, from ``$QUADCOSIM_DAQP_SDIST`` (a ``.tar.gz``), else from
+    ``cache``, else downloaded there with pip (``pip download --no-binary :all: --no-deps``).
+
+    Parameters
+    ----------
+    cache : path
+        Where the archive and its ``csrc/`` are kept.
+    log : callable, optional
+        Told when the sources are downloaded or cannot be had.
+
+    Returns
+    -------
+    Path or None
+        The folder holding ``csrc/`` and ``LICENSE``; None when no source distribution can be
+        had (offline): the E-SSPC FMU then carries no QP solver and refuses the constrained
+        mode.
+    """
+    import importlib.metadata
+    import sys
+    import tarfile
+
+    try:
+        version = importlib.metadata.version("daqp")
+    except importlib.metadata.PackageNotFoundError:
+        version = None
+    if version is None:
+        if log:
+            log("the daqp package is not installed: the native E-SSPC gets no QP solver")
+        return None
+    folder = Path(cache) / f"daqp-{version}"
+    if (folder / "csrc" / "src").is_dir():
+        return folder
+    archive = Path(os.environ[DAQP_ENVIRONMENT]) if os.environ.get(DAQP_ENVIRONMENT) \
+        else Path(cache) / f"daqp-{version}.tar.gz"
+    if not archive.is_file():
+        Path(cache).mkdir(parents=True, exist_ok=True)
+        if log:
+            log(f"downloading the daqp {version} source distribution (its csrc/ for the native "
+                f"E-SSPC) into {cache}")
+        done = subprocess.run([sys.executable, "-m", "pip", "download", "--quiet", "--no-deps",
+                               "--no-binary", ":all:", f"daqp=={version}", "-d", str(cache)],
+                              capture_output=True, text=True, timeout=600)
+        if done.returncode != 0 or not archive.is_file():
+            if log:
+                log(f"no daqp {version} source distribution ({done.stderr.strip()[-200:]}): "
+                    "the native E-SSPC gets no QP solver")
+            return None
+    with tarfile.open(archive) as tar:
+        top = f"daqp-{version}/"
+        members = [m for m in tar.getmembers() if m.isfile() and m.name.startswith(top)
+                   and (m.name.startswith(top + "csrc/") or m.name == top + "LICENSE")
+                   and ".." not in m.name]
+        for member in members:
+            target = folder / member.name[len(top):]
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.write_bytes(tar.extractfile(member).read())
+    return folder
+
+
+def compiled_files(name: str, fmi_version: str, daqp: Path | None = None) -> tuple[str, ...]:
+    """The files of FMU ``name``'s ``sources/`` that a tool compiles: the layer, the core and
+    ``model.c``, and for the E-SSPC DAQP's sources when ``daqp`` (:func:`daqp_sources`) has
+    them.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`NATIVE_FMUS`.
+    fmi_version : str
+        ``"2.0"`` or ``"3.0"``.
+    daqp : path or None
+        The unpacked daqp source distribution.
+    """
+    files = COMPILED[fmi_version]
+    if name == DAQP_FMU and daqp is not None:
+        files += tuple(sorted(p.name for p in (daqp / "csrc" / "src").glob("*.c")))
+    return files
+
+
 @dataclass(frozen=True)
 class Target:
     """One platform binary to build.
@@ -111,7 +209,8 @@ def _fmi_headers() -> Path:
     return Path(fmpy.__file__).resolve().parent / "c-code"
 
 
-def compile_command(compiler: str, platform: str, fmi_version: str, output: str) -> list[str]:
+def compile_command(compiler: str, platform: str, fmi_version: str, output: str,
+                    sources: tuple[str, ...] | None = None) -> list[str]:
     """The command that compiles an FMU's ``sources/`` into its binary, run in that folder.
 
     Parameters
@@ -124,6 +223,9 @@ def compile_command(compiler: str, platform: str, fmi_version: str, output: str)
         ``"2.0"`` or ``"3.0"``: which layer is compiled.
     output : str
         The binary to write (``QuadrotorPlant.so`` …).
+    sources : tuple of str, optional
+        The files to compile (:func:`compiled_files`; default: the layer, ``instance.c`` and
+        ``model.c``).
 
     Returns
     -------
@@ -137,7 +239,8 @@ def compile_command(compiler: str, platform: str, fmi_version: str, output: str)
         target = ["-fPIC", "-shared", "-fvisibility=hidden"]
     else:
         target = ["-shared", "-static-libgcc", "-Wl,--no-insert-timestamp"]
-    return [compiler, *C_FLAGS, *target, "-o", output, *COMPILED[fmi_version], "-lm"]
+    return [compiler, *C_FLAGS, *target, "-o", output, *(sources or COMPILED[fmi_version]),
+            "-lm"]
 
 
 @cache
@@ -186,10 +289,13 @@ def fmu_paths(out_dir: Path = DEFAULT_OUT) -> dict[tuple[str, str], Path]:
             for version in generate.FMI_VERSIONS for name in NATIVE_FMUS}
 
 
-def _sources(interface: Interface, fmi_version: str) -> dict[str, bytes]:
+def _sources(interface: Interface, fmi_version: str,
+             daqp: Path | None = None) -> dict[str, bytes]:
     """File name → content of the FMU's ``sources/`` folder."""
     name = interface.name
-    files = {"config.h": generate.config_header(interface, fmi_version).encode(),
+    with_daqp = name == DAQP_FMU and daqp is not None
+    defines = ("QC_WITH_DAQP",) if with_daqp else ()
+    files = {"config.h": generate.config_header(interface, fmi_version, defines).encode(),
              "model.c": (NATIVE_DIR / name / "model.c").read_bytes(),
              "instance.c": (SRC_DIR / "instance.c").read_bytes(),
              COMPILED[fmi_version][0]: (SRC_DIR / COMPILED[fmi_version][0]).read_bytes(),
@@ -198,17 +304,24 @@ def _sources(interface: Interface, fmi_version: str) -> dict[str, bytes]:
     for kernel in NATIVE_FMUS[name]:
         source = (_models_native() / kernel).read_bytes()
         files[Path(kernel).stem + ".inc"] = source
-        for header in _LOCAL_INCLUDE.findall(source):
-            files[header.decode()] = (_models_native() / header.decode()).read_bytes()
+        for header in _LOCAL_INCLUDE.findall(source):  # DAQP's come from its sources
+            if (_models_native() / header.decode()).is_file():
+                files[header.decode()] = (_models_native() / header.decode()).read_bytes()
     for header in _HEADERS[fmi_version]:
         files[header] = (_fmi_headers() / header).read_bytes()
+    if with_daqp:  # DAQP's sources flat beside ours (FMI 2.0 knows no include folder)
+        for path in sorted((daqp / "csrc" / "src").glob("*.c")) + sorted(
+                (daqp / "csrc" / "include").glob("*.h")):
+            files[path.name] = path.read_bytes()
+        files["LICENSE-daqp.txt"] = (daqp / "LICENSE").read_bytes()
     if fmi_version == "3.0":
-        files["buildDescription.xml"] = generate.build_description(interface,
-                                                                   COMPILED[fmi_version])
+        files["buildDescription.xml"] = generate.build_description(
+            interface, compiled_files(name, fmi_version, daqp))
     return files
 
 
-def content_hash(name: str, fmi_version: str, found: list[Target] | None = None) -> str:
+def content_hash(name: str, fmi_version: str, found: list[Target] | None = None,
+                 daqp: Path | None = None) -> str:
     """SHA-256 (12 hex digits) of everything FMU ``name``'s ``.fmu`` for ``fmi_version`` is
     made of: its sources (generated and copied), model description, documentation fragment,
     this build procedure and the compilers' versions.
@@ -221,12 +334,14 @@ def content_hash(name: str, fmi_version: str, found: list[Target] | None = None)
         ``"2.0"`` or ``"3.0"``.
     found : list of Target, optional
         The compilers (default: :func:`targets`).
+    daqp : path or None
+        The unpacked daqp source distribution (:func:`daqp_sources`), for the E-SSPC.
     """
     interface = INTERFACES[name]
     digest = hashlib.sha256()
-    parts = sorted(_sources(interface, fmi_version).items())
+    parts = sorted(_sources(interface, fmi_version, daqp).items())
     parts.append(("modelDescription.xml", generate.model_description(
-        interface, fmi_version, COMPILED[fmi_version])))
+        interface, fmi_version, compiled_files(name, fmi_version, daqp))))
     for module in ("build.py", "generate.py", "documentation.py"):
         parts.append((module, (NATIVE_DIR / module).read_bytes()))
     parts.append(("docs.py", (NATIVE_DIR.parent / "docs.py").read_bytes()))
@@ -255,8 +370,9 @@ def built_hash(fmu: Path) -> str | None:
         return None
 
 
-def _compile(target: Target, fmi_version: str, sources: Path, binary: Path) -> None:
-    command = compile_command(target.compiler, target.platform, fmi_version, binary.name)
+def _compile(target: Target, fmi_version: str, sources: Path, binary: Path,
+             files: tuple[str, ...]) -> None:
+    command = compile_command(target.compiler, target.platform, fmi_version, binary.name, files)
     # our build also asks for every warning, as errors (warnings do not change the code)
     command[1:1] = ["-Wall", "-Wextra", "-Werror"]
     done = subprocess.run(command, cwd=sources, capture_output=True, text=True)
@@ -268,7 +384,7 @@ def _compile(target: Target, fmi_version: str, sources: Path, binary: Path) -> N
 
 
 def stage(name: str, fmi_version: str, folder: Path, found: list[Target],
-          digest: str) -> Path:
+          digest: str, daqp: Path | None = None) -> Path:
     """Write FMU ``name`` for ``fmi_version`` as a folder (module docstring) and compile it.
 
     Parameters
@@ -283,6 +399,8 @@ def stage(name: str, fmi_version: str, folder: Path, found: list[Target],
         The platforms to compile.
     digest : str
         The content hash to record.
+    daqp : path or None
+        The unpacked daqp source distribution, for the E-SSPC (:func:`daqp_sources`).
 
     Returns
     -------
@@ -294,16 +412,17 @@ def stage(name: str, fmi_version: str, folder: Path, found: list[Target],
         shutil.rmtree(folder)
     sources = folder / "sources"
     sources.mkdir(parents=True)
-    for file_name, data in _sources(interface, fmi_version).items():
+    files = compiled_files(name, fmi_version, daqp)
+    for file_name, data in _sources(interface, fmi_version, daqp).items():
         (sources / file_name).write_bytes(data)
     (folder / "modelDescription.xml").write_bytes(
-        generate.model_description(interface, fmi_version, COMPILED[fmi_version]))
+        generate.model_description(interface, fmi_version, files))
     platforms = []
     for target in found:
         extension = ".so" if target.platform == "linux" else ".dll"
         platform_folder = PLATFORM_FOLDERS[(fmi_version, target.platform)]
         _compile(target, fmi_version, sources,
-                 folder / "binaries" / platform_folder / f"{name}{extension}")
+                 folder / "binaries" / platform_folder / f"{name}{extension}", files)
         platforms.append(platform_folder)
     (folder / "documentation").mkdir()
     (folder / DOCUMENTATION).write_text(fmu_documentation(folder), encoding="utf-8")
@@ -311,7 +430,8 @@ def stage(name: str, fmi_version: str, folder: Path, found: list[Target],
     info = {"content_hash": digest, "fmu": name, "flavour": "native",
             "fmi_version": fmi_version,
             "instantiation_token": generate.instantiation_token(interface, fmi_version),
-            "platforms": platforms, "compilers": [_compiler_version(t.compiler) for t in found]}
+            "platforms": platforms, "compilers": [_compiler_version(t.compiler) for t in found],
+            "daqp": daqp.name if name == DAQP_FMU and daqp is not None else None}
     (folder / BUILD_INFO).write_text(json.dumps(info, indent=2) + "\n", encoding="utf-8")
     return folder
 
@@ -362,15 +482,16 @@ def build_native(out_dir: Path = DEFAULT_OUT, force: bool = False,
     if log and not any(t.platform == "windows" for t in found):
         log(f"{WINDOWS_COMPILER} not found: the native FMUs get no Windows binary "
             "(install Debian's gcc-mingw-w64-x86-64)")
+    daqp = daqp_sources(log=log) if DAQP_FMU in NATIVE_FMUS else None
     paths = fmu_paths(out_dir)
     for (name, version), path in paths.items():
-        digest = content_hash(name, version, found)
+        digest = content_hash(name, version, found, daqp)
         if not force and built_hash(path) == digest:
             if log:
                 log(f"{path} is up to date ({digest})")
             continue
         folder = stage(name, version, out_dir / "generated" / generate.short(version) / name,
-                       found, digest)
+                       found, digest, daqp)
         write_bytes_atomic(path, pack(folder))
         if log:
             log(f"built {path} ({digest}, FMI {version}, native: "
@@ -378,6 +499,7 @@ def build_native(out_dir: Path = DEFAULT_OUT, force: bool = False,
     return paths
 
 
-__all__ = ["BUILD_INFO", "COMPILED", "DEFAULT_OUT", "NATIVE_FMUS", "PLATFORM_FOLDERS",
-           "Target", "build_native", "built_hash", "compile_command", "content_hash",
-           "fmu_paths", "pack", "stage", "targets"]
+__all__ = ["BUILD_INFO", "COMPILED", "DAQP_CACHE", "DAQP_ENVIRONMENT", "DAQP_FMU", "DEFAULT_OUT",
+           "NATIVE_FMUS", "PLATFORM_FOLDERS", "Target", "build_native", "built_hash",
+           "compile_command", "compiled_files", "content_hash", "daqp_sources", "fmu_paths",
+           "pack", "stage", "targets"]

@@ -16,8 +16,10 @@ HOST_REQUIREMENTS = (
     "mingw-w64); any other platform compiles `sources/` (C99 and the C math library: FMI 2.0 "
     "`<SourceFiles>` in the model description, FMI 3.0 `sources/buildDescription.xml`).",
     "**Nothing else**: no Python, no interpreter, no library beyond the C runtime (libc and "
-    "libm on Linux; Windows' own `KERNEL32.dll` and `msvcrt.dll`). The FMU reads no file and "
-    "no environment variable.",
+    "libm on Linux; Windows' own `KERNEL32.dll` and `msvcrt.dll`). The FMUs read no "
+    "environment variable; the E-SSPC reads its way-point file (`waypoints_file`, absolute or "
+    "relative to the working directory) when `trajectory = waypoints`. The E-SSPC carries "
+    "DAQP (MIT, `sources/LICENSE-daqp.txt`) for its constrained mode.",
     "**Communication step**: each FMU's `DefaultExperiment` step (1 ms) is the step for a "
     "single-rate master; the controllers sample internally at their `sample_time` (any step "
     "that divides it works, others are refused with an error).",

@@ -97,7 +97,8 @@ def _number(value) -> str:
     return repr(float(value))
 
 
-def config_header(interface: Interface, fmi_version: str) -> str:
+def config_header(interface: Interface, fmi_version: str,
+                  defines: tuple[str, ...] = ()) -> str:
     """The FMU's ``config.h`` (see the module docstring and ``include/model.h``).
 
     Parameters
@@ -106,6 +107,9 @@ def config_header(interface: Interface, fmi_version: str) -> str:
         The FMU's tables.
     fmi_version : str
         ``"2.0"`` or ``"3.0"``: the version whose token the binary checks.
+    defines : tuple of str
+        Macros the FMU's sources are compiled with (``QC_WITH_DAQP`` …), defined here: FMI
+        2.0's ``<SourceFiles>`` cannot pass any to a compiler.
 
     Returns
     -------
@@ -127,6 +131,7 @@ def config_header(interface: Interface, fmi_version: str) -> str:
         f"#define QC_SAMPLE_PERIOD_VR "
         f"{interface.value_reference(period) if period else -1}",
         "",
+        *(f"#define {name} 1" for name in defines),
         "/* value references */",
     ]
     lines += [f"#define VR_{v.name} {vr}" for vr, v in enumerate(interface.variables)]

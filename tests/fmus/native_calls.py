@@ -143,6 +143,13 @@ class Native:
             return self.call("SetInteger", vrs, c_size_t(n), array)
         return self.call("SetInt32", vrs, c_size_t(n), array, c_size_t(n))
 
+    def set_string(self, **values) -> int:
+        vrs, n = self._vrs(list(values))
+        array = (c_char_p * max(n, 1))(*(str(v).encode() for v in values.values()))
+        if self.version == "2.0":
+            return self.call("SetString", vrs, c_size_t(n), array)
+        return self.call("SetString", vrs, c_size_t(n), array, c_size_t(n))
+
     def set(self, **values) -> int:
         """Set variables of any type by name; the worst status."""
         worst = OK
@@ -151,6 +158,8 @@ class Native:
                 status = self.set_boolean(**{name: value})
             elif self.types[name] in ("Integer", "Int32"):
                 status = self.set_integer(**{name: value})
+            elif self.types[name] == "String":
+                status = self.set_string(**{name: value})
             else:
                 status = self.set_real(**{name: value})
             worst = max(worst, status)

@@ -31,11 +31,12 @@ import fmpy
 import numpy as np
 import pytest
 from fmpy import read_model_description, simulate_fmu
+from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
 from quadcosim.annotations import sample_period_parameter
-from quadcosim.fmus import hinf_fmu, plant_fmu, wind_fmu
+from quadcosim.fmus import esspc_fmu, hinf_fmu, plant_fmu, wind_fmu
 from quadcosim.fmus.native import build as native_build
 from quadcosim.fmus.native.generate import model_description, short
 from quadcosim.fmus.variables import INTERFACES
@@ -95,7 +96,7 @@ def test_the_archive_has_the_standard_layout_and_at_most_1_mb(native_fmus, name,
     assert f"binaries/{windows}/{name}.dll" in members, \
         "no Windows binary: install mingw-w64 (Debian's gcc-mingw-w64-x86-64, see README)"
     assert "documentation/index.html" in members
-    compiled = native_build.COMPILED[version]
+    compiled = native_build.compiled_files(name, version, native_build.daqp_sources())
     assert {f"sources/{f}" for f in compiled} <= members
     listed = md.buildConfigurations[0].sourceFileSets[0].sourceFiles
     assert list(listed) == list(compiled)
@@ -217,6 +218,20 @@ def wind_inputs(k: int) -> list[float]:
     return [0.5 * np.sin(0.003 * k), -0.4 * np.cos(0.002 * k), 0.1 * np.sin(0.005 * k)]
 
 
+def esspc_inputs(k: int) -> list[float]:
+    """A measured state near the paper's helix (12 values: position, velocity, angles,
+    rates), with wiggles so that every sample sees another error."""
+    t = k * 1e-3
+    w = 0.01 * np.sin(3.1 * t)
+    return [0.5 * np.cos(t / 2) + w, 0.5 * np.sin(t / 2) - w, 0.5 + 0.1 * t + 0.5 * w,
+            -0.25 * np.sin(t / 2), 0.25 * np.cos(t / 2), 0.1 + 0.03 * np.cos(3.1 * t),
+            0.02 * np.sin(1.3 * t), -0.02 * np.cos(1.1 * t), 0.5 + 0.02 * t,
+            0.03 * np.cos(1.3 * t), 0.02 * np.sin(1.1 * t), 0.02]
+
+
+WAYPOINTS = Path(__file__).resolve().parents[2] / "scenarios" / "tracking" / "slalom.csv"
+
+
 RUNS = {
     "QuadrotorPlant": {
         "inputs": [v.name for v in plant_fmu.INPUTS], "make": plant_inputs,
@@ -233,6 +248,21 @@ RUNS = {
                   "other tuning": {"ref_filter_omega": 55.0, "ref_filter_zeta": 0.7,
                                    "w1": 0.07, "wu": 0.9}},
     },
+    "ESSPCController": {
+        "inputs": [v.name for v in esspc_fmu.INPUTS], "make": esspc_inputs,
+        "outputs": [v.name for v in esspc_fmu.OUTPUTS] + ["prediction_time_z",
+                                                          "prediction_time_xy"],
+        "cases": {"paper": {}, "fast samples": {"sample_time": 0.01},
+                  "hover": {"trajectory": "hover", "sample_time": 0.02},
+                  "circle": {"trajectory": "circle", "sample_time": 0.05, "traj_omega": 0.8},
+                  "figure eight": {"trajectory": "figure_eight", "traj_radius": 1.0,
+                                   "traj_omega": 0.4, "sample_time": 0.02},
+                  "way-points": {"trajectory": "waypoints", "waypoints_file": str(WAYPOINTS),
+                                 "sample_time": 0.02},
+                  "enhanced": {"sample_time": 0.1, "N2_z": 14, "Nu_z": 14, "N2_xy": 14,
+                               "Nu_xy": 14, "feedforward_lead": 0.1,
+                               "disturbance_observer": True, "observer_time_constant": 0.3}},
+    },
     "WindDisturbance": {
         "inputs": [v.name for v in wind_fmu.INPUTS], "make": wind_inputs,
         "outputs": [v.name for v in wind_fmu.OUTPUTS],
@@ -245,12 +275,14 @@ RUNS = {
     },
 }
 MODULES = {"QuadrotorPlant": plant_fmu, "HinfAttitudeController": hinf_fmu,
-           "WindDisturbance": wind_fmu}
+           "ESSPCController": esspc_fmu, "WindDisturbance": wind_fmu}
 #: per FMU: a fixed parameter, and a value out of its range with the message it gives
-FIXED = {"QuadrotorPlant": "m", "HinfAttitudeController": "w1", "WindDisturbance": "air_density"}
+FIXED = {"QuadrotorPlant": "m", "HinfAttitudeController": "w1", "ESSPCController": "m",
+         "WindDisturbance": "air_density"}
 BAD = {"QuadrotorPlant": ("m", 0.0, "parameter 'm' must be a finite number > 0, got 0.0"),
        "HinfAttitudeController": ("w1", -1.0,
                                   "parameter 'w1' must be a finite number > 0, got -1.0"),
+       "ESSPCController": ("Rz", 0.0, "parameter 'Rz' must be a finite number > 0, got 0.0"),
        "WindDisturbance": ("sigma_w", -1.0,
                            "parameter 'sigma_w' must be a finite number >= 0, got -1.0")}
 STEPS, H = 4000, 1e-3
@@ -286,7 +318,8 @@ def run_pythonfmu(path, name, params, h=H, steps=STEPS) -> np.ndarray:
     fmu.enterInitializationMode()
     for key, value in params.items():
         setter = fmu.setBoolean if isinstance(value, bool) else \
-            fmu.setInteger if isinstance(value, int) else fmu.setReal
+            fmu.setInteger if isinstance(value, int) else \
+            fmu.setString if isinstance(value, str) else fmu.setReal
         setter([vr[key]], [value])
     fmu.exitInitializationMode()
     inputs, outputs = [vr[n] for n in spec["inputs"]], [vr[n] for n in spec["outputs"]]
@@ -309,8 +342,28 @@ def run_python_model(name, params, monkeypatch, steps=STEPS) -> np.ndarray:
     module = MODULES[name]
     values = {v.name: v.start for v in module.PARAMETERS} | params
     model = module.build_model(values)
-    assert type(model).__module__.endswith(("models.plant", "models.hinf", "models.wind"))
+    assert type(model).__module__.endswith(("models.plant", "models.hinf", "models.wind",
+                                            "models.esspc"))
     rows = []
+    if name == "ESSPCController":  # samples every T / h steps, holds in between
+        period = values["sample_time"]
+        ratio = round(period / H)
+        calculated = [values["N2_z"] * period, values["N2_xy"] * period]
+
+        def esspc(t, u):
+            o = model.compute(t, u)
+            return [o.U1, o.phi_ref, o.theta_ref, o.psi_ref, o.x_ref, o.y_ref, o.z_ref,
+                    o.U1_ref, o.ux, o.uy]
+
+        saved = model.get_state()
+        held = esspc(0.0, [0.0] * 12)  # the preview at t0 from the start inputs
+        model.set_state(saved)
+        rows.append(held + calculated)
+        for k in range(steps):
+            if k % ratio == 0:
+                held = esspc(0.0 + (k // ratio) * period, spec["make"](k))
+            rows.append(held + calculated)
+        return np.array(rows)
     if name == "WindDisturbance":
         def wind(t, u):
             air = model.sample(t, u)
@@ -395,6 +448,57 @@ def test_fmpy_simulate_fmu_equals_the_pythonfmu_fmu(native_fmus, fmus, name, ver
         assert np.array_equal(bits(native[column]), bits(reference[column])), column
 
 
+def test_the_constrained_esspc_solves_its_qp_with_daqp_from_its_sources(extracted, fmus):
+    """The constrained mode's QP is DAQP compiled from the daqp source distribution's csrc/
+    (the native FMU has no Python to call the daqp wheel, which the pythonfmu FMU calls): the
+    same bits in both FMI versions, and the pythonfmu FMU's solution to rounding (the wheel is
+    compiled with -O3 -fassociative-math; models/native/esspc_kernel.c)."""
+    name = "ESSPCController"
+    params = {"constrained": True, "U1_max": 7.1, "max_tilt": 0.008, "sample_time": 0.02}
+    fmi2 = run_native(extracted[name, "2.0"], "2.0", name, params)
+    fmi3 = run_native(extracted[name, "3.0"], "3.0", name, params)
+    pythonfmu = run_pythonfmu(fmus[name], name, params)
+    assert np.array_equal(bits(fmi2), bits(fmi3))
+    bounds_hit = (np.count_nonzero(fmi2[1:, 0] == 7.1),
+                  np.count_nonzero(np.abs(fmi2[1:, 8]) == np.sin(0.008)))
+    assert min(bounds_hit) > 100, bounds_hit  # both bounds active at many samples
+    assert np.allclose(fmi2, pythonfmu, rtol=1e-9, atol=1e-12), np.abs(fmi2 - pythonfmu).max()
+
+
+BAD_WAYPOINTS = {
+    "header": "time,x,y,z\n0,0,0,0\n1,1,1,1\n",
+    "length": "t,x,y,z\n0,0,0,0\n1,1,1\n",
+    "number": "t,x,y,z,yaw\n0,0,0,0,0\n1,1,x,1,0\n",
+    "one": "# a comment\n\nt,x,y,z\n0,0,0,0\n",
+    "order": "t,x,y,z\n0,0,0,0\n2,1,1,1\n2,2,2,2\n",
+    "infinite": "t,x,y,z\n0,0,0,0\n1,inf,1,1\n",
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_WAYPOINTS) + ["missing", "empty name"])
+def test_bad_way_point_files_give_the_pythonfmu_messages(case, extracted, fmus, tmp_path,
+                                                          Instance):
+    name = "ESSPCController"
+    path = tmp_path / f"{case}.csv"
+    if case in BAD_WAYPOINTS:
+        path.write_text(BAD_WAYPOINTS[case])
+    params = {"trajectory": "waypoints",
+              "waypoints_file": "" if case == "empty name" else str(path)}
+    reference = Instance(fmus[name])
+    reference.fmu.setupExperiment(startTime=0.0)
+    reference.fmu.enterInitializationMode()
+    reference.set(**params)
+    with pytest.raises(FMICallException, match="status 3"):
+        reference.fmu.exitInitializationMode()
+    expected = reference.errors()[0]
+    reference.free()
+    for version in VERSIONS:
+        inst = Native(extracted[name, version], version)
+        assert inst.init(**params) == ERROR
+        assert inst.errors()[0] == expected, (version, inst.errors())
+        inst.free()
+
+
 # ----------------------------------------------------------------- model descriptions
 
 def test_the_adapters_use_the_tables_of_fmus_variables():
@@ -402,6 +506,7 @@ def test_the_adapters_use_the_tables_of_fmus_variables():
     descriptions are those the native FMUs are generated from."""
     classes = {"QuadrotorPlant": plant_fmu.QuadrotorPlant,
                "HinfAttitudeController": hinf_fmu.HinfAttitudeController,
+               "ESSPCController": esspc_fmu.ESSPCController,
                "WindDisturbance": wind_fmu.WindDisturbance}
     for name in NAMES:
         assert classes[name].VARIABLES == INTERFACES[name].variables, name
@@ -446,7 +551,8 @@ def test_the_model_description_states_what_the_pythonfmu_fmus_do(native_fmus, fm
         assert sample_period_parameter(a.read("modelDescription.xml")) == \
             sample_period_parameter(b.read("modelDescription.xml"))
         assert a.read("modelDescription.xml") == model_description(
-            INTERFACES[name], version, native_build.COMPILED[version])
+            INTERFACES[name], version,
+            native_build.compiled_files(name, version, native_build.daqp_sources()))
     if version == "3.0":
         time = native.modelVariables[-1]
         assert (time.name, time.causality, time.valueReference) == \
@@ -467,7 +573,8 @@ def test_documented_parameter_ranges_are_what_the_native_fmu_enforces(native_fmu
         inst = Native(extracted[name, version], version)
         values = {k: v == "true" for k, v in
                   (item.split("=") for item in filter(None, [row.get("with")]))}
-        convert = int if inst.types[row["parameter"]] in ("Integer", "Int32") else float
+        convert = {"Integer": int, "Int32": int, "String": str}.get(inst.types[row["parameter"]],
+                                                                     float)
         values[row["parameter"]] = convert(row["invalid"])
         assert inst.init(**values) == ERROR, row
         stem = row["parameter"].rstrip("0123456789").rstrip("_")
@@ -561,7 +668,7 @@ def test_a_bad_parameter_read_in_initialization_mode_can_be_corrected(case):
     name, version, folder = case
     inst = Native(folder, version)
     calculated = {"QuadrotorPlant": "hover_thrust", "HinfAttitudeController": "kd",
-                  "WindDisturbance": "dist_fx"}[name]
+                  "ESSPCController": "prediction_time_z", "WindDisturbance": "dist_fx"}[name]
     parameter, bad, _ = BAD[name]
     assert inst.enter_initialization() == OK
     assert inst.set_real(**{parameter: bad}) == OK
@@ -725,7 +832,8 @@ def compile_sources(fmu: Path, folder: Path, platform: str, version: str) -> Pat
     name = read_model_description(str(fmu)).coSimulation.modelIdentifier
     output = f"{name}.{'so' if platform == 'linux' else 'dll'}"
     compiler = "cc" if platform == "linux" else native_build.WINDOWS_COMPILER
-    subprocess.run(native_build.compile_command(compiler, platform, version, output),
+    files = native_build.compiled_files(name, version, native_build.daqp_sources())
+    subprocess.run(native_build.compile_command(compiler, platform, version, output, files),
                    cwd=folder, check=True, capture_output=True)
     return folder / output
 

@@ -157,3 +157,12 @@ int qc_model_tunable_changed(qc_instance *inst, void *model, unsigned vr) {
     (void)inst; (void)model; (void)vr;  /* no tunable parameters */
     return 0;
 }
+
+void qc_model_release(qc_instance *inst) {
+    (void)inst;  /* nothing allocated: the model lives in its bytes */
+}
+
+int qc_model_restored(qc_instance *inst, void *model) {
+    (void)inst; (void)model;  /* the bytes are the whole model */
+    return 0;
+}

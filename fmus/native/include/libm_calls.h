@@ -24,5 +24,6 @@ static double (*const volatile qc_libm_log2)(double) QC_MAYBE_UNUSED = log2;
 
 #define sin(x) qc_libm_sin(x)
 #define cos(x) qc_libm_cos(x)
+#define pow(x, y) qc_libm_pow(x, y)
 
 #endif /* QC_LIBM_CALLS_H */

@@ -18,6 +18,11 @@
  *   qc_model_sample    (sampled-data model) compute one sample at the instant t from the
  *                      inputs and write the outputs (held by the layers until the next).
  *   qc_model_tunable_changed  a tunable parameter was set after initialisation.
+ *   qc_model_release   free what the model allocated (inst->model_heap), if anything: called
+ *                      before each qc_model_setup, at reset and when the instance is freed.
+ *   qc_model_restored  an FMU state was restored into the instance (values and the model's
+ *                      bytes): rebuild what lives outside the bytes (inst->model_heap) from
+ *                      the restored parameters. Called only for an initialised state.
  *
  * Each hook returns 0, or reports the problem with qc_fail (which logs it with status Error
  * and puts the instance into the error state) and returns nonzero. A hook never exits,
@@ -38,7 +43,9 @@
  * and is part of every FMU state, copied as bytes: it must be plain numbers, with no
  * pointers and no index that is used without a check, so that any FMU state a host restores
  * (even a crafted one that passes the checks of the serialized form) can give wrong
- * numbers, never a crash.
+ * numbers, never a crash. A model whose kernel allocates (the E-SSPC's horizon problems)
+ * keeps that in inst->model_heap, derived from the parameters, and only its state (the
+ * disturbance observer's memory) in the bytes.
  */
 #ifndef QC_MODEL_H
 #define QC_MODEL_H
@@ -132,6 +139,7 @@ struct qc_instance {
     size_t data_size;             /* sizeof(qc_data) + qc_model_size, rounded */
     char *strings[QC_NUMBER_OF_VARIABLES];  /* String values (NULL for other types) */
     void *scratch;                /* qc_model_size bytes: the model saved around a preview */
+    void *model_heap;             /* what the model allocated (qc_model_release frees it) */
     char numbers[8][32];          /* qc_repr's texts */
     unsigned next_number;
 };
@@ -142,6 +150,8 @@ int qc_model_setup(qc_instance *inst, void *model);
 int qc_model_step(qc_instance *inst, void *model, double t, double h);
 int qc_model_sample(qc_instance *inst, void *model, double t);
 int qc_model_tunable_changed(qc_instance *inst, void *model, unsigned vr);
+void qc_model_release(qc_instance *inst);
+int qc_model_restored(qc_instance *inst, void *model);
 
 /* --------------------------------------------------------- given to model.c by the layers */
 /* The values by value reference. */

@@ -198,6 +198,7 @@ static void free_strings(char *strings[]) {
 /* The start values of every variable (what instantiation and reset give); 0 on success. */
 static int start_values(qc_instance *inst) {
     qc_data *d = inst->data;
+    qc_model_release(inst);
     memset(d, 0, inst->data_size);
     free_strings(inst->strings);
     for (unsigned vr = 0; vr < QC_NUMBER_OF_VARIABLES; vr++) {
@@ -253,6 +254,7 @@ qc_instance *qc_instantiate(const char *fmi, qc_emit emit, void (*logger)(void),
 
 void qc_free_instance(qc_instance *inst) {
     if (!inst) return;
+    if (inst->data) qc_model_release(inst);
     free_strings(inst->strings);
     free(inst->data);
     free(inst->scratch);
@@ -326,6 +328,7 @@ static int compute_initial_values(qc_instance *inst) {
         d->has_dividing_step = 0;
     }
 #endif
+    qc_model_release(inst);
     if (qc_model_setup(inst, d->model)) return -1;
 #if QC_SAMPLE_PERIOD_VR >= 0
     {
@@ -821,6 +824,14 @@ qc_status qc_set_fmu_state(qc_instance *inst, const char *function, const void *
     memcpy(inst->data, bytes + sizeof(qc_state_header), inst->data_size);
     free_strings(inst->strings);
     memcpy(inst->strings, strings, sizeof inst->strings);
+    qc_model_release(inst);
+    if (inst->data->initialised) {
+        int before = inst->failures;
+        if (qc_model_restored(inst, inst->data->model) && inst->failures == before)
+            qc_fail(inst, "%s: the model cannot be rebuilt from the restored parameters",
+                    function);
+        return qc_status_of(inst, before);
+    }
     return QC_OK;
 }
 
