@@ -1,12 +1,13 @@
-"""The native FMUs (fmus/native, issue 20): FMI 2.0 and FMI 3.0 FMUs of the plant and the H∞
-controller in C, which need nothing but the C runtime.
+"""The native FMUs (fmus/native, issue 20): FMI 2.0 and FMI 3.0 FMUs of the plant, the E-SSPC,
+the H∞ controller and the wind in C, which need nothing but the C runtime.
 
 * FMPy's validation finds no problem, ``simulate_fmu`` runs each of them, and the layout is
   the standard's (binaries for Linux and Windows, ``sources/``, documentation), ≤ 1 MB;
 * the binaries need libc and libm only (``readelf -d``, ``objdump -p``), and no libpython is
   mapped while they run (a C program that loads them reads its own /proc/self/maps);
 * same bits: native FMI 2.0 = native FMI 3.0 = the pythonfmu FMUs = the Python models, over
-  thousands of steps with varying inputs, in every mode;
+  thousands of steps with varying inputs, in every mode (the constrained E-SSPC, whose QP is
+  DAQP compiled from source here and the daqp wheel there, to rounding);
 * the model descriptions state what the pythonfmu FMUs' do (one table, fmus/variables.py);
 * the FMI state machine: misuse returns Error with a message, a refused call changes
   nothing, a failure of the model refuses later steps until a reset or a restored state,
@@ -899,13 +900,14 @@ def test_the_build_and_validate_commands_take_the_native_fmus(native_fmus, tmp_p
                                          "and a run)") == len(native_fmus)
 
 
-def test_generated_files_are_under_the_build_folder_only():
-    """config.h and the model descriptions are generated into the build folder, never into
-    the repository's fmus/native."""
-    tracked = subprocess.run(["git", "ls-files", "fmus/native"], capture_output=True, text=True,
-                             cwd=Path(__file__).resolve().parents[2]).stdout.split()
-    assert not any(t.endswith(("config.h", ".xml")) for t in tracked)
-    assert not list((Path(native_build.NATIVE_DIR)).rglob("config.h"))
+def test_generated_files_are_under_the_build_folder_only(native_fmus):
+    """config.h, the model descriptions and the copied kernels are generated into the build
+    folder, never into the repository's fmus/native."""
+    generated = [p for p in Path(native_build.NATIVE_DIR).rglob("*")
+                 if p.name in ("config.h", "modelDescription.xml", "buildDescription.xml")
+                 or p.suffix == ".inc"]
+    assert not generated
+    assert all(path.is_relative_to(native_build.DEFAULT_OUT) for path in native_fmus.values())
 
 
 if __name__ == "__main__":  # pragma: no cover
