@@ -7,100 +7,13 @@ import math
 from ..models.esspc import ESSPCController as ESSPCModel
 from ..models.kernels import CompiledESSPC, esspc_controller
 from ..models.parameters import ESSPCParameters, ParameterError
-from ..models.trajectories import TRAJECTORY_KINDS, TrajectorySpec
-from .base import SampledDataSlave, Variable, held_outputs, real_inputs
-from .plant_fmu import STATE
+from ..models.trajectories import TrajectorySpec
+from .base import SampledDataSlave
+from .variables import ESSPC_CALCULATED, ESSPC_INPUTS, ESSPC_OUTPUTS, ESSPC_PARAMETERS
 
-_E = ESSPCParameters()
-_S = TrajectorySpec()
-
-INPUTS = real_inputs(((n, u, f"Measured {d[0].lower()}{d[1:]}") for n, u, d in STATE),
-                     start=0.0)
-_OUT = (("U1", "N", "Thrust command"),
-        ("phi_ref", "rad", "Roll reference for the attitude loop (eq. 19 inverted)"),
-        ("theta_ref", "rad", "Pitch reference for the attitude loop"),
-        ("psi_ref", "rad", "Yaw reference (from the trajectory)"),
-        ("x_ref", "m", "x of the virtual reference vehicle at the last sample"),
-        ("y_ref", "m", "y of the virtual reference vehicle at the last sample"),
-        ("z_ref", "m", "z of the virtual reference vehicle at the last sample"),
-        ("U1_ref", "N", "Thrust of the virtual reference vehicle"),
-        ("ux", "1", "Applied virtual input u_x (eq. 19)"),
-        ("uy", "1", "Applied virtual input u_y (eq. 19)"))
-OUTPUTS = held_outputs(_OUT)
-PARAMETERS = (
-    Variable("sample_time", "parameter", "fixed",
-             "Sample time T of the predictive controller (any communication step dividing it "
-             "works)", _E.sample_time, "s"),
-    Variable("N2_z", "parameter", "fixed",
-             "Prediction horizon of the height controller (1 to 200 samples)", _E.N2_z,
-             type="Integer"),
-    Variable("Nu_z", "parameter", "fixed",
-             "Control horizon of the height controller (1 to N2_z samples)", _E.Nu_z,
-             type="Integer"),
-    Variable("Qz_1", "parameter", "fixed", "Weight of the height error", _E.Qz[0], "1"),
-    Variable("Qz_2", "parameter", "fixed", "Weight of the vertical velocity error", _E.Qz[1], "1"),
-    Variable("Rz", "parameter", "fixed", "Weight of the thrust error", _E.Rz, "1"),
-    Variable("N2_xy", "parameter", "fixed",
-             "Prediction horizon of the x-y controller (1 to 200 samples)", _E.N2_xy,
-             type="Integer"),
-    Variable("Nu_xy", "parameter", "fixed",
-             "Control horizon of the x-y controller (1 to N2_xy samples)", _E.Nu_xy,
-             type="Integer"),
-    *(Variable(f"Qxy_{i + 1}", "parameter", "fixed", f"Weight of the {what} error", _E.Qxy[i],
-               "1") for i, what in enumerate(("x", "x velocity", "y", "y velocity"))),
-    Variable("Rxy_1", "parameter", "fixed", "Weight of the u_x error", _E.Rxy[0], "1"),
-    Variable("Rxy_2", "parameter", "fixed", "Weight of the u_y error", _E.Rxy[1], "1"),
-    Variable("m", "parameter", "fixed", "Nominal mass used by the controller", _E.m, "kg"),
-    Variable("g", "parameter", "fixed", "Nominal gravity used by the controller", _E.g, "m/s2"),
-    Variable("max_tilt", "parameter", "fixed",
-             "Largest roll/pitch reference; in constrained mode |u_x|, |u_y| <= sin(max_tilt)",
-             _E.max_tilt, "rad"),
-    Variable("constrained", "parameter", "fixed",
-             "Solve the E-SSPC with thrust and tilt bounds as a QP (needs the daqp package)",
-             _E.constrained, type="Boolean"),
-    Variable("U1_min", "parameter", "fixed", "Lower thrust bound (constrained mode)", _E.U1_min,
-             "N"),
-    Variable("U1_max", "parameter", "fixed", "Upper thrust bound (constrained mode)", _E.U1_max,
-             "N"),
-    Variable("feedforward_lead", "parameter", "fixed",
-             "Enhanced mode: take the horizontal feed-forward this far ahead, to cancel the "
-             "delay 2 zeta_f/omega_f of the attitude loop's reference filter (0 = the paper's "
-             "law)", _E.feedforward_lead, "s"),
-    Variable("disturbance_observer", "parameter", "fixed",
-             "Enhanced mode: estimate the unmeasured acceleration (wind, mass error) from the "
-             "velocity change and the held thrust, and cancel it (off = the paper's law)",
-             _E.disturbance_observer, type="Boolean"),
-    Variable("observer_time_constant", "parameter", "fixed",
-             "Time constant of the disturbance observer's low-pass", _E.observer_time_constant,
-             "s"),
-    Variable("trajectory", "parameter", "fixed",
-             "Reference kind: " + ", ".join(TRAJECTORY_KINDS), _S.kind, type="String"),
-    Variable("traj_center_x", "parameter", "fixed",
-             "Centre x of helix/circle/figure-eight, set-point x of hover", _S.center_x, "m"),
-    Variable("traj_center_y", "parameter", "fixed",
-             "Centre y of helix/circle/figure-eight, set-point y of hover", _S.center_y, "m"),
-    Variable("traj_z0", "parameter", "fixed", "Start height of the helix, height of the others",
-             _S.z0, "m"),
-    Variable("traj_radius", "parameter", "fixed",
-             "Radius of helix/circle, amplitude of the figure-eight", _S.radius, "m"),
-    Variable("traj_omega", "parameter", "fixed", "Angular rate along the path", _S.omega,
-             "rad/s"),
-    Variable("traj_climb_rate", "parameter", "fixed", "Vertical speed of the helix",
-             _S.climb_rate, "m/s"),
-    Variable("traj_yaw", "parameter", "fixed", "Yaw reference", _S.yaw, "rad"),
-    Variable("waypoints_file", "parameter", "fixed",
-             "CSV file t,x,y,z[,yaw] for trajectory = waypoints (absolute, or relative to the "
-             "working directory; quadcosim scenarios give it relative to the scenario file)",
-             "", type="String"),
-)
-CALCULATED = (
-    Variable("prediction_time_z", "calculatedParameter", "fixed",
-             "Time covered by the height prediction, N2_z * sample_time", unit="s",
-             depends_on=("N2_z", "sample_time")),
-    Variable("prediction_time_xy", "calculatedParameter", "fixed",
-             "Time covered by the x-y prediction, N2_xy * sample_time", unit="s",
-             depends_on=("N2_xy", "sample_time")),
-)
+# The tables of fmus/variables.py under the names the adapters and tests use
+INPUTS, OUTPUTS = ESSPC_INPUTS, ESSPC_OUTPUTS
+PARAMETERS, CALCULATED = ESSPC_PARAMETERS, ESSPC_CALCULATED
 
 
 def build_model(values) -> ESSPCModel:

@@ -7,58 +7,12 @@ import math
 
 from ..models.kernels import CompiledWind, wind_model
 from ..models.wind import WindModel, WindParameters
-from .base import SampledDataSlave, Variable, held_outputs, real_inputs
+from .base import SampledDataSlave
+from .variables import WIND_INPUTS, WIND_OUTPUTS, WIND_PARAMETERS
 
-_W = WindParameters()
-
-INPUTS = real_inputs((
-    ("vx", "m/s", "Vehicle velocity along the inertial x axis (for the airspeed)"),
-    ("vy", "m/s", "Vehicle velocity along the inertial y axis"),
-    ("vz", "m/s", "Vehicle velocity along the inertial z axis"),
-))
-_OUT = (("dist_fx", "N", "Drag force along the inertial x axis (to the plant's dist_fx)"),
-        ("dist_fy", "N", "Drag force along the inertial y axis"),
-        ("dist_fz", "N", "Drag force along the inertial z axis"),
-        ("wind_x", "m/s", "Wind velocity along the inertial x axis"),
-        ("wind_y", "m/s", "Wind velocity along the inertial y axis"),
-        ("wind_z", "m/s", "Wind velocity along the inertial z axis (up)"))
-OUTPUTS = held_outputs(_OUT)
+# The tables of fmus/variables.py under the names the adapters and tests use
+INPUTS, OUTPUTS, PARAMETERS = WIND_INPUTS, WIND_OUTPUTS, WIND_PARAMETERS
 _AXES = ("x", "y", "z")
-PARAMETERS = (
-    Variable("sample_time", "parameter", "fixed",
-             "Sample time of the wind (the turbulence filters are discretised exactly for it)",
-             1e-3, "s"),
-    *(Variable(f"mean_wind_{a}", "parameter", "fixed", f"Mean wind along the inertial {a} axis",
-               _W.mean[i], "m/s") for i, a in enumerate(_AXES)),
-    *(Variable(f"sigma_{c}", "parameter", "fixed",
-               f"Intensity of the Dryden turbulence component {c} ({what}); 0 = off",
-               _W.sigma[i], "m/s")
-      for i, (c, what) in enumerate((("u", "along the horizontal mean wind"),
-                                     ("v", "horizontal, to the left of u"), ("w", "up")))),
-    *(Variable(f"scale_length_{c}", "parameter", "fixed",
-               f"Scale length L_{c} of the Dryden turbulence", _W.scale_length[i], "m")
-      for i, c in enumerate("uvw")),
-    Variable("turbulence_airspeed", "parameter", "fixed",
-             "Speed V at which the frozen turbulence passes the vehicle (Taylor); for a slow "
-             "vehicle, the mean wind speed", _W.airspeed, "m/s"),
-    Variable("seed", "parameter", "fixed", "Seed of the turbulence's random numbers (>= 0)",
-             _W.seed, type="Integer"),
-    Variable("gust_start", "parameter", "fixed", "Start of the 1-cosine gust", _W.gust_start,
-             "s"),
-    Variable("gust_duration", "parameter", "fixed", "Duration of the 1-cosine gust",
-             _W.gust_duration, "s"),
-    *(Variable(f"gust_{a}", "parameter", "fixed",
-               f"Peak of the 1-cosine gust along the inertial {a} axis; 0 = no gust",
-               _W.gust_amplitude[i], "m/s") for i, a in enumerate(_AXES)),
-    Variable("air_density", "parameter", "fixed", "Air density (ISA sea level 1.225)",
-             _W.air_density, "kg/m3"),
-    *(Variable(f"drag_area_{a}", "parameter", "fixed",
-               f"Drag coefficient times reference area along {a} (quadratic drag)",
-               _W.drag_area[i], "m2") for i, a in enumerate(_AXES)),
-    *(Variable(f"linear_drag_{a}", "parameter", "fixed",
-               f"Linear (rotor) drag coefficient along {a}", _W.linear_drag[i], "N.s/m")
-      for i, a in enumerate(_AXES)),
-)
 
 
 def build_model(values) -> WindModel:
