@@ -60,6 +60,9 @@ KILLS_PER_SIGNAL = 20
 SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGKILL)
 ORPHAN_GRACE_S = 5.0
 MARKER = "QUADCOSIM_FAULT_TEST_CASE"
+#: The marker's value names this test process too: two test sessions on one machine (two
+#: clones' suites at once) must not take each other's processes for their own orphans.
+SESSION = str(os.getpid())
 SEED = 14
 #: The run killed: the paper's loop for 60 s (6·10⁴ steps, 0.6–0.9 s of loop).
 RUN_STOP_TIME = 60.0
@@ -99,7 +102,7 @@ def marked(case: str) -> list[psutil.Process]:
         try:
             if proc.status() == psutil.STATUS_ZOMBIE:
                 continue
-            if proc.environ().get(MARKER) == case:
+            if proc.environ().get(MARKER) == f"{SESSION}:{case}":
                 found.append(proc)
         except (psutil.NoSuchProcess, psutil.AccessDenied, psutil.ZombieProcess):
             continue
@@ -114,7 +117,7 @@ def kill_at(argv: list, cwd: Path, case: str, signum: int, delay: float,
     installed; for SIGKILL from the start; with ``after`` (a callable), from the moment it
     first returns True (polled every 2 ms). ``env``: variables added to the environment.
     """
-    env = dict(os.environ, **(env or {}), **{MARKER: case})
+    env = dict(os.environ, **(env or {}), **{MARKER: f"{SESSION}:{case}"})
     err = cwd / f"{case}.stderr"
     with open(err, "wb") as stderr:
         proc = subprocess.Popen([str(QUADCOSIM), *map(str, argv)], cwd=cwd, env=env,
