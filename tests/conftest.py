@@ -30,6 +30,15 @@ def project_fmus() -> dict[str, Path]:
     return {name: Path(path) for name, path in build_all(DEFAULT_OUT).items()}
 
 
+@pytest.fixture(scope="session")
+def native_fmus() -> dict[tuple[str, str], Path]:
+    """(FMU name, FMI version "2.0" or "3.0") → the project's native .fmu, built once per
+    session into ``build/fmus/native/`` (cached by content hash, as ``quadcosim build`` does)."""
+    from quadcosim.fmus.native import build as native_build
+
+    return native_build.build_native(native_build.DEFAULT_OUT)
+
+
 def project_modules() -> dict[str, Path]:
     """Dotted name → file of every module of the project's packages, from pyproject.toml's
     ``package-dir`` (a package added there is covered at once)."""

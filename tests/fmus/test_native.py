@@ -54,12 +54,6 @@ WINDOWS_OWN = {"kernel32.dll", "msvcrt.dll"}
 
 
 @pytest.fixture(scope="session")
-def native_fmus() -> dict[tuple[str, str], Path]:
-    """(FMU name, FMI version) → the native .fmu (built once per session, cached by hash)."""
-    return native_build.build_native(native_build.DEFAULT_OUT)
-
-
-@pytest.fixture(scope="session")
 def extracted(native_fmus, tmp_path_factory) -> dict[tuple[str, str], Path]:
     """(FMU name, FMI version) → the FMU extracted into a folder of its own."""
     folders = {}
