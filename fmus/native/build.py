@@ -31,7 +31,9 @@ import os
 import re
 import shutil
 import subprocess
+import tempfile
 import zipfile
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
@@ -484,18 +486,42 @@ def build_native(out_dir: Path = DEFAULT_OUT, force: bool = False,
             "(install Debian's gcc-mingw-w64-x86-64)")
     daqp = daqp_sources(log=log) if DAQP_FMU in NATIVE_FMUS else None
     paths = fmu_paths(out_dir)
+    stale = {}
     for (name, version), path in paths.items():
         digest = content_hash(name, version, found, daqp)
-        if not force and built_hash(path) == digest:
+        if force or built_hash(path) != digest:
+            stale[name, version] = digest
+        elif log:
+            log(f"{path} is up to date ({digest})")
+    for target in found:  # once, before the threads (functools.cache is not a lock)
+        _compiler_version(target.compiler)
+
+    def build_one(key: tuple[str, str]) -> None:
+        name, version = key
+        final = out_dir / "generated" / generate.short(version) / name
+        final.parent.mkdir(parents=True, exist_ok=True)
+        # Staged in a folder of this build's own, then put in place: two builds into one
+        # out_dir at once (two commands, two test sessions) never compile in each other's
+        # folder. The archive does not depend on the folder's name (tested).
+        folder = Path(tempfile.mkdtemp(prefix=f".{name}.", dir=final.parent))
+        try:
+            write_bytes_atomic(paths[key], pack(stage(name, version, folder, found,
+                                                      stale[key], daqp)))
+            shutil.rmtree(final, ignore_errors=True)
+            try:
+                os.replace(folder, final)
+            except OSError:  # another build put its (equal) folder there first
+                pass
+        finally:
+            shutil.rmtree(folder, ignore_errors=True)
+
+    # The compilers are processes: one FMU per core builds them all in a fraction of the time,
+    # and each archive is the same bytes whatever the order (tested).
+    with ThreadPoolExecutor(max(1, min(len(stale), os.cpu_count() or 1))) as pool:
+        for key, _ in zip(stale, pool.map(build_one, stale)):
             if log:
-                log(f"{path} is up to date ({digest})")
-            continue
-        folder = stage(name, version, out_dir / "generated" / generate.short(version) / name,
-                       found, digest, daqp)
-        write_bytes_atomic(path, pack(folder))
-        if log:
-            log(f"built {path} ({digest}, FMI {version}, native: "
-                f"{', '.join(t.platform for t in found)})")
+                log(f"built {paths[key]} ({stale[key]}, FMI {key[1]}, native: "
+                    f"{', '.join(t.platform for t in found)})")
     return paths
 
 

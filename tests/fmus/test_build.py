@@ -10,13 +10,22 @@ from quadcosim.fmus import build
 from ..conftest import copy_archive
 
 
-def test_rebuild_is_skipped_when_sources_are_unchanged_and_done_when_they_change(
-        tmp_path, monkeypatch):
+def test_the_build_command_writes_every_fmu_and_rebuilds_only_on_a_change(
+        tmp_path, monkeypatch, capsys):
+    """``quadcosim build --flavour pythonfmu --out DIR`` writes each FMU there, each passes
+    the static checks (the run checks are test_validate's); a second build is skipped, and a
+    changed source rebuilds every FMU. (One first build serves both: it is this file's
+    slowest step.)"""
+    assert main(["build", "--flavour", "pythonfmu", "--out", str(tmp_path)]) == 0
+    built = capsys.readouterr().out.splitlines()
+    assert sum(line.startswith("built") for line in built) == len(build.FMUS), built
+    paths = {name: tmp_path / f"{name}.fmu" for name in build.FMUS}
+    assert not list(tmp_path.glob("native"))  # no native FMU with --flavour pythonfmu
+    assert main(["validate", "--no-run", *map(str, paths.values())]) == 0
+    assert capsys.readouterr().out.count("no problems") == len(build.FMUS)
+
     lines = []
-    paths = build.build_all(tmp_path, log=lines.append)
-    assert sum(line.startswith("built") for line in lines) == len(build.FMUS)
     stamps = {name: p.stat().st_mtime_ns for name, p in paths.items()}
-    lines.clear()
     build.build_all(tmp_path, log=lines.append)
     assert all("up to date" in line for line in lines) and len(lines) == len(build.FMUS)
     assert stamps == {name: p.stat().st_mtime_ns for name, p in paths.items()}
@@ -35,15 +44,6 @@ def test_rebuild_is_skipped_when_sources_are_unchanged_and_done_when_they_change
             names = zf.namelist()
         assert f"resources/{build.bundle_package(name, digest)}/models/plant.py" in names
         assert not any(n.startswith("binaries/win64") for n in names)
-
-
-def test_build_command_writes_every_fmu(tmp_path, capsys):
-    """``quadcosim build --out`` writes each FMU there, and each passes the static checks
-    (the run checks of the project's FMUs are test_validate's)."""
-    assert main(["build", "--out", str(tmp_path)]) == 0
-    built = [tmp_path / f"{name}.fmu" for name in build.FMUS]
-    assert main(["validate", "--no-run", *map(str, built)]) == 0
-    assert capsys.readouterr().out.count("no problems") == len(build.FMUS)
 
 
 def broken_copy(source, target, old: bytes, new: bytes):

@@ -867,28 +867,25 @@ def test_fmpy_cmake_build_of_the_sources_gives_the_same_bits(native_fmus, extrac
     assert np.array_equal(bits(ours), bits(theirs))
 
 
-def test_build_is_cached_and_reproducible(native_fmus, tmp_path):
-    """A second build is a no-op; a build elsewhere gives the same archives, byte for byte."""
+def test_the_build_command_is_cached_reproducible_and_validated(native_fmus, tmp_path, capsys):
+    """A second build is a no-op; ``quadcosim build --flavour native`` elsewhere writes
+    DIR/native/fmi2|fmi3/ with the same archives, byte for byte, and no pythonfmu FMU;
+    ``quadcosim validate`` checks and runs FMUs of both FMI versions. (One build elsewhere
+    serves the three checks: it is the slowest step of this file.)"""
+    from quadcosim.cli import main
+
     lines = []
     native_build.build_native(native_build.DEFAULT_OUT, log=lines.append)
     assert all("up to date" in line for line in lines) and len(lines) == len(CASES), lines
-    lines.clear()
-    elsewhere = native_build.build_native(tmp_path, log=lines.append)
-    assert sum(line.startswith("built") for line in lines) == len(CASES)
-    for key, path in native_fmus.items():
-        assert path.read_bytes() == elsewhere[key].read_bytes(), key
-
-
-def test_the_build_and_validate_commands_take_the_native_fmus(native_fmus, tmp_path, capsys):
-    """``quadcosim build --flavour native`` writes DIR/native/fmi2|fmi3/; ``quadcosim
-    validate`` checks and runs FMUs of both FMI versions."""
-    from quadcosim.cli import main
-
     assert main(["build", "--flavour", "native", "--out", str(tmp_path)]) == 0
+    built = capsys.readouterr().out
+    assert sum(line.startswith("built ") for line in built.splitlines()) == len(CASES), built
     assert sorted(p.relative_to(tmp_path).as_posix() for p in tmp_path.glob("native/fmi*/*.fmu")) \
         == sorted(f"native/{short(v)}/{n}.fmu" for n, v in CASES)
     assert not list(tmp_path.glob("*.fmu"))  # no pythonfmu FMU with --flavour native
-    capsys.readouterr()
+    for (name, version), path in native_fmus.items():
+        elsewhere = tmp_path / "native" / short(version) / f"{name}.fmu"
+        assert path.read_bytes() == elsewhere.read_bytes(), (name, version)
     assert main(["validate", *map(str, native_fmus.values())]) == 0
     assert capsys.readouterr().out.count("no problems (FMPy validation and quadcosim checks "
                                          "and a run)") == len(native_fmus)
