@@ -8,8 +8,9 @@ is zipped:
   ``fmi2Functions.c`` or ``fmi3Functions.c``, ``model.h``, ``libm_calls.h``), the kernels
   (``models/native/quadrotor_kernels.c`` copied as ``quadrotor_kernels.inc``, which ``model.c``
   includes: a tool that compiles every ``.c`` of the folder does not compile it twice) and the
-  FMI headers (FMPy's copy of the standard's); FMI 3.0 adds ``buildDescription.xml``, FMI 2.0
-  lists the files in the model description's ``<SourceFiles>``;
+  FMI headers (the standard's, vendored in ``fmus/include/``); FMI 3.0 adds
+  ``buildDescription.xml``, FMI 2.0 lists the files in the model description's
+  ``<SourceFiles>``;
 * ``binaries/``: ``linux64`` (FMI 3.0: ``x86_64-linux``), compiled from that ``sources/``
   folder by the command :func:`compile_command` gives, run in it, so that the sources alone
   give the same binary; ``win64`` (``x86_64-windows``) cross-compiled the same way with
@@ -206,9 +207,9 @@ def _models_native() -> Path:
 
 
 def _fmi_headers() -> Path:
-    import fmpy
-
-    return Path(fmpy.__file__).resolve().parent / "c-code"
+    """The standard's FMI 2.0 and 3.0 headers, vendored once in ``fmus/include/`` (the status
+    shim compiles against the same files)."""
+    return Path(__file__).resolve().parents[1] / "include"
 
 
 def compile_command(compiler: str, platform: str, fmi_version: str, output: str,
