@@ -12,16 +12,19 @@
  * (Checked on 1.6 million floats of every magnitude by tests/orchestrator/test_tables.py.)
  *
  * Stepper: FixedStepAlgorithm.do_step for instances that are FMUs, without the Python
- * interpreter between the FMI calls. prepare(ports, bus) takes, per instance, the addresses
- * of its fmi2SetReal, fmi2DoStep and fmi2GetReal (FMPy has loaded them), its component, step
+ * interpreter between the FMI calls. prepare(ports, bus) takes, per instance, its FMI version
+ * (2 or 3) and the addresses of its fmi2SetReal, fmi2DoStep and fmi2GetReal, or of its
+ * fmi3SetFloat64, fmi3DoStep and fmi3GetFloat64 (FMPy has loaded them), its component, step
  * ratio and step size, whether it publishes at once, and its buffers; do_step(stepper, k, t)
  * then does for every instance due at t_k exactly what the Python loop does: gather its
  * inputs from the bus, set, step, get, publish (orchestrator/algorithm.py documents it).
  * A failing FMI call stops the step and is reported back (port, status, function) for the
- * Python side to raise the same error it would have raised.
+ * Python side to raise the same error it would have raised; so is an FMI 3.0 step that asks
+ * to terminate the simulation or returns early (orchestrator/slave.py, Fmi3Slave).
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+#include <stdbool.h>
 #include <string.h>
 
 static int is_digit(char c) { return c >= '0' && c <= '9'; }
@@ -88,14 +91,25 @@ static PyObject *csv_from_json(PyObject *self, PyObject *arg) {
 
 #include <time.h>
 
+/* FMI 2.0: fmi2SetReal, fmi2DoStep, fmi2GetReal (fmi2Boolean is an int) */
 typedef int (*SetRealFn)(void *, const unsigned int *, size_t, const double *);
 typedef int (*DoStepFn)(void *, double, double, int);
 typedef int (*GetRealFn)(void *, const unsigned int *, size_t, double *);
+/* FMI 3.0: fmi3SetFloat64, fmi3DoStep, fmi3GetFloat64 (nValues after the values; fmi3Boolean
+ * is a C bool; fmi3DoStep's out-arguments eventHandlingNeeded, terminateSimulation,
+ * earlyReturn, lastSuccessfulTime) */
+typedef int (*SetFloat64Fn)(void *, const unsigned int *, size_t, const double *, size_t);
+typedef int (*DoStep3Fn)(void *, double, double, bool, bool *, bool *, bool *, double *);
+typedef int (*GetFloat64Fn)(void *, const unsigned int *, size_t, double *, size_t);
 
 typedef struct {
+    int fmi;  /* 2 or 3 */
     SetRealFn set_real;
     DoStepFn do_step;
     GetRealFn get_real;
+    SetFloat64Fn set_float64;
+    DoStep3Fn do_step3;
+    GetFloat64Fn get_float64;
     void *component;
     long ratio;
     double step;
@@ -140,9 +154,9 @@ static int get_buffer(PyObject *obj, Py_buffer *view, Py_ssize_t itemsize) {
 }
 
 /* prepare(ports, bus): ports is a list of tuples
- * (set_real, do_step, get_real, component, ratio, step, publish_now, deferred,
+ * (fmi, set_real, do_step, get_real, component, ratio, step, publish_now, deferred,
  *  in_vr: uint32[], in_src: intp[], in_buf: float64[], out_vr: uint32[], out_buf: float64[],
- *  out_offset) */
+ *  out_offset), fmi 2 or 3 choosing the signatures of the three functions */
 static PyObject *prepare(PyObject *self, PyObject *args) {
     (void)self;
     PyObject *list, *bus;
@@ -167,14 +181,24 @@ static PyObject *prepare(PyObject *self, PyObject *args) {
         unsigned long long set_real, do_step, get_real, component;
         int deferred;
         PyObject *in_vr, *in_src, *in_buf, *out_vr, *out_buf;
-        if (!PyArg_ParseTuple(PyList_GET_ITEM(list, i), "KKKKldppOOOOOn", &set_real, &do_step,
-                              &get_real, &component, &p->ratio, &p->step, &p->publish_now,
-                              &deferred, &in_vr, &in_src, &in_buf, &out_vr, &out_buf,
-                              &p->out_offset))
+        if (!PyArg_ParseTuple(PyList_GET_ITEM(list, i), "iKKKKldppOOOOOn", &p->fmi, &set_real,
+                              &do_step, &get_real, &component, &p->ratio, &p->step,
+                              &p->publish_now, &deferred, &in_vr, &in_src, &in_buf, &out_vr,
+                              &out_buf, &p->out_offset))
             goto fail;
-        p->set_real = (SetRealFn)(uintptr_t)set_real;
-        p->do_step = (DoStepFn)(uintptr_t)do_step;
-        p->get_real = (GetRealFn)(uintptr_t)get_real;
+        if (p->fmi != 2 && p->fmi != 3) {
+            PyErr_SetString(PyExc_ValueError, "FMI version 2 or 3 expected");
+            goto fail;
+        }
+        if (p->fmi == 2) {
+            p->set_real = (SetRealFn)(uintptr_t)set_real;
+            p->do_step = (DoStepFn)(uintptr_t)do_step;
+            p->get_real = (GetRealFn)(uintptr_t)get_real;
+        } else {
+            p->set_float64 = (SetFloat64Fn)(uintptr_t)set_real;
+            p->do_step3 = (DoStep3Fn)(uintptr_t)do_step;
+            p->get_float64 = (GetFloat64Fn)(uintptr_t)get_real;
+        }
         p->component = (void *)(uintptr_t)component;
         if (get_buffer(in_vr, &p->in_vr, sizeof(unsigned int)) < 0 ||
             get_buffer(in_src, &p->in_src, sizeof(Py_ssize_t)) < 0 ||
@@ -209,7 +233,42 @@ static double now(void) {
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
-/* do_step(stepper, k, t) -> -1, or function (1 set, 2 step, 3 get) + 4 * status + 32 * port */
+/* A failure's code: function (1 to 5) + 8 * status (a status above 255 is reported as 255). */
+#define FAILURE(function, status) ((function) + 8 * ((status) > 255 ? 255 : (status)))
+#define PORT_FACTOR 2048
+
+/* The FMI calls of one port at (t, h): 0, or the failure's FAILURE code. */
+static int exchange2(Port *p, double t, double *in, double *out) {
+    size_t n_in = (size_t)p->n_in, n_out = (size_t)p->n_out;
+    int status;
+    if (n_in && (status = p->set_real(p->component, p->in_vr.buf, n_in, in)) > 1)
+        return FAILURE(1, status);
+    if ((status = p->do_step(p->component, t, p->step, 1)) > 1) return FAILURE(2, status);
+    if (n_out && (status = p->get_real(p->component, p->out_vr.buf, n_out, out)) > 1)
+        return FAILURE(3, status);
+    return 0;
+}
+
+static int exchange3(Port *p, double t, double *in, double *out) {
+    size_t n_in = (size_t)p->n_in, n_out = (size_t)p->n_out;
+    bool event = false, terminate = false, early = false;
+    double last = t;
+    int status;
+    if (n_in && (status = p->set_float64(p->component, p->in_vr.buf, n_in, in, n_in)) > 1)
+        return FAILURE(1, status);
+    status = p->do_step3(p->component, t, p->step, true, &event, &terminate, &early, &last);
+    if (status > 1) return FAILURE(2, status);
+    if (terminate) return FAILURE(4, status);
+    if (early) return FAILURE(5, status);
+    if (n_out && (status = p->get_float64(p->component, p->out_vr.buf, n_out, out, n_out)) > 1)
+        return FAILURE(3, status);
+    return 0;
+}
+
+/* do_step(stepper, k, t) -> -1, or FAILURE(function, status) + PORT_FACTOR * port:
+ * function 1 set, 2 step, 3 get (which returned a status above fmi2Warning / fmi3Warning),
+ * 4 an FMI 3.0 step that asked to terminate the simulation, 5 one that returned early
+ * (status: what that step returned) */
 static PyObject *do_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
     if (nargs != 3) {
@@ -229,22 +288,10 @@ static PyObject *do_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs
         double *in = p->in_buf.buf, *out = p->out_buf.buf;
         for (Py_ssize_t j = 0; j < p->n_in; j++) in[j] = bus[src[j]];
         double start = now();
-        int status = 0, function = 0;
-        if (p->n_in) {
-            status = p->set_real(p->component, p->in_vr.buf, (size_t)p->n_in, in);
-            function = 1;
-        }
-        if (status <= 1) {
-            status = p->do_step(p->component, t, p->step, 1);
-            function = 2;
-        }
-        if (status <= 1 && p->n_out) {
-            status = p->get_real(p->component, p->out_vr.buf, (size_t)p->n_out, out);
-            function = 3;
-        }
+        int failure = p->fmi == 3 ? exchange3(p, t, in, out) : exchange2(p, t, in, out);
         p->fmu_time += now() - start;
         p->calls += 1;
-        if (status > 1) return PyLong_FromLong((long)(function + 4 * status + 32 * i));
+        if (failure) return PyLong_FromLong((long)failure + PORT_FACTOR * (long)i);
         if (p->publish_now) memcpy(bus + p->out_offset, out, (size_t)p->n_out * sizeof(double));
     }
     for (Py_ssize_t d = 0; d < s->n_deferred; d++) {

@@ -3,11 +3,13 @@
 Time grid: t_k = start + k·h, k = 0 … n, with h the base step. Instance i steps at every
 r_i-th point, ``doStep(t_k, r_i·h)``, with the inputs set at t_k and held until its next step.
 
-Signals live on one flat *bus* (a float64 array): every Real output of every instance, then
-the master's own signals (unconnected inputs, tunable parameters that events change). An
-instance's inputs are gathered from the bus with one ``numpy.take`` and sent with one
-``fmi2SetReal``; its outputs come back with one ``fmi2GetReal``. An instance's outputs are
-*published* to the bus when they become valid:
+Signals live on one flat *bus* (a float64 array): every Real (FMI 3.0: Float64) output of
+every instance, then the master's own signals (unconnected inputs, tunable parameters that
+events change). An instance's inputs are gathered from the bus with one ``numpy.take`` and
+sent with one ``fmi2SetReal`` (``fmi3SetFloat64``); its outputs come back with one
+``fmi2GetReal`` (``fmi3GetFloat64``). FMI 2.0 and FMI 3.0 instances mix freely: the
+algorithm sees only slaves. An instance's outputs are *published* to the bus when they
+become valid:
 
 - a sampled-data instance (a digital controller whose outputs after doStep(t, h) hold over
   [t, t + h)) publishes at once under Gauss–Seidel — the instances after it in the order see
@@ -24,11 +26,11 @@ observers at t_k therefore see the continuous instances' outputs at t_k and what
 sampled-data instances computed at t_k (held when they did not step): exactly what an
 in-process loop of a digital controller records.
 
-When every instance is an FMU (:class:`~.slave.Slave`) and no connection is manipulated, a
-step runs in compiled code (``_speedups.c``: the same gather, set, step, get and publish,
-without the interpreter between the FMI calls); otherwise, and for slaves written in Python
-(the tests' mocks), in the Python loop of :meth:`FixedStepAlgorithm.do_step`. Both give the
-same bits (tested).
+When every instance is an FMU (:class:`~.slave.Slave`, FMI 2.0 or 3.0) and no connection is
+manipulated, a step runs in compiled code (``_speedups.c``: the same gather, set, step, get
+and publish, without the interpreter between the FMI calls, calling each instance's FMI 2.0
+or 3.0 functions); otherwise, and for slaves written in Python (the tests' mocks), in the
+Python loop of :meth:`FixedStepAlgorithm.do_step`. Both give the same bits (tested).
 
 Gauss–Seidel order: an instance that reads a sampled-data output must step after its source;
 a sampled-data instance that reads a continuous instance's output must step before it (to
@@ -212,7 +214,7 @@ class Port:
     fmu_time : float
         Wall time spent in the instance's FMI calls during stepping (s).
     calls : int
-        Number of fmi2DoStep calls.
+        Number of doStep calls.
     """
 
     def __init__(self, slave: SlaveProtocol, scenario: Scenario, bus: Bus,
@@ -295,7 +297,7 @@ class FixedStepAlgorithm:
         self._faults = any(p.faults for p in self._ports)
 
     def statistics(self) -> dict[str, tuple[float, int]]:
-        """Instance → (wall time in its FMI calls while stepping (s), fmi2DoStep calls)."""
+        """Instance → (wall time in its FMI calls while stepping (s), doStep calls)."""
         compiled = _speedups.stats(self._stepper) if self._stepper is not None else \
             [(0.0, 0)] * len(self._ports)
         return {p.name: (p.fmu_time + c[0], p.calls + c[1])
@@ -353,11 +355,15 @@ class FixedStepAlgorithm:
                 bus[p.out_slice] = p.out_buf
 
     def _raise(self, failure: int, t: float) -> None:
-        """The SimulationError of a failure the compiled stepper reported."""
-        port = self._ports[failure // 32]
-        status, function = (failure % 32) // 4, failure % 4
-        name = {1: "fmi2SetReal", 2: f"fmi2DoStep(h = {port.step:g} s)", 3: "fmi2GetReal"}
-        port.slave.check(status, name[function], t)
+        """The SimulationError of a failure the compiled stepper reported: the one the
+        Python loop raises (``_speedups.c``'s do_step documents the code)."""
+        port = self._ports[failure // 2048]
+        slave = port.slave
+        status, function = (failure % 2048) // 8, failure % 8
+        if function >= 4:  # an FMI 3.0 step that returned OK, but stopped
+            slave.step_stopped(function == 4, t, port.step)
+        name = {1: slave.SET_REAL, 2: slave.step_function(port.step), 3: slave.GET_REAL}
+        slave.check(status, name[function], t)
 
     def publish(self, k: int) -> None:
         """Publish the outputs of the continuous instances that belong to t_k.

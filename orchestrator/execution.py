@@ -308,7 +308,8 @@ def run(scenario: Scenario, out: str | Path | None = None, *,
     collect : bool
         Keep the table in memory (``RunResult.time`` / ``columns``); memory grows with the run.
     slave_factory : callable
-        Instance → slave (default :class:`~.slave.Slave`, FMPy).
+        Instance → slave (default :class:`~.slave.Slave`: FMPy, FMI 2.0 or 3.0 by the
+        instance's FMU).
 
     Returns
     -------

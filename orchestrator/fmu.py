@@ -1,5 +1,12 @@
 """FMU files: reading model descriptions, and the resolvers that find the file of an instance.
 
+:func:`read_fmu` reads FMI 2.0 and FMI 3.0 co-simulation FMUs into one
+:class:`~.structure.FmuDescription`: FMI 3.0's types map onto the master's (Float64 is
+``Real``, the integer types ``Integer``: :data:`~.structure.FMI3_TYPES`), its
+``instantiationToken`` is the ``guid``, and the FMI version is kept for the slave
+(:mod:`.slave`). The sampled-data annotation is read from either version's place
+(:func:`quadcosim.annotations.sample_period_parameter`).
+
 A scenario names each instance's FMU with a string (``fmu = "…"``). Which file that is, is
 decided by an *FMU resolver* given to :func:`~quadcosim.orchestrator.resolve.resolve_scenario`
 (libcosim's ``model_uri_resolver``): :class:`PathResolver` only reads files, relative to the
@@ -16,9 +23,10 @@ from typing import Protocol
 from quadcosim.annotations import sample_period_parameter
 from quadcosim.errors import UserError
 
-from .structure import FmuDescription, ModelVariable
+from .structure import FMI3_TYPES, FmuDescription, ModelVariable
 
-#: What a unit's BaseUnit may say (FMI 2.0: exponents of the SI base units, factor, offset).
+#: What a unit's BaseUnit may say (FMI 2.0 and 3.0: exponents of the SI base units, factor,
+#: offset).
 BASE_UNIT_ATTRIBUTES = ("kg", "m", "s", "A", "K", "mol", "cd", "rad", "factor", "offset")
 
 
@@ -45,21 +53,30 @@ class PathResolver:
         return path
 
 
-def _start_value(variable):
+def _start_value(variable, kind: str):
     start = variable.start
     if start is None:
         return None
-    if variable.type == "Real":
+    if kind == "Real":
         return float(start)
-    if variable.type in ("Integer", "Enumeration"):
+    if kind in ("Integer", "Enumeration"):
         return int(start)
-    if variable.type == "Boolean":
+    if kind == "Boolean":
         return start if isinstance(start, bool) else str(start).lower() in ("true", "1")
     return str(start)
 
 
+def _master_type(variable, fmi3: bool) -> tuple[str, str | None]:
+    """The master's type of a variable and, for FMI 3.0, the model description's."""
+    if not fmi3:
+        return variable.type, None
+    if variable.dimensions:  # an array: not a signal of the master's
+        return f"{variable.type} array", variable.type
+    return FMI3_TYPES.get(variable.type, variable.type), variable.type
+
+
 def read_fmu(path: Path, where: str) -> FmuDescription:
-    """The :class:`FmuDescription` of an FMI 2.0 co-simulation FMU, or a UserError.
+    """The :class:`FmuDescription` of an FMI 2.0 or 3.0 co-simulation FMU, or a UserError.
 
     Parameters
     ----------
@@ -83,17 +100,25 @@ def read_fmu(path: Path, where: str) -> FmuDescription:
     except Exception as exc:  # lxml and fmpy raise many types for a broken description
         message = " ".join(str(exc).split())
         raise UserError(f"{where}: not a valid FMU ({message}): {path}") from None
-    if not str(md.fmiVersion).startswith("2."):
-        raise UserError(f"{where}: FMI version {md.fmiVersion} is not supported (expected 2.0): "
-                        f"{path}")
+    version = str(md.fmiVersion)
+    if not version.startswith(("2.", "3.")):
+        raise UserError(f"{where}: FMI version {version} is not supported (expected 2.0 or "
+                        f"3.0): {path}")
+    fmi3 = version.startswith("3.")
     if md.coSimulation is None:
         raise UserError(f"{where}: the FMU does not support co-simulation: {path}")
     variables = {}
     for v in md.modelVariables:
         unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None)
-        variables[v.name] = ModelVariable(v.name, int(v.valueReference), v.type,
+        kind, fmi_type = _master_type(v, fmi3)
+        try:
+            start = _start_value(v, kind)
+        except ValueError:
+            raise UserError(f"{where}: not a valid FMU (variable {v.name!r}: start value "
+                            f"{v.start!r} is not a {fmi_type or kind}): {path}") from None
+        variables[v.name] = ModelVariable(v.name, int(v.valueReference), kind,
                                           v.causality or "local", v.variability or "continuous",
-                                          _start_value(v), unit)
+                                          start, unit, fmi_type)
     if period_parameter is not None:
         var = variables.get(period_parameter)
         if var is None or var.type != "Real" or var.causality != "parameter":
@@ -111,7 +136,8 @@ def read_fmu(path: Path, where: str) -> FmuDescription:
     return FmuDescription(path=Path(path), guid=md.guid, model_name=md.modelName,
                           model_identifier=md.coSimulation.modelIdentifier,
                           variables=variables, default_step=step,
-                          sample_period_parameter=period_parameter, units=units)
+                          sample_period_parameter=period_parameter, units=units,
+                          fmi_version="3.0" if fmi3 else "2.0")
 
 
 __all__ = ["FmuResolver", "PathResolver", "read_fmu"]

@@ -95,8 +95,11 @@ def _convert_parameter(var: ModelVariable, value, where: str):
         return float(value)
     if var.type in ("Integer", "Enumeration") and isinstance(value, int) \
             and not isinstance(value, bool):
-        if not -2**31 <= value < 2**31:
-            raise UserError(f"{where}: {var.name} is {var.type}, expected a 32-bit integer, "
+        low, high = var.integer_range
+        if not low <= value < high:
+            expected = "a 32-bit integer" if (low, high) == (-2**31, 2**31) else \
+                f"an integer in [{low}, {high - 1}] ({var.fmi_type})"
+            raise UserError(f"{where}: {var.name} is {var.type}, expected {expected}, "
                             f"got {value}")
         return value
     if var.type == "Boolean" and isinstance(value, bool):
@@ -104,7 +107,11 @@ def _convert_parameter(var: ModelVariable, value, where: str):
     if var.type == "String" and isinstance(value, str):
         return value
     expected = {"Real": "a number", "Integer": "an integer", "Enumeration": "an integer",
-                "Boolean": "true or false", "String": "a string"}.get(var.type, var.type)
+                "Boolean": "true or false", "String": "a string"}.get(var.type)
+    if expected is None:  # an FMI 3.0 type the master does not map (Float32, an array ...)
+        raise UserError(f"{where}: {var.name} is {var.type}, which the master does not set "
+                        f"(it sets Real/Float64, Integer, Boolean, String and Enumeration "
+                        f"variables)")
     raise UserError(f"{where}: {var.name} is {var.type}, expected {expected}, got {value!r}")
 
 

@@ -23,6 +23,24 @@ EVENT_ACTIONS = ("set", "bias", "ramp", "reset")
 
 Value = float | int | bool | str
 
+#: The FMI versions the master hosts (co-simulation FMUs of either, mixed in one scenario).
+FMI_VERSIONS = ("2.0", "3.0")
+#: The master's type of each FMI 3.0 scalar type it can set: Float64 is ``Real`` (the only
+#: type on the bus, connected and recorded), the eight integer types are ``Integer``. An FMI
+#: 3.0 type not listed here (Float32, Binary, Clock) keeps its own name, as does an array
+#: variable (``Float64 array``): the master never sets, connects or records those.
+FMI3_TYPES = {"Float64": "Real", "Int8": "Integer", "UInt8": "Integer", "Int16": "Integer",
+              "UInt16": "Integer", "Int32": "Integer", "UInt32": "Integer", "Int64": "Integer",
+              "UInt64": "Integer", "Boolean": "Boolean", "String": "String",
+              "Enumeration": "Enumeration"}
+#: The values an integer variable can take, [low, high): FMI 2.0's Integer and Enumeration
+#: are 32-bit (the key ``Integer``); FMI 3.0 names the width of each integer type, and its
+#: enumerations are 64-bit (set with fmi3SetInt64).
+INTEGER_RANGES = {"Integer": (-2**31, 2**31), "Int8": (-2**7, 2**7), "UInt8": (0, 2**8),
+                  "Int16": (-2**15, 2**15), "UInt16": (0, 2**16), "Int32": (-2**31, 2**31),
+                  "UInt32": (0, 2**32), "Int64": (-2**63, 2**63), "UInt64": (0, 2**64),
+                  "Enumeration": (-2**63, 2**63)}
+
 
 @dataclass(frozen=True)
 class ModelVariable:
@@ -35,13 +53,20 @@ class ModelVariable:
     value_reference : int
         FMI value reference.
     type : str
-        ``Real``, ``Integer``, ``Boolean``, ``String`` or ``Enumeration``.
+        The master's type: ``Real``, ``Integer``, ``Boolean``, ``String`` or
+        ``Enumeration`` (an FMI 3.0 type maps onto these by :data:`FMI3_TYPES`; one that
+        does not keeps its own name and is left alone).
     causality, variability : str
-        FMI 2.0 causality and variability.
+        FMI causality (FMI 3.0 adds ``independent`` and ``structuralParameter``) and
+        variability.
     start : float, int, bool, str or None
         Start value, converted to the Python type.
     unit : str or None
         Declared unit (of the variable or of its declared type).
+    fmi_type : str or None
+        The type as the model description names it (FMI 3.0: ``Float64``, ``Int16``,
+        ``Enumeration`` …; it chooses the fmi3Set function), None when it is ``type``
+        (FMI 2.0, and models that are not FMUs).
     """
 
     name: str
@@ -51,6 +76,13 @@ class ModelVariable:
     variability: str
     start: Value | None
     unit: str | None
+    fmi_type: str | None = None
+
+    @property
+    def integer_range(self) -> tuple[int, int]:
+        """[low, high) of an ``Integer`` or ``Enumeration`` variable's values
+        (:data:`INTEGER_RANGES`)."""
+        return INTEGER_RANGES.get(self.fmi_type or "Integer", INTEGER_RANGES["Integer"])
 
 
 @dataclass(frozen=True)
@@ -78,6 +110,10 @@ class FmuDescription:
     units : mapping of str to mapping
         ``UnitDefinitions``: unit name → its SI base-unit exponents (``kg``, ``m``, ``s``,
         ``A``, ``K``, ``mol``, ``cd``, ``rad``) and ``factor``, ``offset`` where declared.
+    fmi_version : str
+        ``"2.0"`` or ``"3.0"`` (:data:`FMI_VERSIONS`): which FMI the instances are run
+        through (:class:`~.slave.Slave` picks its FMI 2.0 or 3.0 form by it); ``guid`` is
+        FMI 3.0's ``instantiationToken``.
     """
 
     path: Path
@@ -88,6 +124,7 @@ class FmuDescription:
     default_step: float | None = None
     sample_period_parameter: str | None = None
     units: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
+    fmi_version: str = "2.0"
 
     def names(self, causality: str) -> tuple[str, ...]:
         """Names of the variables with ``causality`` (``input``, ``output``, ``parameter``)."""
@@ -296,6 +333,6 @@ class Scenario:
         return Path(out) if out is not None else (self.out or results_root() / self.name)
 
 
-__all__ = ["ALGORITHMS", "EVENT_ACTIONS", "Connection", "Event", "FmuDescription", "Instance",
-           "event_parameters",
+__all__ = ["ALGORITHMS", "EVENT_ACTIONS", "FMI3_TYPES", "FMI_VERSIONS", "INTEGER_RANGES",
+           "Connection", "Event", "FmuDescription", "Instance", "event_parameters",
            "ModelVariable", "Recording", "Scenario", "Value"]
