@@ -34,6 +34,18 @@ native-toolchain:
 	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
 	    gcc-mingw-w64-x86-64 cmake >/dev/null; }
 
+# The native FMUs' host tests (tests/fmus/test_native_hosts.py) build the Modelica Association's
+# fmusim from third_party/fmusim/ against Debian's libraries and run the Windows binaries under
+# Wine: Debian's wine64, libsundials-dev, libxml2-dev, zlib1g-dev and libminizip-dev,
+# installed here when any is missing, as for chromium.
+NATIVE_HOST_PACKAGES := wine64 libsundials-dev libxml2-dev zlib1g-dev libminizip-dev
+.PHONY: native-hosts
+native-hosts:
+	@dpkg -s $(NATIVE_HOST_PACKAGES) >/dev/null 2>&1 || { \
+	  echo "make: installing Debian's $(NATIVE_HOST_PACKAGES) for the native FMUs' host tests (apt-get)"; \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
+	    $(NATIVE_HOST_PACKAGES) >/dev/null; }
+
 # The paper's scenario through the three FMUs (built on the way), nominal and with the plant's
 # inertia at +20 % and -20 %, then the linear stability report: results/ and results/report/.
 paper: $(BIN)/.installed
@@ -42,7 +54,7 @@ paper: $(BIN)/.installed
 	$(BIN)/quadcosim run scenarios/paper-inertia-minus20.toml
 	$(BIN)/quadcosim report
 
-test: $(BIN)/.installed chromium native-toolchain
+test: $(BIN)/.installed chromium native-toolchain native-hosts
 	$(BIN)/ruff check --output-format concise .
 	$(BIN)/python -m pytest
 

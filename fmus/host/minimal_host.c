@@ -1,7 +1,16 @@
 /*
- * A minimal FMI 2.0 co-simulation master in plain C: how the quadcosim FMUs run in a host
- * without Python (docs/hosts.md), and a test of it (tests/fmus/test_host.py). No environment
- * variable is needed: the FMU binary brings up the Python it was built with.
+ * A minimal FMI co-simulation master in plain C: how the quadcosim FMUs run in a host without
+ * Python (docs/hosts.md), and a test of it (tests/fmus/test_host.py,
+ * tests/fmus/test_native_hosts.py). One source for FMI 2.0 and FMI 3.0, Linux and Windows:
+ *
+ *   cc -O2 -I<FMI headers> -o minimal_host minimal_host.c -ldl -lm                  FMI 2.0
+ *   cc -O2 -DFMI_VERSION=3 -I<FMI headers> -o minimal_host3 minimal_host.c -ldl -lm FMI 3.0
+ *   x86_64-w64-mingw32-gcc -O2 [-DFMI_VERSION=3] -I<FMI headers> -o minimal_host.exe \
+ *       minimal_host.c                                                             Windows
+ *
+ * (<FMI headers>: the standard's, fmus/include/ or FMPy's c-code/.) No environment variable is
+ * needed: a native FMU needs nothing but the C runtime, and a pythonfmu FMU's binary brings up
+ * the Python it was built with.
  *
  *   minimal_host fmu DIR STEP N INPUT=VALUE... OUTPUT
  *       one extracted FMU: set the inputs, take N steps of STEP seconds, print "t value" of
@@ -14,40 +23,98 @@
  *       dpsi" of the plant at t = 0, 1 ms, ..., STOP.
  *
  * Variables are found by name in modelDescription.xml (a plain text scan, enough for these
- * FMUs); DIR is an FMU unzipped into a folder. Exit status 0, or 1 when an FMI call fails
- * (its messages go to stderr), 2 for bad arguments.
+ * FMUs: ScalarVariable in FMI 2.0, Float64 in FMI 3.0); DIR is an FMU unzipped into a folder,
+ * whose binaries/linux64 (FMI 3.0: x86_64-linux) or, on Windows, binaries/win64
+ * (x86_64-windows) is loaded. Exit status 0, or 1 when an FMI call fails (its messages go to
+ * stderr), 2 for bad arguments.
  */
+#ifndef FMI_VERSION
+#define FMI_VERSION 2
+#endif
+#ifdef _WIN32
+#define __USE_MINGW_ANSI_STDIO 1 /* mingw-w64's C99 printf: the same %.17g digits as glibc's */
+#include <windows.h>
+#else
 #include <dlfcn.h>
+#endif
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
+/* ----------------------------------------------------- what differs between FMI 2.0 and 3.0 */
+#if FMI_VERSION == 3
+#include "fmi3Functions.h"
+typedef fmi3Instance Instance;
+typedef fmi3ValueReference Ref;
+typedef fmi3Float64 Real;
+#define WARNING fmi3Warning
+#define PREFIX "fmi3"
+#define TOKEN "instantiationToken"
+#define VARIABLE "<Float64 name=\"%s\""
+#define LINUX "x86_64-linux"
+#define WINDOWS "x86_64-windows"
+#define TYPE(name) fmi3##name##TYPE
+#define FUNCTIONS(X) X(InstantiateCoSimulation) X(EnterInitializationMode) \
+    X(ExitInitializationMode) X(SetFloat64) X(GetFloat64) X(DoStep) X(Terminate) X(FreeInstance)
+#else
 #include "fmi2Functions.h"
+typedef fmi2Component Instance;
+typedef fmi2ValueReference Ref;
+typedef fmi2Real Real;
+#define WARNING fmi2Warning
+#define PREFIX "fmi2"
+#define TOKEN "guid"
+#define VARIABLE "<ScalarVariable name=\"%s\""
+#define LINUX "linux64"
+#define WINDOWS "win64"
+#define TYPE(name) fmi2##name##TYPE
+#define FUNCTIONS(X) X(Instantiate) X(SetupExperiment) X(EnterInitializationMode) \
+    X(ExitInitializationMode) X(SetReal) X(GetReal) X(DoStep) X(Terminate) X(FreeInstance)
+#endif
 
-#define STEP 1e-3
-#define MAX_EVENTS 16
-
+#define FIELD(name) TYPE(name) *name;
 typedef struct {
     char dir[4096];
     char *xml;  /* modelDescription.xml */
-    char guid[128], id[128];
-    fmi2Component c;
-    fmi2InstantiateTYPE *Instantiate;
-    fmi2SetupExperimentTYPE *SetupExperiment;
-    fmi2EnterInitializationModeTYPE *EnterInitializationMode;
-    fmi2ExitInitializationModeTYPE *ExitInitializationMode;
-    fmi2SetRealTYPE *SetReal;
-    fmi2GetRealTYPE *GetReal;
-    fmi2DoStepTYPE *DoStep;
-    fmi2TerminateTYPE *Terminate;
-    fmi2FreeInstanceTYPE *FreeInstance;
+    char token[128], id[128];  /* guid or instantiationToken, modelIdentifier */
+    Instance c;
+    FUNCTIONS(FIELD)  /* the FMI functions, by their names without the prefix */
 } Fmu;
 
-static const char *STATE[12] = {"x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi",
-                                "dphi", "dtheta", "dpsi"};
+#if FMI_VERSION == 3
+static void logger(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category,
+                   fmi3String message) {
+    fprintf(stderr, "[%s] status %d %s: %s\n", ((Fmu *)env)->id, (int)status,
+            category ? category : "", message);
+}
 
+static Instance instantiate(Fmu *f, const char *dir) {
+    char resources[4200];  /* a path, ending with a separator */
+    snprintf(resources, sizeof resources, "%s/resources/", dir);
+    return f->InstantiateCoSimulation(f->id, f->token, resources, fmi3False, fmi3False,
+                                      fmi3False, fmi3False, NULL, 0, f, logger, NULL);
+}
+
+static fmi3Status enter_initialization(Fmu *f) {
+    return f->EnterInitializationMode(f->c, fmi3False, 0.0, 0.0, fmi3False, 0.0);
+}
+
+static fmi3Status set_real(Fmu *f, const Ref *r, size_t n, const Real *v) {
+    return f->SetFloat64(f->c, r, n, v, n);
+}
+
+static fmi3Status get_real(Fmu *f, const Ref *r, size_t n, Real *v) {
+    return f->GetFloat64(f->c, r, n, v, n);
+}
+
+static fmi3Status do_step(Fmu *f, double t, double h) {
+    fmi3Boolean event, terminate, early;
+    fmi3Float64 last;
+    return f->DoStep(f->c, t, h, fmi3True, &event, &terminate, &early, &last);
+}
+#else
 static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
                    fmi2String category, fmi2String message, ...) {
     va_list args;
@@ -60,6 +127,66 @@ static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status sta
 }
 
 static fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
+
+static Instance instantiate(Fmu *f, const char *dir) {
+    char resources[4200];  /* a URI: file:///tmp/x/resources, file:///C:/x/resources */
+    snprintf(resources, sizeof resources, "file://%s%s/resources", dir[0] == '/' ? "" : "/",
+             dir);
+    return f->Instantiate(f->id, fmi2CoSimulation, f->token, resources, &callbacks, fmi2False,
+                          fmi2False);
+}
+
+static fmi2Status enter_initialization(Fmu *f) {
+    fmi2Status status = f->SetupExperiment(f->c, fmi2False, 0.0, 0.0, fmi2False, 0.0);
+    return status > fmi2Warning ? status : f->EnterInitializationMode(f->c);
+}
+
+static fmi2Status set_real(Fmu *f, const Ref *r, size_t n, const Real *v) {
+    return f->SetReal(f->c, r, n, v);
+}
+
+static fmi2Status get_real(Fmu *f, const Ref *r, size_t n, Real *v) {
+    return f->GetReal(f->c, r, n, v);
+}
+
+static fmi2Status do_step(Fmu *f, double t, double h) {
+    return f->DoStep(f->c, t, h, fmi2True);
+}
+#endif
+
+/* ----------------------------------------------------- what differs between Linux and Windows */
+#ifdef _WIN32
+#define PLATFORM WINDOWS
+#define EXTENSION ".dll"
+static void *open_library(char *path) {
+    for (char *p = path; *p; p++)
+        if (*p == '/') *p = '\\';
+    return (void *)LoadLibraryA(path);
+}
+
+static void *symbol(void *lib, const char *name) {
+    return (void *)GetProcAddress((HMODULE)lib, name);
+}
+
+static const char *library_error(void) {
+    static char text[64];
+    snprintf(text, sizeof text, "LoadLibrary failed, error %lu", (unsigned long)GetLastError());
+    return text;
+}
+#else
+#define PLATFORM LINUX
+#define EXTENSION ".so"
+static void *open_library(char *path) { return dlopen(path, RTLD_NOW | RTLD_LOCAL); }
+static void *symbol(void *lib, const char *name) { return dlsym(lib, name); }
+static const char *library_error(void) { return dlerror(); }
+#endif
+
+/* ----------------------------------------------------- the host */
+#define STEP 1e-3
+#define MAX_EVENTS 16
+
+static const char *STATE[12] = {"x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi",
+                                "dphi", "dtheta", "dpsi"};
 
 static char *read_text(const char *path) {
     FILE *f = fopen(path, "rb");
@@ -90,47 +217,42 @@ static int attribute(const char *tag, const char *name, char *out, size_t size) 
 }
 
 /* The value reference of the variable `name`, or exits. */
-static fmi2ValueReference vr(const Fmu *f, const char *name) {
+static Ref vr(const Fmu *f, const char *name) {
     char key[128], value[32];
-    snprintf(key, sizeof key, "<ScalarVariable name=\"%s\"", name);
+    snprintf(key, sizeof key, VARIABLE, name);
     const char *tag = strstr(f->xml, key);
     if (!tag || !attribute(tag, "valueReference", value, sizeof value)) {
         fprintf(stderr, "%s: no variable '%s'\n", f->dir, name);
         exit(2);
     }
-    return (fmi2ValueReference)strtoul(value, NULL, 10);
+    return (Ref)strtoul(value, NULL, 10);
 }
 
-#define CHECK(call) do { if ((call) > fmi2Warning) { \
+#define CHECK(call) do { if ((call) > WARNING) { \
     fprintf(stderr, "%s: %s failed\n", f->id, #call); exit(1); } } while (0)
-#define LOAD(field) do { if (!(f->field = (fmi2##field##TYPE *)dlsym(lib, "fmi2" #field))) { \
-    fprintf(stderr, "%s: missing fmi2%s\n", path, #field); exit(1); } } while (0)
+#define LOAD(name) if (!(f->name = (TYPE(name) *)symbol(lib, PREFIX #name))) { \
+    fprintf(stderr, "%s: missing %s%s\n", path, PREFIX, #name); exit(1); }
 
 /* Load, instantiate and initialise the FMU extracted in `dir`. */
 static void open_fmu(Fmu *f, const char *dir) {
-    char path[8400], resources[4200];
+    char path[8400];
     snprintf(f->dir, sizeof f->dir, "%s", dir);
     snprintf(path, sizeof path, "%s/modelDescription.xml", dir);
     f->xml = read_text(path);
     const char *root = f->xml ? strstr(f->xml, "<fmiModelDescription") : NULL;
     const char *cs = f->xml ? strstr(f->xml, "<CoSimulation") : NULL;
-    if (!root || !cs || !attribute(root, "guid", f->guid, sizeof f->guid) ||
+    if (!root || !cs || !attribute(root, TOKEN, f->token, sizeof f->token) ||
         !attribute(cs, "modelIdentifier", f->id, sizeof f->id)) {
-        fprintf(stderr, "%s: not an extracted FMI 2.0 co-simulation FMU\n", dir);
+        fprintf(stderr, "%s: not an extracted FMI %d.0 co-simulation FMU\n", dir, FMI_VERSION);
         exit(2);
     }
-    snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", dir, f->id);
-    snprintf(resources, sizeof resources, "file://%s/resources", dir);
-    void *lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-    if (!lib) { fprintf(stderr, "%s\n", dlerror()); exit(1); }
-    LOAD(Instantiate); LOAD(SetupExperiment); LOAD(EnterInitializationMode);
-    LOAD(ExitInitializationMode); LOAD(SetReal); LOAD(GetReal); LOAD(DoStep); LOAD(Terminate);
-    LOAD(FreeInstance);
-    f->c = f->Instantiate(f->id, fmi2CoSimulation, f->guid, resources, &callbacks, fmi2False,
-                          fmi2False);
+    snprintf(path, sizeof path, "%s/binaries/" PLATFORM "/%s" EXTENSION, dir, f->id);
+    void *lib = open_library(path);
+    if (!lib) { fprintf(stderr, "%s: %s\n", path, library_error()); exit(1); }
+    FUNCTIONS(LOAD)
+    f->c = instantiate(f, dir);
     if (!f->c) { fprintf(stderr, "%s: instantiation failed\n", f->id); exit(1); }
-    CHECK(f->SetupExperiment(f->c, fmi2False, 0.0, 0.0, fmi2False, 0.0));
-    CHECK(f->EnterInitializationMode(f->c));
+    CHECK(enter_initialization(f));
 }
 
 static void close_fmu(Fmu *f) {
@@ -140,8 +262,8 @@ static void close_fmu(Fmu *f) {
 }
 
 static void set(Fmu *f, const char *name, double value) {
-    fmi2ValueReference r = vr(f, name);
-    CHECK(f->SetReal(f->c, &r, 1, &value));
+    Ref r = vr(f, name);
+    CHECK(set_real(f, &r, 1, &value));
 }
 
 /* The outputs `names` of `from` feeding the same-named inputs of `to`; the value references
@@ -149,7 +271,7 @@ static void set(Fmu *f, const char *name, double value) {
 typedef struct {
     Fmu *from, *to;
     int n;
-    fmi2ValueReference src[12], dst[12];
+    Ref src[12], dst[12];
 } Link;
 
 static Link link(Fmu *from, const char **names, int n, Fmu *to) {
@@ -161,13 +283,13 @@ static Link link(Fmu *from, const char **names, int n, Fmu *to) {
     return l;
 }
 
-/* One exchange over a link: fmi2GetReal of `from`, fmi2SetReal of `to`. */
+/* One exchange over a link: get the reals of `from`, set those of `to`. */
 static void transfer(const Link *l) {
-    fmi2Real values[12];
+    Real values[12];
     Fmu *f = l->from;
-    CHECK(f->GetReal(f->c, l->src, (size_t)l->n, values));
+    CHECK(get_real(f, l->src, (size_t)l->n, values));
     f = l->to;
-    CHECK(f->SetReal(f->c, l->dst, (size_t)l->n, values));
+    CHECK(set_real(f, l->dst, (size_t)l->n, values));
 }
 
 static int single(int argc, char **argv) {
@@ -186,11 +308,11 @@ static int single(int argc, char **argv) {
         set(f, argv[i], atof(eq + 1));
     }
     CHECK(f->ExitInitializationMode(f->c));
-    fmi2ValueReference out = vr(f, argv[argc - 1]);
+    Ref out = vr(f, argv[argc - 1]);
     for (int k = 0; k < n; k++) {
-        fmi2Real value;
-        CHECK(f->DoStep(f->c, k * h, h, fmi2True));
-        CHECK(f->GetReal(f->c, &out, 1, &value));
+        Real value;
+        CHECK(do_step(f, k * h, h));
+        CHECK(get_real(f, &out, 1, &value));
         printf("%.17g %.17g\n", (k + 1) * h, value);
     }
     close_fmu(f);
@@ -198,10 +320,10 @@ static int single(int argc, char **argv) {
 }
 
 /* Print t and the plant's 12 states (value references `r`, looked up once). */
-static void print_state(Fmu *plant, const fmi2ValueReference *r, double t) {
-    fmi2Real y[12];
+static void print_state(Fmu *plant, const Ref *r, double t) {
+    Real y[12];
     Fmu *f = plant;
-    CHECK(f->GetReal(f->c, r, 12, y));
+    CHECK(get_real(f, r, 12, y));
     printf("%.17g", t);
     for (int i = 0; i < 12; i++) printf(" %.17g", y[i]);
     printf("\n");
@@ -238,7 +360,7 @@ static int loop(int argc, char **argv) {
         CHECK(f->ExitInitializationMode(f->c));
     }
     long n = lround(atof(argv[5]) / STEP);
-    fmi2ValueReference state[12];
+    Ref state[12];
     for (int i = 0; i < 12; i++) state[i] = vr(&plant, STATE[i]);
     const Link to_mpc = link(&plant, STATE, 12, &mpc), refs = link(&mpc, REFS, 3, &hinf),
                attitude = link(&plant, ATTITUDE, 6, &hinf), thrust = link(&mpc, THRUST, 1, &plant),
@@ -250,15 +372,15 @@ static int loop(int argc, char **argv) {
             if (events[e].step == k) set(&plant, events[e].input, events[e].value);
         transfer(&to_mpc);  /* the E-SSPC samples at t0 + kT itself */
         Fmu *f = &mpc;
-        CHECK(f->DoStep(f->c, t, STEP, fmi2True));
+        CHECK(do_step(f, t, STEP));
         transfer(&refs);
         transfer(&attitude);
         f = &hinf;
-        CHECK(f->DoStep(f->c, t, STEP, fmi2True));
+        CHECK(do_step(f, t, STEP));
         transfer(&thrust);
         transfer(&torques);
         f = &plant;
-        CHECK(f->DoStep(f->c, t, STEP, fmi2True));
+        CHECK(do_step(f, t, STEP));
         print_state(&plant, state, (k + 1) * STEP);
     }
     for (int i = 0; i < 3; i++) close_fmu(all[i]);
