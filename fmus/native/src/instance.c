@@ -425,13 +425,13 @@ qc_status qc_get_string(qc_instance *inst, const char *function, const unsigned 
     return qc_status_of(inst, before);
 }
 
-/* Whether variable vr may take a value now (finite: whether a Real value is finite). */
-static int settable(qc_instance *inst, const char *function, unsigned vr, int finite,
-                    const char *value) {
+/* Whether variable vr may take a value now (real: the Real value given, NULL for the other
+ * types). The value is formatted only for a refusal: this runs on every fmi2SetReal. */
+static int settable(qc_instance *inst, const char *function, unsigned vr, const double *real) {
     const qc_variable *v = &qc_variables[vr];
-    if (!finite) {
+    if (real && !qc_is_finite(*real)) {
         qc_refuse(inst, "%s: %s '%s' must be finite, got %s", function,
-                  causality_name(v->causality), v->name, value);
+                  causality_name(v->causality), v->name, R(*real));
         return 0;
     }
     if (inst->data->initialised && v->variability == QC_FIXED) {
@@ -461,7 +461,7 @@ qc_status qc_set_real(qc_instance *inst, const char *function, const unsigned vr
     int before = inst->failures;
     if (!check_references(inst, function, vr, n, values, QC_REAL, 0)) return QC_ERROR;
     for (size_t i = 0; i < n; i++)  /* all checked first: a refused call sets nothing */
-        if (!settable(inst, function, vr[i], qc_is_finite(values[i]), R(values[i])))
+        if (!settable(inst, function, vr[i], &values[i]))
             return QC_ERROR;
     for (size_t i = 0; i < n; i++) inst->data->real[vr[i]] = values[i];
     tunables_changed(inst, vr, n);
@@ -473,7 +473,7 @@ qc_status qc_set_int(qc_instance *inst, const char *function, qc_type type,
     int before = inst->failures;
     if (!check_references(inst, function, vr, n, values, type, 0)) return QC_ERROR;
     for (size_t i = 0; i < n; i++)
-        if (!settable(inst, function, vr[i], 1, "")) return QC_ERROR;
+        if (!settable(inst, function, vr[i], NULL)) return QC_ERROR;
     for (size_t i = 0; i < n; i++)
         inst->data->integer[vr[i]] = type == QC_BOOLEAN ? values[i] != 0 : values[i];
     tunables_changed(inst, vr, n);
@@ -492,7 +492,7 @@ qc_status qc_set_string(qc_instance *inst, const char *function, const unsigned 
                       qc_variables[vr[i]].name);
             return QC_ERROR;
         }
-        if (!settable(inst, function, vr[i], 1, "")) return QC_ERROR;
+        if (!settable(inst, function, vr[i], NULL)) return QC_ERROR;
     }
     /* copies of every value first (a value reference may repeat: the last value wins) */
     memset(copies, 0, sizeof copies);
