@@ -303,14 +303,18 @@ def test_the_fmu_builds_its_model_on_the_kernels(monkeypatch):
 
 # ----------------------------------------------------------- the header and the ctypes mirror
 
-_C_TYPES = {"double": ctypes.c_double, "int": ctypes.c_int}
+_C_TYPES = {"double": ctypes.c_double, "int": ctypes.c_int, "uint64_t": ctypes.c_uint64}
+#: Every C file that defines a structure the ctypes bindings mirror.
+_STRUCT_SOURCES = (kernels.ESSPC_HEADER, kernels.ESSPC_HEADER.with_name("wind_kernel.h"),
+                   kernels.SOURCE)
 
 
 def _header_structs() -> dict[str, list[tuple[str, object]]]:
-    """The fields of every ``typedef struct {…} name;`` of quadcosim_kernels.h, as (name,
-    ctypes type) pairs: double/int, arrays, pointers and function pointers as c_void_p, and
-    the header's own structures by name."""
-    text = re.sub(r"/\*.*?\*/", "", kernels.ESSPC_HEADER.read_text(), flags=re.S)
+    """The fields of every ``typedef struct {…} name;`` of the kernels' C files
+    (:data:`_STRUCT_SOURCES`), as (name, ctypes type) pairs: double/int/uint64_t, arrays,
+    pointers and function pointers as c_void_p, and the files' own structures by name."""
+    text = "\n".join(re.sub(r"/\*.*?\*/", "", path.read_text(), flags=re.S)
+                     for path in _STRUCT_SOURCES)
     structs = {}
     for body, name in re.findall(r"typedef struct\s*{(.*?)}\s*(\w+)\s*;", text, flags=re.S):
         fields = []
@@ -333,11 +337,15 @@ def _header_structs() -> dict[str, list[tuple[str, object]]]:
     return structs
 
 
-def test_the_ctypes_mirror_is_the_header():
+def test_the_ctypes_mirrors_are_the_c_structures():
+    """Every structure of the kernels' C files has its ctypes mirror in models/kernels.py,
+    field for field (name, type, array shape, in order)."""
     header = _header_structs()
     mirrors = {"qc_trajectory": kernels.TrajectoryStruct,
                "qc_trajectory_point": kernels.TrajectoryPointStruct,
-               "qc_horizon": kernels.HorizonStruct, "qc_esspc": kernels.ESSPCStruct}
+               "qc_horizon": kernels.HorizonStruct, "qc_esspc": kernels.ESSPCStruct,
+               "qc_wind": kernels.WindStruct, "qc_plant": kernels.PlantStruct,
+               "qc_hinf": kernels.HinfStruct}
     assert set(header) == set(mirrors)
 
     def shape(ctype):
