@@ -14,6 +14,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from quadcosim.paper.cli import add_fmus_argument
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("campaign", nargs="?", default=None,
@@ -35,6 +37,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--set", dest="overrides", action="append", default=[],
                         metavar="INST.VAR=VALUE",
                         help="fixed override of the base scenario in every sample; repeatable")
+    add_fmus_argument(parser, "the campaign file's 'fmus', else the base scenario's")
     parser.add_argument("--out", type=Path, metavar="DIR",
                         help="output folder (default: the campaign's 'out', else "
                              "results/campaigns/<name>/, in the user's data folder outside a "
@@ -123,7 +126,8 @@ def _main(args: argparse.Namespace) -> int:
     path = find(args.campaign, kind="campaign") if args.campaign is not None else None
     campaign = load_campaign(path, scenario=args.scenario, parameters=params,
                              samples=args.samples, sampling=args.sampling, seed=args.seed,
-                             metrics=args.metrics or None, overrides=args.overrides)
+                             metrics=args.metrics or None, overrides=args.overrides,
+                             fmus=args.fmus)
     out = args.out or campaign.out or results_root() / "campaigns" / campaign.name
     from quadcosim.fileio import check_output_folder
 
@@ -162,7 +166,8 @@ def format_summary(summary: dict) -> str:
     run = summary["run"]
     if run["samples"]:
         rate = run["samples_per_minute"]
-        lines.append(f"ran {run['samples']} samples on {run['workers']} workers in "
+        fmus = f" ({run['fmus']} FMUs)" if run.get("fmus") else ""
+        lines.append(f"ran {run['samples']} samples{fmus} on {run['workers']} workers in "
                      f"{run['wall_time_s']:.1f} s ({rate:.1f} samples/min)")
     lines.append(f"{'metric':44s} {'p5':>11s} {'p50':>11s} {'p95':>11s} {'max':>11s}")
     for name, stats in summary["metrics"].items():

@@ -46,8 +46,8 @@ def rerun_command(plan, row: dict) -> str:
     Returns
     -------
     str
-        A shell-quoted command line: the campaign's overrides, the sample's, and ``--out
-        results/<campaign>-sample-<index>``.
+        A shell-quoted command line: the campaign's overrides, the sample's, its ``--fmus``
+        when the campaign chose the flavour, and ``--out results/<campaign>-sample-<index>``.
     """
     from .spec import Sample
 
@@ -59,6 +59,8 @@ def rerun_command(plan, row: dict) -> str:
     parts = ["quadcosim", "run", scenario]
     for item in [*campaign.overrides, *campaign.sample_overrides(sample)]:
         parts += ["--set", item]
+    if campaign.fmus is not None:
+        parts += ["--fmus", campaign.fmus]
     parts += ["--out", f"results/{campaign.name}-sample-{row['sample']}"]
     return shlex.join(parts)
 
@@ -130,7 +132,9 @@ def summarise(plan, result) -> dict:
     Returns
     -------
     dict
-        JSON-ready (NaN and infinities as None): the campaign's definition, counts of
+        JSON-ready (NaN and infinities as None): the campaign's definition, the flavour of
+        the FMUs its samples ran (``fmus``: ``pythonfmu``, ``native``, ``native-fmi3``; also
+        in each call's ``run``, so a resumed campaign says which call ran which), counts of
         finished, ok and failed samples, failure reasons, the failed samples and the
         ``WORST_PER_METRIC`` worst of each metric with a command that reruns them,
         :func:`metric_statistics` per metric (with ``unavailable_reason`` when some sample
@@ -154,7 +158,10 @@ def summarise(plan, result) -> dict:
                           "parameters": {p.name: r[p.name] for p in campaign.parameters},
                           "command": rerun_command(plan, r)} for r in ranked]
     reasons = Counter(r["reason"] for r in failed)
-    this_run = {"samples": len(result.ran), "wall_time_s": result.wall_time_s,
+    from quadcosim.paper.project import fmu_flavours, scenario_flavour
+
+    flavour = scenario_flavour(fmu_flavours(campaign.scenario))
+    this_run = {"samples": len(result.ran), "fmus": flavour, "wall_time_s": result.wall_time_s,
                 "workers": result.workers,
                 "samples_per_minute": (60 * len(result.ran) / result.wall_time_s
                                        if result.wall_time_s > 0 else None),
@@ -164,6 +171,7 @@ def summarise(plan, result) -> dict:
         "campaign": campaign.name, "source": campaign.source,
         "scenario": str(campaign.scenario_path), "overrides": campaign.overrides,
         "sampling": campaign.sampling, "seed": campaign.seed, "samples": campaign.samples,
+        "fmus": flavour,
         "parameters": [p.describe() for p in campaign.parameters],
         "finished": len(rows), "ok": len(ok), "failed": len(failed),
         "failure_reasons": [{"reason": k, "count": v} for k, v in reasons.most_common()],

@@ -157,6 +157,11 @@ class Campaign:
         Metric of ``metrics`` → why no run of the campaign can measure it (its window lies
         outside the runs, :func:`unavailable_metrics`); only a default metric can be here,
         a requested one is refused at load.
+    fmus : str or None
+        The FMUs' flavour the campaign chose (``--fmus``, else the file's ``fmus``), one of
+        ``quadcosim.paper.project.FLAVOURS``; None leaves it to the base scenario. Every
+        sample runs the FMUs :attr:`scenario` was resolved with (their bytes travel to the
+        workers).
     """
 
     name: str
@@ -173,6 +178,7 @@ class Campaign:
     scenario: object = field(default=None, repr=False)  # the loaded base Scenario
     events: list = field(default_factory=list, repr=False)  # base events, file order
     unavailable: dict = field(default_factory=dict)
+    fmus: str | None = None
 
     def draw(self) -> list[Sample]:
         """The sampling plan: ``samples`` points, reproducible from ``seed``."""
@@ -602,7 +608,7 @@ def load_campaign(path: str | Path | None = None, *, scenario: str | Path | None
                   parameters: dict | None = None, samples: int | None = None,
                   sampling: str | None = None, seed: int | None = None,
                   metrics: list[str] | None = None, overrides: list[str] | None = None,
-                  name: str | None = None) -> Campaign:
+                  name: str | None = None, fmus: str | None = None) -> Campaign:
     """Read and validate a campaign from a file and/or explicit values (which win).
 
     Parameters
@@ -615,6 +621,9 @@ def load_campaign(path: str | Path | None = None, *, scenario: str | Path | None
         Name → distribution table, added to (and replacing) the file's.
     samples, sampling, seed, metrics, overrides, name
         As in the file; ``overrides`` are appended to the file's.
+    fmus : str, optional
+        The FMUs' flavour (``pythonfmu``, ``native``, ``native-fmi3``); default the file's
+        ``fmus``, else the base scenario's, else ``pythonfmu``.
 
     Returns
     -------
@@ -635,7 +644,7 @@ def load_campaign(path: str | Path | None = None, *, scenario: str | Path | None
         source = str(path)
         base_dir = path.parent
     allowed = {"name", "description", "scenario", "overrides", "samples", "sampling", "seed",
-               "metrics", "parameters", "trajectory_rate_hz", "out"}
+               "metrics", "parameters", "trajectory_rate_hz", "out", "fmus"}
     unknown = sorted(set(data) - allowed)
     if unknown:
         raise UserError(f"{source}: {unknown[0]}: unknown field (expected one of: "
@@ -679,9 +688,11 @@ def load_campaign(path: str | Path | None = None, *, scenario: str | Path | None
     rate = data.get("trajectory_rate_hz", DEFAULT_TRAJECTORY_RATE_HZ)
     rate = _number(rate, f"{source}: trajectory_rate_hz", positive=True)
 
-    from quadcosim.paper.project import load
+    from quadcosim.paper.project import check_flavour, load
 
-    base = load(scenario_path, all_overrides)
+    flavour = check_flavour(fmus, "fmus") if fmus is not None else \
+        check_flavour(data["fmus"], f"{source}: fmus") if "fmus" in data else None
+    base = load(scenario_path, all_overrides, fmus=flavour)
     events = _merged_events(scenario_path, all_overrides)
 
     specs = data.get("parameters", {})
@@ -725,4 +736,4 @@ def load_campaign(path: str | Path | None = None, *, scenario: str | Path | None
                     parameters=uncertain, samples=n, sampling=method, seed=the_seed,
                     metrics=list(chosen), trajectory_rate_hz=rate, out=out, source=source,
                     scenario=base, events=events,
-                    unavailable={m: gaps[m] for m in chosen if m in gaps})
+                    unavailable={m: gaps[m] for m in chosen if m in gaps}, fmus=flavour)

@@ -18,7 +18,10 @@ What goes where (docs/interop.md):
   time: stepped at T, its outputs would arrive one period late (docs/hosts.md).
 - ``resources/<instance>.ssv``: the instance's parameter values (``ssv:ParameterSet`` with
   bare names), bound by the component's ``ssd:ParameterBinding``.
-- ``resources/*.fmu``: the FMUs, byte for byte.
+- ``resources/*.fmu``: the FMUs, byte for byte: the files the scenario's instances were
+  resolved to, whichever flavour they are (``quadcosim export-ssp --fmus``). SSP 1.0 is a
+  standard of FMI 1.0 and 2.0 FMUs (FMI 3.0 came with SSP 2.0; libcosim and FMPy's SSP master
+  do not run FMI 3.0 FMUs), so an FMI 3.0 FMU is refused (:func:`check_fmi_versions`).
 
 Both XML files are validated against the SSP 1.0 schemas before the archive is written. The
 archive is deterministic (fixed zip timestamps, no generation date), so exporting the same
@@ -80,6 +83,49 @@ def _text(value) -> str:
     if isinstance(value, float):
         return format_real(value)
     return str(value)
+
+
+#: The FMI versions an SSP 1.0 component of type application/x-fmu-sharedlibrary can be.
+SSP_FMI_VERSIONS = ("1.0", "2.0")
+
+
+def fmi_version(path: Path) -> str | None:
+    """The ``fmiVersion`` of an FMU file's model description (None if it cannot be read).
+
+    Parameters
+    ----------
+    path : Path
+        The ``.fmu`` file.
+    """
+    from xml.etree import ElementTree
+
+    try:
+        with zipfile.ZipFile(path) as archive:
+            return ElementTree.fromstring(archive.read("modelDescription.xml")).get("fmiVersion")
+    except (OSError, KeyError, zipfile.BadZipFile, ElementTree.ParseError):
+        return None
+
+
+def check_fmi_versions(scenario) -> None:
+    """Refuse a scenario with an FMU an SSP 1.0 archive cannot hold (FMI 3.0).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A resolved scenario.
+
+    Raises
+    ------
+    UserError
+        Naming the first instance whose FMU is not FMI 1.0 or 2.0, and its version.
+    """
+    for inst in scenario.instances.values():
+        version = fmi_version(Path(inst.fmu.path))
+        if version is not None and version.partition(".")[0] not in ("1", "2"):
+            raise UserError(f"export-ssp: instances.{inst.name}.fmu: {inst.fmu.path} is an FMI "
+                            f"{version} FMU; an SSP 1.0 archive holds FMI 1.0 and 2.0 FMUs only "
+                            f"(FMI 3.0 needs SSP 2.0); export FMI 2.0 FMUs (--fmus native or "
+                            f"pythonfmu)")
 
 
 def _fmu_members(scenario) -> dict[Path, str]:
@@ -341,13 +387,15 @@ def export_ssp(scenario, out: str | Path, connectors: str = "all") -> Path:
     Raises
     ------
     UserError
-        An output that is a folder, or an XML document that does not validate.
+        An output that is a folder, an FMU that is not FMI 1.0 or 2.0
+        (:func:`check_fmi_versions`), or an XML document that does not validate.
     """
     require_lxml("export-ssp")
     if connectors not in CONNECTOR_MODES:
         raise UserError(f"export-ssp: connectors: expected one of {', '.join(CONNECTOR_MODES)}, "
                         f"got {connectors!r}")
     check_output_file(Path(out), "-o")
+    check_fmi_versions(scenario)
     out = Path(out)
     fmu_members = _fmu_members(scenario)
     ssv_members = {name: f"resources/{name}.ssv" for name, inst in scenario.instances.items()
@@ -386,5 +434,6 @@ def _write(archive: zipfile.ZipFile, member: str, data: bytes, compression: int)
     archive.writestr(info, data)
 
 
-__all__ = ["CONNECTOR_MODES", "OSP_ANNOTATION", "export_ssp", "parameter_set_xml",
-           "standard_master_step", "system_structure_xml"]
+__all__ = ["CONNECTOR_MODES", "OSP_ANNOTATION", "SSP_FMI_VERSIONS", "check_fmi_versions",
+           "export_ssp", "fmi_version", "parameter_set_xml", "standard_master_step",
+           "system_structure_xml"]

@@ -12,6 +12,27 @@ import argparse
 import sys
 from pathlib import Path
 
+#: The FMUs' flavours ``--fmus`` takes (quadcosim.paper.project.FLAVOURS, without importing
+#: it: ``quadcosim --help`` stays light).
+FLAVOURS = ("pythonfmu", "native", "native-fmi3")
+
+
+def add_fmus_argument(parser: argparse.ArgumentParser, what: str = "the scenario's") -> None:
+    """The ``--fmus`` option of ``run``, ``sweep`` and ``export-ssp``.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The sub-command's parser.
+    what : str
+        Whose ``fmus`` field it overrides, for the help text.
+    """
+    parser.add_argument("--fmus", choices=FLAVOURS, default=None,
+                        help=f"the project's FMUs to run: pythonfmu (they run the Python "
+                             f"models), native (C, no Python, FMI 2.0) or native-fmi3 (the "
+                             f"native FMUs as FMI 3.0); default: {what} 'fmus', else "
+                             f"pythonfmu. Built when missing or stale")
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scenario", nargs="?", default=None,
@@ -30,6 +51,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "repeatable")
     parser.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"),
                         help="master algorithm (default: the scenario's, else gauss-seidel)")
+    add_fmus_argument(parser)
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("--no-plots", action="store_true",
                         help="do not write the PNG plots (nor results.html, unless --html)")
@@ -50,8 +72,12 @@ def print_report(result) -> None:
     from quadcosim.models.metrics import tracking_table
 
     summary, stats = result.summary, result.summary["run"]
+    versions = sorted({entry.get("fmi_version") for entry in summary["instances"].values()
+                       if entry.get("flavour")} - {None})
+    fmus = f", {summary['fmus']} FMUs (FMI {', '.join(versions)})" \
+        if summary.get("fmus") and versions else ""
     print(f"scenario {summary['scenario']} ({summary['file']}), {summary['algorithm']}, "
-          f"order {' -> '.join(summary['order'])}")
+          f"order {' -> '.join(summary['order'])}{fmus}")
     if summary.get("metrics"):
         print(tracking_table({summary["scenario"]: summary["metrics"]}))
     else:
@@ -72,7 +98,7 @@ def main(args: argparse.Namespace) -> int:
     from .run import run
 
     scenario = load(find(args.scenario) if args.scenario is not None else default_scenario(),
-                    args.overrides, args.algorithm)
+                    args.overrides, args.algorithm, fmus=args.fmus)
     result = run(scenario, out=args.out, progress=not args.no_progress and sys.stderr.isatty(),
                  plots=False if args.no_plots else None, html=args.html)
     print_report(result)

@@ -6,6 +6,10 @@ parameters of its instances into the in-process loop's :class:`ClosedLoopConfig`
 very functions the FMUs use (each adapter's ``build_model(values)``), so a scenario means the
 same thing in both. Default: the paper's scenario and its ±20 % inertia variants
 (``scenarios/paper*.toml``). Prints the tracking table and can write the metrics as JSON.
+
+No FMU runs here, so the FMUs' flavour means nothing: ``--fmus`` is refused with a one-line
+error (exit 2); a scenario's ``fmus`` field is accepted and only decides which FMUs' model
+descriptions the scenario is checked against (every flavour has the same variables).
 """
 
 from __future__ import annotations
@@ -26,6 +30,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "paper's scenario and its ±20 %% inertia variants)")
     parser.add_argument("--json", type=Path, metavar="FILE",
                         help="also write the metrics of every case to FILE")
+    # no FMU runs here: --fmus is refused with the reason instead of argparse's bare
+    # "unrecognized arguments" (hidden from --help, which has nothing to offer for it)
+    parser.add_argument("--fmus", help=argparse.SUPPRESS)
 
 
 def _instance_of(scenario, fmu_name: str) -> str | None:
@@ -181,6 +188,12 @@ def main(args: argparse.Namespace) -> int:
     from .catalogue import find
     from .project import load
 
+    if args.fmus is not None:
+        from quadcosim.errors import UserError
+
+        raise UserError(f"--fmus {args.fmus}: not applicable: quadcosim inprocess steps the "
+                        f"models in this process and runs no FMU; quadcosim run --fmus "
+                        f"chooses the FMUs of a co-simulation")
     if args.json:
         check_output_file(args.json, "--json")
     paths = [find(p) for p in args.scenarios or DEFAULT_SCENARIOS]

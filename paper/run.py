@@ -4,7 +4,9 @@
 the paper's roles (``[metrics]``, docs/scenarios.md), the streaming
 :class:`~.metrics.TrackingMetrics` (``summary.json`` → ``metrics``), the PNG figures of
 :mod:`.figures` and the interactive ``results.html`` of :mod:`.interactive`. A scenario of
-other FMUs runs the same, with ``metrics_skipped`` saying why there are none.
+other FMUs runs the same, with ``metrics_skipped`` saying why there are none. Every run's
+summary says which FMUs ran (:class:`FmuFlavours`): ``fmus`` (the flavour of the project's
+FMUs) and each instance's ``flavour`` and ``fmi_version``.
 
 The page is on by default, as the PNG figures are: it is what a person opens first, and
 its cost is bounded — about 6 MB and 0.2 s for any run length, because it is drawn from the
@@ -26,6 +28,33 @@ from quadcosim.orchestrator.structure import Scenario
 from .figures import RunFigures
 from .interactive import RunPage
 from .metrics import SkippedMetrics, reference_trajectory, roles, tracking_observer
+from .project import fmu_flavours, scenario_flavour
+
+
+class FmuFlavours(Observer):
+    """Records in the summary which FMUs ran: their flavour and FMI version.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The resolved scenario; its FMU files are read now (:func:`~.project.fmu_flavours`).
+
+    Notes
+    -----
+    ``summary.json`` gains ``fmus`` (:func:`~.project.scenario_flavour`: ``"pythonfmu"``,
+    ``"native"``, ``"native-fmi3"``, ``"mixed"``, or null without a project FMU) and, in each
+    entry of ``instances``, ``flavour`` (the same names, null for another FMU) and
+    ``fmi_version`` (``"2.0"``, ``"3.0"``).
+    """
+
+    def __init__(self, scenario: Scenario):
+        self.flavours = fmu_flavours(scenario)
+
+    def contribute(self, summary: dict) -> None:
+        """Add ``fmus`` and each instance's ``flavour`` and ``fmi_version`` to ``summary``."""
+        summary["fmus"] = scenario_flavour(self.flavours)
+        for name, entry in self.flavours.items():
+            summary.get("instances", {}).get(name, {}).update(entry)
 
 
 def paper_observers(scenario: Scenario, out_dir: Path | None, plots: bool,
@@ -45,11 +74,13 @@ def paper_observers(scenario: Scenario, out_dir: Path | None, plots: bool,
     Returns
     -------
     list of Observer
-        The tracking metrics (or the reason there are none) and, with a folder, the figures
-        (``plots``) and the page (``html``), after the metrics so that the page shows them.
+        The FMUs' flavours (:class:`FmuFlavours`), the tracking metrics (or the reason there
+        are none) and, with a folder, the figures (``plots``) and the page (``html``), after
+        the metrics so that the page shows them.
     """
     metrics, reason = tracking_observer(scenario)
-    observers: list[Observer] = [metrics if metrics is not None else SkippedMetrics(reason)]
+    observers: list[Observer] = [FmuFlavours(scenario),
+                                 metrics if metrics is not None else SkippedMetrics(reason)]
     if (plots or html) and out_dir is not None:
         r = roles(scenario)
         trajectory = metrics.trajectory if metrics is not None else \
@@ -116,4 +147,4 @@ def run(scenario: Scenario, out: str | Path | None = None, *, progress: bool = F
                          write=write, collect=collect, **options)
 
 
-__all__ = ["paper_observers", "run", "wants_html"]
+__all__ = ["FmuFlavours", "paper_observers", "run", "wants_html"]

@@ -11,6 +11,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from .cli import add_fmus_argument
+
 #: export_ssp's connector modes (quadcosim.interop.export.CONNECTOR_MODES).
 CONNECTOR_MODES = ("all", "connected")
 
@@ -27,6 +29,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "(as for 'quadcosim run'); repeatable")
     parser.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"),
                         help="master algorithm written into the multi-rate annotation")
+    add_fmus_argument(parser)
     parser.add_argument("--connectors", choices=CONNECTOR_MODES, default="all",
                         help="'all' (default): every input, output and parameter of each FMU; "
                              "'connected': leave out unconnected inputs (needed by FMPy "
@@ -34,11 +37,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    from quadcosim.errors import UserError
     from quadcosim.interop.export import export_ssp
 
     from .project import load
 
-    scenario = load(args.scenario, args.overrides, args.algorithm)
+    if args.fmus == "native-fmi3":
+        raise UserError("--fmus native-fmi3: an SSP 1.0 archive holds FMI 1.0 and 2.0 FMUs "
+                        "only (FMI 3.0 came with SSP 2.0; libcosim and FMPy's SSP master do not "
+                        "run FMI 3.0 FMUs); --fmus native exports the same native models as "
+                        "FMI 2.0")
+    scenario = load(args.scenario, args.overrides, args.algorithm, fmus=args.fmus)
     out = args.output if args.output is not None else Path(f"{scenario.name}.ssp")
     export_ssp(scenario, out, connectors=args.connectors)
     steps = ", ".join(f"{name} {inst.step:g} s" for name, inst in scenario.instances.items())

@@ -8,6 +8,7 @@ files (the files are written too when ``out`` is given)::
     scenario = quadcosim.load_scenario("paper")               # a packaged name, or a path
     heavier = scenario.with_changes({"plant.Ixx": 0.005, "stop_time": 20.0})
     result = quadcosim.simulate(heavier)                       # through the FMUs
+    quadcosim.simulate(heavier, fmus="native")                 # the native FMUs: same bits
     result["plant.x"], result.time, result.metrics["position"]["rmse_3d_m"]
     result.to_pandas()                                         # a DataFrame indexed by time
     result.plot()                                              # the paper's figures
@@ -37,8 +38,10 @@ import numpy as np
 
 from .errors import UserError
 
-#: The FMU flavours :func:`quadcosim.simulate` knows.
-FLAVOURS = ("pythonfmu",)
+#: The FMUs' flavours :func:`simulate`, :func:`load_scenario` and :func:`sweep` take
+#: (``fmus=``; quadcosim.paper.project.FLAVOURS, docs/fmus.md): the pythonfmu FMUs, the
+#: native FMUs as FMI 2.0, the native FMUs as FMI 3.0.
+FLAVOURS = ("pythonfmu", "native", "native-fmi3")
 
 
 class Scenario:
@@ -60,12 +63,24 @@ class Scenario:
         ``"gauss-seidel"`` or ``"jacobi"``, or None for the file's.
     structure : quadcosim.orchestrator.structure.Scenario
         The resolved system structure.
+    fmus : str or None
+        The FMUs' flavour asked for (one of :data:`FLAVOURS`), or None for the file's
+        ``fmus`` field, else ``"pythonfmu"``.
     """
 
     def __init__(self, source: Path, changes: tuple[str, ...], algorithm: str | None,
-                 structure):
+                 structure, fmus: str | None = None):
         self.source, self.changes, self.algorithm_choice = source, changes, algorithm
+        self.fmus_choice = fmus
         self.structure = structure
+
+    @property
+    def fmus(self) -> str | None:
+        """The flavour of the project's FMUs its instances resolved to (``"pythonfmu"``,
+        ``"native"``, ``"native-fmi3"``), None when it names none of them."""
+        from .paper.project import fmu_flavours, scenario_flavour
+
+        return scenario_flavour(fmu_flavours(self.structure))
 
     def __getattr__(self, name: str):
         if name == "structure":  # not set yet: no recursion through __getattr__
@@ -122,7 +137,7 @@ class Scenario:
             An unknown name or a value out of range.
         """
         return _load(self.source, self.changes + _change_texts({**(changes or {}), **fields}),
-                     self.algorithm_choice)
+                     self.algorithm_choice, self.fmus_choice)
 
 
 def _change_texts(changes: Mapping[str, Any]) -> tuple[str, ...]:
@@ -139,16 +154,23 @@ def _change_texts(changes: Mapping[str, Any]) -> tuple[str, ...]:
     return tuple(texts)
 
 
-def _load(source: Path, changes: tuple[str, ...], algorithm: str | None) -> Scenario:
+def _load(source: Path, changes: tuple[str, ...], algorithm: str | None,
+          fmus: str | None = None) -> Scenario:
     from .paper.project import load
 
     # the source kept absolute, so that with_changes works after a change of folder
     return Scenario(Path(source).absolute(), changes, algorithm,
-                    load(source, list(changes), algorithm))
+                    load(source, list(changes), algorithm, fmus=fmus), fmus)
+
+
+def _check_fmus(fmus: str | None) -> str | None:
+    if fmus is not None and fmus not in FLAVOURS:
+        raise UserError(f"fmus: expected one of {', '.join(map(repr, FLAVOURS))}, got {fmus!r}")
+    return fmus
 
 
 def load_scenario(name_or_path: str | Path, *, algorithm: str | None = None,
-                  **changes) -> Scenario:
+                  fmus: str | None = None, **changes) -> Scenario:
     """A scenario file, or a packaged scenario by name, resolved as ``quadcosim run`` does.
 
     Parameters
@@ -158,6 +180,9 @@ def load_scenario(name_or_path: str | Path, *, algorithm: str | None = None,
         (``"paper"``, ``"enhanced"``, ``"tracking/circle-enhanced"``).
     algorithm : str, optional
         ``"gauss-seidel"`` or ``"jacobi"`` (default: the file's).
+    fmus : str, optional
+        The FMUs' flavour, one of :data:`FLAVOURS` (default: the file's ``fmus`` field, else
+        ``"pythonfmu"``); only that flavour is built. :func:`simulate` can run another.
     **changes
         Top-level fields to change (``stop_time=10.0``); instance values with
         :meth:`Scenario.with_changes`.
@@ -169,12 +194,12 @@ def load_scenario(name_or_path: str | Path, *, algorithm: str | None = None,
     Raises
     ------
     UserError
-        No such file or name, or an invalid scenario (the message names the file, line and
-        field).
+        No such file or name, an unknown flavour, or an invalid scenario (the message names
+        the file, line and field).
     """
     from .paper.catalogue import find
 
-    return _load(find(name_or_path), _change_texts(changes), algorithm)
+    return _load(find(name_or_path), _change_texts(changes), algorithm, _check_fmus(fmus))
 
 
 def _as_scenario(scenario: Scenario | str | Path) -> Scenario:
@@ -308,7 +333,7 @@ def _reference(structure):
         return None  # not the paper's instances: the figures draw the held references
 
 
-def simulate(scenario: Scenario | str | Path, fmus: str = "pythonfmu", *,
+def simulate(scenario: Scenario | str | Path, fmus: str | None = None, *,
              algorithm: str | None = None, out: str | Path | None = None,
              progress: bool = False, plots: bool = False) -> Result:
     """Co-simulate a scenario through its FMUs, as ``quadcosim run`` does.
@@ -317,9 +342,12 @@ def simulate(scenario: Scenario | str | Path, fmus: str = "pythonfmu", *,
     ----------
     scenario : Scenario, str or Path
         From :func:`load_scenario`, or what it takes.
-    fmus : str
-        The FMUs' flavour: ``"pythonfmu"`` (the project's pythonfmu FMUs, built on the way
-        when missing or stale).
+    fmus : str, optional
+        The FMUs' flavour, as ``quadcosim run --fmus``: ``"pythonfmu"`` (the FMUs that run
+        the Python models), ``"native"`` (the native FMUs, C, FMI 2.0) or ``"native-fmi3"``
+        (the native FMUs as FMI 3.0), built on the way when missing or stale; every flavour
+        gives the same bits. Default: the scenario's (``load_scenario(fmus=…)``, else the
+        file's ``fmus`` field, else ``"pythonfmu"``).
     algorithm : str, optional
         ``"gauss-seidel"`` or ``"jacobi"`` (default: the scenario's).
     out : str or Path, optional
@@ -344,11 +372,13 @@ def simulate(scenario: Scenario | str | Path, fmus: str = "pythonfmu", *,
     """
     from .paper.run import run
 
-    if fmus not in FLAVOURS:
-        raise UserError(f"fmus: expected one of {', '.join(map(repr, FLAVOURS))}, got {fmus!r}")
+    _check_fmus(fmus)
     scenario = _as_scenario(scenario)
-    if algorithm is not None and algorithm != scenario.algorithm_choice:
-        scenario = _load(scenario.source, scenario.changes, algorithm)
+    again = algorithm is not None and algorithm != scenario.algorithm_choice
+    if again or (fmus is not None and fmus != scenario.fmus):
+        scenario = _load(scenario.source, scenario.changes,
+                         scenario.algorithm_choice if algorithm is None else algorithm,
+                         scenario.fmus_choice if fmus is None else fmus)
     structure = scenario.structure
     with _backend_kept():
         done = run(structure, out=out, progress=progress, plots=plots and out is not None,
@@ -392,8 +422,8 @@ def inprocess(scenario: Scenario | str | Path) -> Result:
 
 def sweep(campaign: str | Path, *, workers: int | None = None, scheduler: str | None = None,
           client=None, samples: int | None = None, seed: int | None = None,
-          out: str | Path | None = None, resume: bool = False, progress: bool = False,
-          plots: bool = False):
+          fmus: str | None = None, out: str | Path | None = None, resume: bool = False,
+          progress: bool = False, plots: bool = False):
     """A robustness campaign on Dask, as ``quadcosim sweep`` runs it: the samples' table.
 
     Parameters
@@ -411,6 +441,10 @@ def sweep(campaign: str | Path, *, workers: int | None = None, scheduler: str | 
         leaves running.
     samples, seed : int, optional
         Override the file's number of samples and seed.
+    fmus : str, optional
+        The FMUs' flavour every sample runs (one of :data:`FLAVOURS`, as ``quadcosim sweep
+        --fmus``); default the campaign file's ``fmus``, else the base scenario's, else
+        ``"pythonfmu"``. ``campaign.json`` records it (``fmus``).
     out : str or Path, optional
         Keep the campaign's files there (``samples.csv``, ``campaign.json``, the log, with
         ``plots`` the plots); by default they go to a temporary folder, removed afterwards.
@@ -451,7 +485,8 @@ def sweep(campaign: str | Path, *, workers: int | None = None, scheduler: str | 
         raise UserError("resume: only with out (the folder whose table is resumed)")
     if client is not None:
         scheduler = client.scheduler.address
-    spec = load_campaign(find(campaign, kind="campaign"), samples=samples, seed=seed)
+    spec = load_campaign(find(campaign, kind="campaign"), samples=samples, seed=seed,
+                         fmus=_check_fmus(fmus))
     plan = prepare(spec)
     with tempfile.TemporaryDirectory(prefix="quadcosim-sweep-") as temporary, \
             _backend_kept():
