@@ -58,10 +58,11 @@ test: $(BIN)/.installed chromium native-toolchain native-hosts
 	$(BIN)/ruff check --output-format concise .
 	$(BIN)/python -m pytest
 
-# One command for the speed of every layer (docs/performance.md); bench_campaign.py and
-# bench_memory.py measure campaigns and memory.
+# One command for the speed of every layer and of each FMU flavour (docs/performance.md);
+# bench_campaign.py and bench_memory.py measure campaigns and memory.
 bench: $(BIN)/.installed
 	$(BIN)/python bench/bench_speed.py
+	$(BIN)/python bench/bench_flavours.py
 
 # The API page (Sphinx with numpydoc, docs/api/): build/docs/api/html/index.html. Warnings are
 # errors and every cross-reference must resolve (-W -n), as tests/core/test_examples.py builds it.

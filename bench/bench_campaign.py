@@ -24,7 +24,8 @@ from quadcosim.orchestrator.parse import toml_literal
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def bench_campaign(samples: int, stop_time: float):
+def bench_campaign(samples: int, stop_time: float, fmus: str | None = None):
+    """The benchmark's campaign (module docstring) with ``fmus``'s FMUs (default pythonfmu)."""
     quarter = stop_time / 4  # the three steps at 1/4, 2/4, 3/4 of the run
     events = [{"time": quarter * (i + 1), "variable": f"plant.dist_tau_{axis}", "action": "set",
                "value": value} for i, (axis, value) in enumerate(
@@ -35,7 +36,7 @@ def bench_campaign(samples: int, stop_time: float):
                    f"metrics={toml_literal({'window': [0.0, stop_time]})}"],  # the whole run
         parameters={f"plant.{p}": {"distribution": "uniform", "relative": 0.2}
                     for p in ("Ixx", "Iyy", "Izz")},
-        metrics=["position.rmse_3d_m", "attitude.peak_error_deg"])
+        metrics=["position.rmse_3d_m", "attitude.peak_error_deg"], fmus=fmus)
 
 
 def main() -> None:
