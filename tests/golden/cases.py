@@ -53,12 +53,13 @@ FMU_CASES = {
 
 def fmu_result(name: str, path: Path) -> np.ndarray:
     """FMPy's simulate_fmu of one project FMU with its case's inputs, stepped at 1 ms (FMPy's
-    communication step is its output interval), every 10th row kept."""
+    communication step is its output interval), every 10th row kept; FMI 2.0 or 3.0 (a Real
+    output is Float64 there)."""
     from fmpy import read_model_description, simulate_fmu
 
     names, functions = FMU_CASES[name]
     outputs = [v.name for v in read_model_description(str(path)).modelVariables
-               if v.causality == "output" and v.type == "Real"]
+               if v.causality == "output" and v.type in ("Real", "Float64")]
     result = simulate_fmu(str(path), start_time=0.0, stop_time=STOP, step_size=STEP,
                           output_interval=STEP, input=_input(names, functions), output=outputs)
     return result[::round(INTERVAL / STEP)]

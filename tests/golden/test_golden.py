@@ -9,6 +9,9 @@ The tube assumes signals that the samples resolve; the paper run's reference kee
 flags even in the reference against itself, so it is compared by the tolerance alone. Columns
 added to an FMU later are not in the reference and are not compared; a column the reference
 has must still exist.
+
+Every case runs for each flavour of the FMUs against the same reference: the pythonfmu FMU,
+the native FMU as FMI 2.0 and as FMI 3.0 (docs/fmus.md).
 """
 
 from __future__ import annotations
@@ -34,15 +37,24 @@ def _compare(result: np.ndarray, reference: np.ndarray, tube: bool = True) -> No
         assert worst <= RELATIVE * span, f"{name}: {worst:.3g} off (range {span:.3g})"
 
 
+FLAVOURS = ("pythonfmu", "native", "native-fmi3")
+#: A flavour → the FMI version of its native FMUs (None: the pythonfmu FMUs).
+NATIVE_VERSION = {"pythonfmu": None, "native": "2.0", "native-fmi3": "3.0"}
+
+
+@pytest.mark.parametrize("flavour", FLAVOURS)
 @pytest.mark.parametrize("name", sorted(FMU_CASES))
-def test_fmu_alone_in_fmpy_matches_its_reference(name, project_fmus):
-    _compare(fmu_result(name, project_fmus[name]), read_reference(HERE / f"{name}.csv"))
+def test_fmu_alone_in_fmpy_matches_its_reference(name, flavour, project_fmus, native_fmus):
+    version = NATIVE_VERSION[flavour]
+    path = project_fmus[name] if version is None else native_fmus[name, version]
+    _compare(fmu_result(name, path), read_reference(HERE / f"{name}.csv"))
 
 
-def test_paper_run_matches_its_reference(project_fmus, tmp_path):
+@pytest.mark.parametrize("flavour", FLAVOURS)
+def test_paper_run_matches_its_reference(flavour, tmp_path):
     from quadcosim.paper.project import load
     from quadcosim.paper.run import run
 
-    run(load(SCENARIOS / "paper.toml"), out=tmp_path, plots=False)
+    run(load(SCENARIOS / "paper.toml", fmus=flavour), out=tmp_path, plots=False, html=False)
     _compare(paper_result(tmp_path / "results.csv"), read_reference(HERE / "paper.csv"),
              tube=False)
