@@ -3,7 +3,8 @@ from an empty folder with no C compiler on PATH and no checkout in sight, does t
 and gives the same bits as this checkout.
 
 The wheel is built from this checkout (``pip wheel``), installed with its dependencies from
-the package index into a new venv (pip's cache makes a second install quick), and every
+the package index into a new venv (pip's cache makes a second install quick; without
+byte-compiling them), and every
 command runs with ``PATH`` holding only that venv's ``bin/``, ``HOME`` and the XDG folders in
 a temporary folder: results and FMUs go to the documented per-user places.
 """
@@ -41,7 +42,10 @@ def installed(tmp_path_factory):
     wheel = next((tmp / "dist").glob("quadcosim-*.whl"))
     run([sys.executable, "-m", "venv", tmp / "venv"], dict(os.environ), tmp)
     bin_dir = tmp / "venv" / "bin"
-    run([bin_dir / "python", "-m", "pip", "install", "--quiet", wheel], dict(os.environ), tmp)
+    # --no-compile: pip's byte-compilation of the dependencies is half of the install's time
+    # (55 s against 25 s here); the modules compile when first imported instead
+    run([bin_dir / "python", "-m", "pip", "install", "--quiet", "--no-compile",
+         "--disable-pip-version-check", wheel], dict(os.environ), tmp)
     home = tmp / "home"
     home.mkdir()
     env = {"PATH": str(bin_dir), "HOME": str(home), "LANG": "C.UTF-8",

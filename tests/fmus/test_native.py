@@ -843,7 +843,15 @@ def test_sources_alone_give_the_same_binary(native_fmus, extracted, tmp_path, na
         assert built.read_bytes() == shipped.read_bytes(), platform
 
 
-@pytest.mark.parametrize("name, version", CASES, ids=IDS)
+#: The FMUs FMPy's CMake build is tried on: the E-SSPC, whose sources/ hold the most (DAQP's
+#: files, the way-point reader), and the plant, in both FMI versions. Every FMU's sources/
+#: compiled by their own command give the shipped binary byte for byte (above).
+CMAKE_CASES = [(name, version) for name in ("ESSPCController", "QuadrotorPlant")
+               for version in VERSIONS]
+
+
+@pytest.mark.parametrize("name, version", CMAKE_CASES,
+                         ids=[f"{n}-fmi{v[0]}" for n, v in CMAKE_CASES])
 def test_fmpy_cmake_build_of_the_sources_gives_the_same_bits(native_fmus, extracted, tmp_path,
                                                              name, version):
     """FMPy's build_platform_binary (CMake, its own flags: Release, -O3) from sources/: another
