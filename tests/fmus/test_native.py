@@ -26,6 +26,7 @@ import subprocess
 import sys
 import textwrap
 import zipfile
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import fmpy
@@ -833,11 +834,29 @@ def compile_sources(fmu: Path, folder: Path, platform: str, version: str) -> Pat
     return folder / output
 
 
+PLATFORMS = (("linux", "so"), ("windows", "dll"))
+
+
+@pytest.fixture(scope="module")
+def from_sources(native_fmus, tmp_path_factory) -> dict[tuple[str, str, str], Path]:
+    """(FMU name, FMI version, platform) → its binary compiled from ``sources/`` alone, every
+    one compiled at once, one per core (they are separate compiler processes)."""
+    root = tmp_path_factory.mktemp("from-sources")
+    jobs = [(name, version, platform) for name, version in CASES for platform, _ in PLATFORMS]
+
+    def compile_one(job):
+        name, version, platform = job
+        return compile_sources(native_fmus[name, version],
+                               root / f"{name}-{short(version)}-{platform}", platform, version)
+
+    with ThreadPoolExecutor(os.cpu_count() or 1) as pool:
+        return dict(zip(jobs, pool.map(compile_one, jobs)))
+
+
 @pytest.mark.parametrize("name, version", CASES, ids=IDS)
-def test_sources_alone_give_the_same_binary(native_fmus, extracted, tmp_path, name, version):
-    for platform, extension in (("linux", "so"), ("windows", "dll")):
-        built = compile_sources(native_fmus[name, version], tmp_path / platform, platform,
-                                version)
+def test_sources_alone_give_the_same_binary(from_sources, extracted, name, version):
+    for platform, extension in PLATFORMS:
+        built = from_sources[name, version, platform]
         shipped = extracted[name, version] / "binaries" / \
             native_build.PLATFORM_FOLDERS[version, platform] / f"{name}.{extension}"
         assert built.read_bytes() == shipped.read_bytes(), platform
