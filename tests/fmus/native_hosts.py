@@ -6,6 +6,9 @@ to an FMU of each FMI version.
 ``python native_hosts.py libcosim FMU...`` loads each FMU as a libcosim slave (libcosimpy's
 C library, without its Python wrapper, which crashes on the NULL that libcosim returns for an
 FMU it cannot load) and prints, one line each, ``ok`` or libcosim's error message.
+
+``python native_hosts.py fmutool FMU...`` runs ``fmutool -input FMU -check`` for each FMU in
+this one process (``fmutool_checks``) and prints, as JSON, each FMU's exit status and output.
 """
 
 from __future__ import annotations
@@ -30,17 +33,17 @@ def fmi_headers() -> Path:
     return ROOT / "fmus" / "include"
 
 
-def compile_host(out: Path, fmi_version: str, windows: bool = False) -> Path:
-    """minimal_host.c compiled for FMI ``fmi_version`` ("2.0" or "3.0"), for Linux with the
-    system's cc or for Windows with mingw-w64 (-Wall -Werror, as tests/fmus/conftest.py)."""
+def host_command(out: Path, fmi_version: str, windows: bool = False) -> list[str]:
+    """The command that compiles minimal_host.c for FMI ``fmi_version`` ("2.0" or "3.0") into
+    ``out``, for Linux with the system's cc or for Windows with mingw-w64 (-Wall -Werror, as
+    tests/fmus/conftest.py); fails saying what to install when the compiler is missing."""
     compiler = WINDOWS_COMPILER if windows else (shutil.which("cc") or "gcc")
     assert shutil.which(compiler), (
         f"the host tests need {compiler}" + (" (Debian's gcc-mingw-w64-x86-64, which make test "
                                              "installs)" if windows else ""))
     command = [compiler, "-O2", "-Wall", "-Werror", f"-DFMI_VERSION={fmi_version[0]}",
                f"-I{fmi_headers()}", "-o", str(out), str(HOST_SOURCE)]
-    subprocess.run(command + ([] if windows else ["-ldl", "-lm"]), check=True)
-    return out
+    return command + ([] if windows else ["-ldl", "-lm"])
 
 
 def c_runtime(binaries) -> list[Path]:
@@ -123,7 +126,46 @@ def libcosim_answers(fmus: list[str]) -> list[str]:
     return answers
 
 
+def fmutool_checks(fmus: list[str]) -> dict[str, dict]:
+    """``fmutool -input FMU -check`` for each FMU, one after the other in this process: the
+    function that fmu-manipulation-toolbox's ``fmutool`` console script calls
+    (``sys.exit(fmutool())``), given those arguments, with what it writes (its log goes to
+    stdout) captured; the toolbox is imported once (0.4 s of the 0.6 s a check takes as a
+    command). Returns FMU → ``{"exit": status, "text": output}``."""
+    import io
+    import logging
+    import traceback
+
+    from fmu_manipulation_toolbox.cli.fmutool import fmutool
+
+    results = {}
+    for fmu in fmus:
+        output = io.StringIO()
+        saved = sys.argv, sys.stdout, sys.stderr
+        sys.argv, sys.stdout, sys.stderr = ["fmutool", "-input", fmu, "-check"], output, output
+        logging.getLogger("fmu_manipulation_toolbox").handlers.clear()  # a fresh log each
+        try:
+            fmutool()
+            status = 0
+        except SystemExit as exc:  # as the console script exits
+            status = exc.code if isinstance(exc.code, int) else 0 if exc.code is None else 1
+            if isinstance(exc.code, str):
+                print(exc.code, file=output)
+        except Exception:  # as Python ends on one: the traceback, status 1
+            traceback.print_exc(file=output)
+            status = 1
+        finally:
+            sys.argv, sys.stdout, sys.stderr = saved
+        results[fmu] = {"exit": status, "text": output.getvalue()}
+    return results
+
+
 if __name__ == "__main__":
-    if sys.argv[1:2] != ["libcosim"]:
-        raise SystemExit(f"usage: {sys.argv[0]} libcosim FMU...")
-    print("\n".join(libcosim_answers(sys.argv[2:])))
+    if sys.argv[1:2] == ["libcosim"]:
+        print("\n".join(libcosim_answers(sys.argv[2:])))
+    elif sys.argv[1:2] == ["fmutool"]:
+        import json
+
+        print(json.dumps(fmutool_checks(sys.argv[2:])))
+    else:
+        raise SystemExit(f"usage: {sys.argv[0]} libcosim|fmutool FMU...")

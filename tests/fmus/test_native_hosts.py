@@ -5,7 +5,8 @@
   pythonfmu one, and equal that run in the same host bit for bit; ecos also with the native
   FMI 3.0 FMUs; libcosim refuses FMI 3.0 (its importer knows FMI 1.0 and 2.0 only);
 * ``ecos simulate`` (no Python) on the native SSP in an environment of nothing but ecos' own
-  needs writes the same file as on the pythonfmu one;
+  needs writes the same file as on the pythonfmu one; on the FMI 3.0 SSP the same file again,
+  the values of ecospy's run of that SSP as ecos prints them;
 * fmu-manipulation-toolbox's checker finds all 8 native FMUs compliant with their FMI version;
 * the plain C host (fmus/host/minimal_host.c) built for FMI 2.0 and for FMI 3.0 runs the paper
   loop of the three native FMUs: FMI 3.0 = FMI 2.0 = the in-process loop, bit for bit;
@@ -13,11 +14,18 @@
   tests/fmus/fmusim_build.py), runs all 8 and writes what FMPy's simulate_fmu gives;
 * no Python anywhere: the C host and the native FMUs in a chroot that holds only the host, the
   extracted FMUs and the C runtime, bit for bit the normal run;
-* Windows: the C host cross-compiled with mingw-w64 runs the win64 binaries under Wine, within
-  1e-9 (relative to each state's range) of the Linux run.
+* Windows: the C host cross-compiled with mingw-w64, for FMI 2.0 and for FMI 3.0, runs the
+  win64 (x86_64-windows) binaries under Wine in one prefix: within 1e-9 (relative to each
+  state's range) of the Linux run, the FMI 3.0 run printing the FMI 2.0 run's text.
 
-Every long run starts together in one fixture (two cores) and is compared afterwards; a test
-whose tool is missing fails, naming what to install (``make test`` installs it).
+Every process of the module (the hosts, their compilers, Wine's prefix, fmusim's build, the
+checker) is a job of one fixture (``Jobs``), started at once or as soon as what it needs has
+finished: each loop runs once per session, and every test compares finished runs and what the
+fixture computed meanwhile. No run is shortened: every loop is the paper's 40 s with its
+disturbance steps (fmusim's runs are 1 s, as they were). The module takes about 14 s on two
+cores: 2 s of pytest's start, 11 s of processes that keep both cores busy (about 20 s of CPU
+time; ``jobs.log`` in the fixture's folder), 1.5 s of comparisons. A test whose tool is missing
+fails, naming what to install (``make test`` installs it).
 """
 
 from __future__ import annotations
@@ -28,6 +36,7 @@ import os
 import shutil
 import subprocess
 import sys
+import time
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,6 +53,7 @@ from quadcosim.paper.project import load
 
 from ..conftest import copy_archive
 from . import native_hosts
+from .conftest import HOSTRUN
 from .test_hosts import ECOS_CSV_CONFIG, PAPER, STATE, STEPS, _ecos_command_line, _events
 
 LOOP = ("QuadrotorPlant", "ESSPCController", "HinfAttitudeController")  # the host's order
@@ -55,6 +65,10 @@ FMUSIM_BUILD = Path(__file__).resolve().parent / "fmusim_build.py"
 #: fmusim's runs: 1 s at 1 ms; the plant with thrust, a roll moment and a force disturbance
 FMUSIM_STOP = 1.0
 START_VALUES = {"QuadrotorPlant": {"U1": 7.5, "tau_phi": 1e-3, "dist_fx": 0.2}}
+
+
+#: the longest the jobs may take together (s): then the unfinished are killed, their tests fail
+TIMEOUT = 600
 
 
 @dataclass
@@ -69,52 +83,114 @@ class Run:
         return self.out
 
 
-class Started:
-    """Processes started together, their output in files (not pipes: none waits for a
-    reader), collected at the end. A run whose tool is missing (or does not build) is a
-    failed run carrying the message, so that only its own test fails."""
+@dataclass
+class Job:
+    name: str
+    args: object  # the command: a list, or a callable that gives it (and may fail)
+    env: dict
+    cwd: Path | None
+    after: tuple[str, ...]  # the jobs that must have finished, successfully, first
+
+
+class Jobs:
+    """The module's processes, each started as soon as the jobs it needs have finished (all
+    at once otherwise: on two cores that measured as fast as two, three or four at a time,
+    the work being the same and the cores kept busy to the end), in the order they were added;
+    their output goes to files (not pipes: none waits for a reader). A job whose tool is
+    missing (its callable fails), or whose prerequisite failed, is a failed run carrying the
+    message, so that only its own tests fail. ``jobs.log`` in the folder: each job's start,
+    end and CPU time (s)."""
 
     def __init__(self, folder: Path):
-        self.folder, self.processes, self.failed = folder, {}, {}
+        self.folder, self.t0 = folder, time.monotonic()
+        self.queued: list[Job] = []
+        self.running: dict[str, tuple] = {}
+        self.done: dict[str, Run] = {}
+        self.started: set[str] = set()  # the jobs that got a process
+        self.times: dict[str, list[float]] = {}
+        self.cpu: dict[str, float] = {}
 
-    def start(self, name: str, args, env, cwd=None) -> None:
-        """``args`` a list, or a callable that gives it (and may fail: a missing tool)."""
+    def add(self, name: str, args, env, cwd=None, after=()) -> None:
+        known = {job.name for job in self.queued} | set(self.running) | set(self.done)
+        assert name not in known and set(after) <= known, (name, after)
+        self.queued.append(Job(name, args, env, cwd, tuple(after)))
+        self.pump()
+
+    def pump(self) -> None:
+        """Collect the finished jobs, start the ready ones."""
+        for name, (process, out, err, stem) in list(self.running.items()):
+            pid, status, usage = os.wait4(process.pid, os.WNOHANG)  # its CPU time, for the log
+            late = pid == 0 and time.monotonic() - self.t0 > TIMEOUT
+            if pid == 0 and not late:
+                continue
+            if late:
+                process.kill()
+                pid, status, usage = os.wait4(process.pid, 0)
+            process.returncode = os.waitstatus_to_exitcode(status)
+            self.cpu[name] = usage.ru_utime + usage.ru_stime
+            out.close()
+            err.close()
+            text = Path(f"{stem}.err").read_text(errors="replace")
+            if late:
+                text += f"\n{name}: killed, not finished after {TIMEOUT} s"
+            self.done[name] = Run(process.returncode,
+                                  Path(f"{stem}.out").read_text(errors="replace"), text)
+            del self.running[name]
+            self.times[name].append(time.monotonic() - self.t0)
+        for job in list(self.queued):
+            if all(name in self.done for name in job.after):
+                self.queued.remove(job)
+                self._start(job)
+
+    def _start(self, job: Job) -> None:
+        failed = [name for name in job.after if self.done[name].returncode != 0]
+        if failed:
+            self.done[job.name] = Run(127, "", "".join(
+                f"{job.name} cannot start: {name} failed\n{self.done[name].err[-3000:]}"
+                for name in failed))
+            return
+        args = job.args
         if callable(args):
             try:
                 args = args()
             except (AssertionError, OSError, subprocess.CalledProcessError) as exc:
-                self.failed[name] = Run(127, "", f"{name} cannot start: {exc}")
+                self.done[job.name] = Run(127, "", f"{job.name} cannot start: {exc}")
                 return
-        stem = self.folder / name.replace(" ", "-")
+        stem = self.folder / job.name.replace(" ", "-")
         out, err = open(f"{stem}.out", "w"), open(f"{stem}.err", "w")
-        self.processes[name] = (subprocess.Popen([str(a) for a in args], env=env, cwd=cwd,
-                                                 stdout=out, stderr=err, text=True),
-                                out, err, stem)
+        self.times[job.name] = [time.monotonic() - self.t0]
+        self.started.add(job.name)
+        self.running[job.name] = (subprocess.Popen([str(a) for a in args], env=job.env,
+                                                   cwd=job.cwd, stdout=out, stderr=err,
+                                                   text=True), out, err, stem)
 
-    def add(self, name: str, process: subprocess.Popen) -> None:
-        """A process that pipes its (short) output (tests/fmus/conftest.py's start_hostrun)."""
-        self.processes[name] = (process, None, None, None)
-
-    def wait(self, name: str) -> Run:
-        if name in self.failed:
-            return self.failed.pop(name)
-        process, out, err, stem = self.processes.pop(name)
-        if out is None:
-            stdout, stderr = process.communicate(timeout=900)
-            return Run(process.returncode, stdout, stderr)
-        process.wait(timeout=900)
-        out.close()
-        err.close()
-        return Run(process.returncode, Path(f"{stem}.out").read_text(errors="replace"),
-                   Path(f"{stem}.err").read_text(errors="replace"))
+    def kill(self) -> None:
+        """End every running job (the fixture failed before collecting them)."""
+        for process, out, err, _ in self.running.values():
+            process.kill()
+            process.wait()
+            out.close()
+            err.close()
+        self.running.clear()
 
     def wait_all(self) -> dict[str, Run]:
-        return {name: self.wait(name) for name in [*self.processes, *self.failed]}
+        while self.queued or self.running:
+            self.pump()
+            time.sleep(0.005)
+        with open(self.folder / "jobs.log", "w") as log:
+            log.write("  start     end    wall    cpu  job (s)\n")
+            for name, (start, end) in sorted(self.times.items(), key=lambda item: item[1]):
+                log.write(f"{start:7.2f} {end:7.2f} {end - start:7.2f} {self.cpu[name]:6.2f}  "
+                          f"{name}\n")
+            log.write(f"{sum(self.cpu.values()):30.2f}  all\n")
+        return self.done
 
 
 @pytest.fixture(scope="module")
 def native_extracted(native_fmus, tmp_path_factory) -> dict[tuple[str, str], Path]:
-    """(FMU name, FMI version) → the native FMU unzipped into a folder of its own."""
+    """(FMU name, FMI version) → the native FMU unzipped into a folder of its own, once for
+    the module: every host that takes an extracted FMU (the C host on Linux, in the chroot and
+    under Wine) reads these."""
     root = tmp_path_factory.mktemp("native")
     folders = {}
     for (name, version), path in native_fmus.items():
@@ -145,33 +221,68 @@ def loop_arguments(folders, prefix=str) -> list[str]:
             *(f"{d.time}:{d.channel}={d.value}" for d in paper_disturbances())]
 
 
-@pytest.fixture(scope="module")
-def minimal_host3(tmp_path_factory) -> Path:
-    """fmus/host/minimal_host.c compiled for FMI 3.0 (-DFMI_VERSION=3)."""
-    return native_hosts.compile_host(tmp_path_factory.mktemp("host3") / "minimal_host3", "3.0")
-
-
-@pytest.fixture(scope="module")
-def runs(native_fmus, project_fmus, native_extracted, minimal_host, minimal_host3,
-         start_hostrun, clean_environment, tmp_path_factory):
-    """Every run of this module, started together (module docstring). Returns the finished
-    runs by name, and the folder they wrote to."""
-    tmp = tmp_path_factory.mktemp("native_hosts")
-    started = Started(tmp)
+def queue_jobs(jobs: Jobs, tmp: Path, native_fmus, native_extracted, minimal_host,
+               clean_environment, wine_env) -> None:
+    """Every process of the module, as jobs, in the order they start once ready."""
     fmi2 = {name: native_extracted[name, "2.0"] for name in LOOP}
     fmi3 = {name: native_extracted[name, "3.0"] for name in LOOP}
-    # Windows first (the longest: a new Wine prefix), then the C hosts on Linux
-    prefix = tmp / "wine" / "prefix"
-    prefix.parent.mkdir()
-    wine_env = native_hosts.wine_environment(prefix)
-    started.start("wine", lambda: [
-        native_hosts.wine(),
-        native_hosts.compile_host(tmp / "minimal_host.exe", "2.0", windows=True),
-        *loop_arguments(fmi2, native_hosts.windows_path)], wine_env)
-    wine_started = "wine" in started.processes
-    started.start("fmusim build", [sys.executable, FMUSIM_BUILD], dict(os.environ))
-    started.start("c fmi2", [minimal_host, *loop_arguments(fmi2)], clean_environment(tmp))
-    started.start("c fmi3", [minimal_host3, *loop_arguments(fmi3)], clean_environment(tmp))
+    # first what the longest chains start with: fmusim's build (4 s when not cached) and
+    # Wine's new prefix (2-3 s), which both Windows runs share; the hosts' compilers
+    jobs.add("fmusim build", [sys.executable, FMUSIM_BUILD], dict(os.environ))
+    jobs.add("wine prefix", lambda: [native_hosts.wine(), "wineboot", "--init"], wine_env)
+    hosts = {("2.0", "windows"): tmp / "minimal_host.exe",
+             ("3.0", "windows"): tmp / "minimal_host3.exe", ("3.0", "linux"): tmp / "minimal_host3"}
+    for (version, system), host in hosts.items():
+        jobs.add(f"compile {system} fmi{version[0]}", lambda version=version, host=host,
+                 windows=system == "windows": native_hosts.host_command(host, version, windows),
+                 dict(os.environ))
+    for version, folders in (("2.0", fmi2), ("3.0", fmi3)):
+        jobs.add(f"wine fmi{version[0]}", lambda version=version, folders=folders: [
+            native_hosts.wine(), hosts[version, "windows"],
+            *loop_arguments(folders, native_hosts.windows_path)], wine_env,
+                 after=("wine prefix", f"compile windows fmi{version[0]}"))
+    # libcosim and ecos: the paper SSP with its disturbance steps, pythonfmu and native; the
+    # SSPs exported without events for ecos' command line (and ecospy's FMI 3.0 run of it)
+    scenario = load(PAPER)
+    events = json.dumps(_events(scenario, scenario.base_step))
+    ssps = {"python": export_ssp(scenario, tmp / "python.ssp"),
+            "fmi2": native_ssp(native_fmus, "2.0", (), tmp / "fmi2.ssp")}
+    ssps["fmi3"] = native_ssp(native_fmus, "3.0", (), tmp / "fmi3.ssp", ssps["fmi2"])
+    without = {"python": export_ssp(load(PAPER, ("events=[]",)), tmp / "paper-no-events.ssp"),
+               "fmi2": native_ssp(native_fmus, "2.0", ("events=[]",),
+                                  tmp / "native-no-events.ssp")}
+    without["fmi3"] = native_ssp(native_fmus, "3.0", (), tmp / "native3-no-events.ssp",
+                                 without["fmi2"])
+    cli = _ecos_command_line(tmp / "ecos-cli")
+
+    def ecos_cli(kind: str) -> None:
+        folder = tmp / f"ecos-cli-{kind}"
+        folder.mkdir()
+        (folder / "plant.xml").write_text(ECOS_CSV_CONFIG)
+        env = clean_environment(folder, LD_LIBRARY_PATH=str(Path(sys.prefix) / "lib"),
+                                TMPDIR=str(folder))
+        jobs.add(f"ecos cli {kind}", [cli, "simulate", "--path", without[kind], "--stopTime",
+                                      "40", "--stepSize", "0.001", "--csvConfig", "plant.xml"],
+                 env, cwd=folder)
+
+    def hostrun_loop(host: str, kind: str, ssp: Path, events: str) -> None:
+        stem = f"{host}-{kind.replace(' ', '-')}"
+        (tmp / stem).mkdir()  # its TMPDIR: the hosts extract the FMUs there
+        jobs.add(f"{host} {kind}", [sys.executable, HOSTRUN, "loop", host, ssp, STEPS, events,
+                                    tmp / f"{stem}.npy"], {**os.environ, "TMPDIR": str(tmp / stem)})
+
+    ecos_cli("python")
+    for host, kind in (("ecos", "python"), ("libcosim", "python"), ("libcosim", "fmi2"),
+                       ("ecos", "fmi2"), ("ecos", "fmi3")):
+        hostrun_loop(host, kind, ssps[kind], events)
+    hostrun_loop("ecos", "fmi3 no events", without["fmi3"], "[]")
+    ecos_cli("fmi2")
+    ecos_cli("fmi3")
+    jobs.add("fmutool", [sys.executable, native_hosts.__file__, "fmutool",
+                         *native_fmus.values()], dict(os.environ))
+    jobs.add("c fmi2", [minimal_host, *loop_arguments(fmi2)], clean_environment(tmp))
+    jobs.add("c fmi3", [hosts["3.0", "linux"], *loop_arguments(fmi3)], clean_environment(tmp),
+             after=("compile linux fmi3",))
 
     def in_chroot():
         chroot = shutil.which("chroot")
@@ -183,58 +294,77 @@ def runs(native_fmus, project_fmus, native_extracted, minimal_host, minimal_host
         return [chroot, root, "/minimal_host",
                 *loop_arguments({n: f"/fmus/{n}" for n in LOOP})]
 
-    started.start("chroot", in_chroot, {})
-    # libcosim and ecos: the paper SSP with its disturbance steps, pythonfmu and native
-    scenario = load(PAPER)
-    events = json.dumps(_events(scenario, scenario.base_step))
-    ssps = {"python": export_ssp(scenario, tmp / "python.ssp"),
-            "fmi2": native_ssp(native_fmus, "2.0", (), tmp / "fmi2.ssp")}
-    ssps["fmi3"] = native_ssp(native_fmus, "3.0", (), tmp / "fmi3.ssp", ssps["fmi2"])
-    for host, kind in (("libcosim", "python"), ("libcosim", "fmi2"), ("ecos", "python"),
-                       ("ecos", "fmi2"), ("ecos", "fmi3")):
-        started.add(f"{host} {kind}", start_hostrun(
-            ["loop", host, ssps[kind], STEPS, events, tmp / f"{host}-{kind}.npy"],
-            tmp / f"{host}-{kind}"))
-    started.start("libcosim answers", [sys.executable, native_hosts.__file__, "libcosim",
-                                       native_fmus["QuadrotorPlant", "2.0"],
-                                       native_fmus["QuadrotorPlant", "3.0"]], dict(os.environ))
-    # ecos' command line on the SSPs exported without events: native and pythonfmu
-    cli = _ecos_command_line(tmp / "ecos-cli")
-    without = {"python": export_ssp(load(PAPER, ("events=[]",)), tmp / "paper-no-events.ssp"),
-               "fmi2": native_ssp(native_fmus, "2.0", ("events=[]",),
-                                  tmp / "native-no-events.ssp")}
-    for kind, ssp in without.items():
-        folder = tmp / f"ecos-cli-{kind}"
-        folder.mkdir()
-        (folder / "plant.xml").write_text(ECOS_CSV_CONFIG)
-        env = clean_environment(folder, LD_LIBRARY_PATH=str(Path(sys.prefix) / "lib"),
-                                TMPDIR=str(folder))
-        started.start(f"ecos cli {kind}", [cli, "simulate", "--path", ssp, "--stopTime", "40",
-                                           "--stepSize", "0.001", "--csvConfig", "plant.xml"],
-                      env, cwd=folder)
-    fmutool = Path(sys.executable).parent / "fmutool"
-    for (name, version), path in native_fmus.items():
-        started.start(f"fmutool {name} {version}", [fmutool, "-input", path, "-check"],
-                      dict(os.environ))
-    # fmusim: once built, each native FMU for 1 s
-    build = started.wait("fmusim build")
+    jobs.add("chroot", in_chroot, {})
+    jobs.add("libcosim answers", [sys.executable, native_hosts.__file__, "libcosim",
+                                  native_fmus["QuadrotorPlant", "2.0"],
+                                  native_fmus["QuadrotorPlant", "3.0"]], dict(os.environ))
+    # fmusim, once built: each native FMU for 1 s
     for (name, version), path in native_fmus.items():
         values = [a for n, v in START_VALUES.get(name, {}).items()
                   for a in ("--start-value", n, repr(v))]
-        started.start(f"fmusim {name} {version}", lambda: [
-            Path(build.check("fmusim build").strip()), "--interface-type", "cs",
-            "--stop-time", FMUSIM_STOP, "--output-interval", "0.001", *values,
-            "--output-file", tmp / f"fmusim-{name}-{version}.csv", path],
-                      clean_environment(tmp))
-    finished = started.wait_all()
-    if wine_started:  # end the prefix's server
-        subprocess.run([native_hosts.wineserver(), "-k"], env=wine_env, timeout=60)
-    return finished, tmp
+        jobs.add(f"fmusim {name} {version}", lambda path=path, values=values, name=name,
+                 version=version: [
+                     Path(jobs.done["fmusim build"].out.strip()), "--interface-type", "cs",
+                     "--stop-time", FMUSIM_STOP, "--output-interval", "0.001", *values,
+                     "--output-file", tmp / f"fmusim-{name}-{version}.csv", path],
+                 clean_environment(tmp), after=("fmusim build",))
 
 
-def states(text: str) -> np.ndarray:
-    """minimal_host's printed table (t and the 12 states a row)."""
-    return np.loadtxt(text.splitlines())
+def computed_meanwhile(jobs: Jobs, native_fmus) -> dict:
+    """What the tests compare the runs with, computed in this process while they run."""
+    computed = {}
+    for (name, version), path in native_fmus.items():
+        computed["fmpy", name, version] = simulate_fmu(
+            str(path), stop_time=FMUSIM_STOP, output_interval=1e-3,
+            start_values=START_VALUES.get(name, {}))
+        jobs.pump()
+    reference = simulate(ClosedLoopConfig(stop_time=40.0, disturbances=paper_disturbances()))
+    computed["loop"] = np.column_stack([reference.time] + [reference[f"plant.{s}"]
+                                                             for s in STATE])
+    return computed
+
+
+@pytest.fixture(scope="module")
+def runs(native_fmus, project_fmus, native_extracted, minimal_host, clean_environment,
+         tmp_path_factory):
+    """Every process of this module (``Jobs``). Returns the finished runs by name,
+    the folder they wrote to, and what was computed in this process while they ran: FMPy's
+    simulate_fmu of each native FMU for fmusim's test (``"fmpy", name, version``) and the
+    in-process paper loop (``"loop"``)."""
+    tmp = tmp_path_factory.mktemp("native_hosts")
+    jobs = Jobs(tmp)
+    prefix = tmp / "wine" / "prefix"  # one new Wine prefix (wineboot), both Windows runs in it
+    prefix.parent.mkdir()
+    wine_env = native_hosts.wine_environment(prefix)
+    try:
+        queue_jobs(jobs, tmp, native_fmus, native_extracted, minimal_host, clean_environment,
+                   wine_env)
+        computed = computed_meanwhile(jobs, native_fmus)
+        finished = jobs.wait_all()
+    except BaseException:
+        jobs.kill()
+        raise
+    finally:
+        if "wine prefix" in jobs.started:  # end the prefix's server
+            subprocess.run([native_hosts.wineserver(), "-k"], env=wine_env, timeout=60)
+    return finished, tmp, computed
+
+
+@pytest.fixture(scope="module")
+def minimal_host3(runs) -> Path:
+    """fmus/host/minimal_host.c compiled for FMI 3.0 (-DFMI_VERSION=3), one of the jobs."""
+    finished, tmp, _ = runs
+    finished["compile linux fmi3"].check("compile linux fmi3")
+    return tmp / "minimal_host3"
+
+
+def states(runs, name: str) -> np.ndarray:
+    """The table that minimal_host's run ``name`` printed (t and the 12 states a row), read
+    once for all the tests that compare it."""
+    finished, _, computed = runs
+    if ("states", name) not in computed:
+        computed["states", name] = np.loadtxt(finished[name].check(name).splitlines())
+    return computed["states", name]
 
 
 # -------------------------------------------------------------------- libcosim and ecos
@@ -245,7 +375,7 @@ def test_libcosim_and_ecos_run_the_native_ssp_as_the_pythonfmu_one(runs, host, k
     """40 s, the paper's disturbance steps (an override manipulator in libcosim, set_real in
     ecospy): the plant's 12 states at every millisecond equal the pythonfmu FMUs' run in the
     same host bit for bit (measured: 0.0)."""
-    finished, tmp = runs
+    finished, tmp, _ = runs
     finished[f"{host} python"].check(f"{host} python")
     finished[f"{host} {kind}"].check(f"{host} {kind}")
     python, native = np.load(tmp / f"{host}-python.npy"), np.load(tmp / f"{host}-{kind}.npy")
@@ -257,7 +387,7 @@ def test_libcosim_and_ecos_run_the_native_ssp_as_the_pythonfmu_one(runs, host, k
 def test_libcosim_refuses_fmi_3(runs):
     """libcosim loads FMI 1.0 and 2.0 only (its importer, src/cosim/fmi/importer.cpp): the
     FMI 2.0 plant loads, the FMI 3.0 one is an "Unsupported FMI version" error."""
-    finished, _ = runs
+    finished, _, _ = runs
     answers = finished["libcosim answers"].check("libcosim answers").splitlines()
     assert answers[0] == "ok"
     assert answers[1].startswith("Unsupported feature: Unsupported FMI version for FMU '")
@@ -267,7 +397,7 @@ def test_ecos_command_line_runs_the_native_ssp_with_nothing_but_its_own_needs(ru
     """``ecos simulate`` (C++, no Python) on the native SSP exported without events, in an
     environment of PATH, HOME, LANG, TMPDIR and the LD_LIBRARY_PATH of ecos' own libtbb: the
     CSV it writes equals, byte for byte, the one of the pythonfmu SSP (6 decimals)."""
-    finished, tmp = runs
+    finished, tmp, _ = runs
     for kind in ("python", "fmi2"):
         log = finished[f"ecos cli {kind}"].check(f"ecos cli {kind}")
         log += finished[f"ecos cli {kind}"].err
@@ -280,31 +410,55 @@ def test_ecos_command_line_runs_the_native_ssp_with_nothing_but_its_own_needs(ru
     assert native == python
 
 
+def test_ecos_command_line_runs_the_native_fmi_3_ssp_as_ecospy_does(runs):
+    """``ecos simulate`` as above on the native FMI 3.0 SSP (the FMI 2.0 one exported without
+    events, its FMUs replaced by their FMI 3.0 builds): every value it prints (6 decimals)
+    is ecospy's run of the same SSP printed so (measured: all 40 001 rows × 12 states), and
+    its CSV is, byte for byte, the FMI 2.0 SSP's (itself the pythonfmu SSP's, above)."""
+    finished, tmp, _ = runs
+    finished["ecos cli fmi2"].check("ecos cli fmi2")
+    log = finished["ecos cli fmi3"].check("ecos cli fmi3") + finished["ecos cli fmi3"].err
+    assert "100% complete" in log and "error" not in log.lower(), log[-3000:]
+    finished["ecos fmi3 no events"].check("ecos fmi3 no events")
+    ecospy = np.load(tmp / "ecos-fmi3-no-events.npy")
+    text = (tmp / "ecos-cli-fmi3" / "native3-no-events.csv").read_text()
+    rows = list(csv.DictReader(text.splitlines(), skipinitialspace=True))
+    assert len(rows) == len(ecospy) == STEPS + 1
+    mismatches = [(k, n) for k, r in enumerate(rows) for i, n in enumerate(STATE)
+                  if r[f"plant::{n}[REAL]"] != f"{ecospy[k, i]:.6f}"]
+    assert mismatches == []
+    assert np.abs(ecospy[:, 2]).max() > 4.0  # the helix climbs to z = 5 m: not zeros
+    assert text == (tmp / "ecos-cli-fmi2" / "native-no-events.csv").read_text()
+
+
 # ------------------------------------------------------------------- the checker, fmusim
 
 @pytest.mark.parametrize("name, version", CASES, ids=IDS)
-def test_fmu_manipulation_toolbox_finds_each_native_fmu_compliant(runs, name, version):
-    finished, _ = runs
-    done = finished[f"fmutool {name} {version}"]
-    text = done.out + done.err
-    assert done.returncode == 0, text
+def test_fmu_manipulation_toolbox_finds_each_native_fmu_compliant(runs, native_fmus, name,
+                                                                   version):
+    """``fmutool -input FMU -check``: all 8 in one process, the toolbox imported once
+    (tests/fmus/native_hosts.py's fmutool_checks)."""
+    finished, _, _ = runs
+    checks = json.loads(finished["fmutool"].check("fmutool"))
+    done = checks[str(native_fmus[name, version])]
+    text = done["text"]
+    assert done["exit"] == 0, text
     assert f"This FMU seems to be compliant with FMI-{version}." in text, text
     assert f"No semantic error against the FMI-{version[0]} standard." in text, text
 
 
 @pytest.mark.parametrize("name, version", CASES, ids=IDS)
-def test_fmusim_simulates_each_native_fmu_as_fmpy_does(runs, native_fmus, name, version):
+def test_fmusim_simulates_each_native_fmu_as_fmpy_does(runs, name, version):
     """fmusim 0.0.39 (co-simulation, 1 s at 1 ms, the plant with start values for its thrust,
     roll moment and a force disturbance): every value of every row equals FMPy's
-    simulate_fmu of the same FMU as fmusim prints it (``%.16g``): no difference beyond
-    fmusim's 16 digits."""
-    finished, tmp = runs
+    simulate_fmu of the same FMU (run while the fixture's processes ran) as fmusim prints it
+    (``%.16g``): no difference beyond fmusim's 16 digits."""
+    finished, tmp, computed = runs
     done = finished[f"fmusim {name} {version}"]
     assert done.returncode == 0, done.out + done.err
     with open(tmp / f"fmusim-{name}-{version}.csv") as f:
         rows = list(csv.DictReader(f))
-    fmpy = simulate_fmu(str(native_fmus[name, version]), stop_time=FMUSIM_STOP,
-                        output_interval=1e-3, start_values=START_VALUES.get(name, {}))
+    fmpy = computed["fmpy", name, version]
     assert len(rows) == len(fmpy) == 1001
     assert list(rows[0]) == list(fmpy.dtype.names)
     different = [(k, c) for k, row in enumerate(rows) for c in fmpy.dtype.names
@@ -340,12 +494,11 @@ def test_the_c_host_runs_the_native_paper_loop_in_fmi_2_and_3_exactly(runs):
     FMUs of its version, 40 s with the paper's disturbance steps, no environment set-up: the
     FMI 3.0 run prints the FMI 2.0 run's text (every double to 17 digits), and both equal the
     in-process loop to the last bit."""
-    finished, _ = runs
+    finished, _, computed = runs
     fmi2, fmi3 = finished["c fmi2"].check("c fmi2"), finished["c fmi3"].check("c fmi3")
     assert fmi3 == fmi2
-    ref = simulate(ClosedLoopConfig(stop_time=40.0, disturbances=paper_disturbances()))
-    expected = np.column_stack([ref.time] + [ref[f"plant.{s}"] for s in STATE])
-    got = states(fmi2)
+    expected = computed["loop"]
+    got = states(runs, "c fmi2")
     assert got.shape == expected.shape == (STEPS + 1, 13)
     assert np.abs(got - expected).max() == 0.0
 
@@ -356,7 +509,7 @@ def test_no_python_anywhere_the_paper_loop_in_a_chroot_of_the_c_runtime(runs):
     """The C host and the three native FMU folders in a chroot that holds nothing else but
     the libraries ldd lists (the loader, libc, libm): no /usr, no Python, an empty
     environment. The 40 s loop prints the normal run's text, bit for bit."""
-    finished, tmp = runs
+    finished, tmp, _ = runs
     root = tmp / "root"
     files = sorted(p.relative_to(root).as_posix() for p in root.rglob("*") if p.is_file())
     outside = [f for f in files if not f.startswith("fmus/") and f != "minimal_host"]
@@ -371,20 +524,37 @@ def test_no_python_anywhere_the_paper_loop_in_a_chroot_of_the_c_runtime(runs):
 
 # ----------------------------------------------------------------------------- Windows
 
+def wine_against_linux(runs, version: str) -> None:
+    """The Wine run of FMI ``version`` against the Linux one: within 1e-9 of it, relative to
+    each state's largest magnitude; prints the largest difference, absolute and relative."""
+    tag = f"fmi{version[0]}"
+    linux, windows = states(runs, f"c {tag}"), states(runs, f"wine {tag}")
+    assert windows.shape == linux.shape == (STEPS + 1, 13)
+    assert np.array_equal(windows[:, 0], linux[:, 0])
+    difference = np.abs(windows - linux)
+    relative = (difference / np.abs(linux).max(axis=0)).max()
+    print(f"Wine vs Linux, FMI {version}: max |difference| {difference.max():.3g}, "
+          f"relative {relative:.3g}")
+    assert relative < 1e-9
+    assert np.abs(windows[:, 3]).max() > 4.0  # the loop ran: z climbs to 5 m
+
+
 def test_windows_the_c_host_runs_the_win64_binaries_under_wine(runs):
     """minimal_host.c cross-compiled with mingw-w64 (FMI 2.0) runs the paper loop of the
     three native FMUs' binaries/win64 DLLs under Wine, 40 s: within 1e-9 of the Linux run,
     relative to each state's largest magnitude (measured 6.8e-16, 2.5e-16 absolute, from
     t = 1.09 s on: the DLLs carry mingw-w64's libm, whose sin, cos and pow round differently
     from glibc's in the last bit for about 0.1 % of arguments)."""
-    finished, _ = runs
-    linux = states(finished["c fmi2"].check("c fmi2"))
-    windows = states(finished["wine"].check("wine"))
-    assert windows.shape == linux.shape == (STEPS + 1, 13)
-    assert np.array_equal(windows[:, 0], linux[:, 0])
-    difference = np.abs(windows - linux)
-    scale = np.abs(linux).max(axis=0)
-    relative = (difference / scale).max()
-    print(f"Wine vs Linux: max |difference| {difference.max():.3g}, relative {relative:.3g}")
-    assert relative < 1e-9
-    assert np.abs(windows[:, 3]).max() > 4.0  # the loop ran: z climbs to 5 m
+    wine_against_linux(runs, "2.0")
+
+
+def test_windows_the_fmi_3_c_host_runs_the_x86_64_windows_binaries_under_wine(runs):
+    """minimal_host.c cross-compiled with mingw-w64 for FMI 3.0 (-DFMI_VERSION=3) runs the
+    paper loop of the three native FMI 3.0 FMUs' binaries/x86_64-windows DLLs under Wine, in
+    the FMI 2.0 run's prefix, 40 s: within 1e-9 of the Linux FMI 3.0 run as the FMI 2.0 one is
+    of its Linux run (measured the same 6.8e-16 relative, 2.5e-16 absolute), and it prints the
+    FMI 2.0 Wine run's text: bit for bit the same numbers (the same kernels and libm in both
+    versions' DLLs)."""
+    finished, _, _ = runs
+    wine_against_linux(runs, "3.0")
+    assert finished["wine fmi3"].check("wine fmi3") == finished["wine fmi2"].check("wine fmi2")
