@@ -38,9 +38,9 @@ import numpy as np
 
 from .errors import UserError
 
-#: The FMUs' flavours :func:`simulate`, :func:`load_scenario` and :func:`sweep` take
-#: (``fmus=``; quadcosim.paper.project.FLAVOURS, docs/fmus.md): the pythonfmu FMUs, the
-#: native FMUs as FMI 2.0, the native FMUs as FMI 3.0.
+#: The FMUs' flavours :func:`~quadcosim.simulate`, :func:`~quadcosim.load_scenario` and
+#: :func:`~quadcosim.sweep` take (``fmus=``; quadcosim.paper.project.FLAVOURS, docs/fmus.md): the
+#: pythonfmu FMUs, the native FMUs as FMI 2.0, the native FMUs as FMI 3.0.
 FLAVOURS = ("pythonfmu", "native", "native-fmi3")
 
 
@@ -65,7 +65,8 @@ class Scenario:
         The resolved system structure.
     fmus : str or None
         The FMUs' flavour asked for (one of :data:`FLAVOURS`), or None for the file's
-        ``fmus`` field, else ``"pythonfmu"``.
+        ``fmus`` field, else ``"pythonfmu"``; kept as ``fmus_choice`` (the property
+        :attr:`fmus` is the flavour the instances resolved to).
     """
 
     def __init__(self, source: Path, changes: tuple[str, ...], algorithm: str | None,
