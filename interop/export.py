@@ -89,23 +89,6 @@ def _text(value) -> str:
 SSP_FMI_VERSIONS = ("1.0", "2.0")
 
 
-def fmi_version(path: Path) -> str | None:
-    """The ``fmiVersion`` of an FMU file's model description (None if it cannot be read).
-
-    Parameters
-    ----------
-    path : Path
-        The ``.fmu`` file.
-    """
-    from xml.etree import ElementTree
-
-    try:
-        with zipfile.ZipFile(path) as archive:
-            return ElementTree.fromstring(archive.read("modelDescription.xml")).get("fmiVersion")
-    except (OSError, KeyError, zipfile.BadZipFile, ElementTree.ParseError):
-        return None
-
-
 def check_fmi_versions(scenario) -> None:
     """Refuse a scenario with an FMU an SSP 1.0 archive cannot hold (FMI 3.0).
 
@@ -120,8 +103,8 @@ def check_fmi_versions(scenario) -> None:
         Naming the first instance whose FMU is not FMI 1.0 or 2.0, and its version.
     """
     for inst in scenario.instances.values():
-        version = fmi_version(Path(inst.fmu.path))
-        if version is not None and version.partition(".")[0] not in ("1", "2"):
+        version = inst.fmu.fmi_version  # read with the description (orchestrator.fmu)
+        if version not in SSP_FMI_VERSIONS:
             raise UserError(f"export-ssp: instances.{inst.name}.fmu: {inst.fmu.path} is an FMI "
                             f"{version} FMU; an SSP 1.0 archive holds FMI 1.0 and 2.0 FMUs only "
                             f"(FMI 3.0 needs SSP 2.0); export FMI 2.0 FMUs (--fmus native or "
@@ -435,5 +418,5 @@ def _write(archive: zipfile.ZipFile, member: str, data: bytes, compression: int)
 
 
 __all__ = ["CONNECTOR_MODES", "OSP_ANNOTATION", "SSP_FMI_VERSIONS", "check_fmi_versions",
-           "export_ssp", "fmi_version", "parameter_set_xml", "standard_master_step",
+           "export_ssp", "parameter_set_xml", "standard_master_step",
            "system_structure_xml"]

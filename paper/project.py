@@ -28,7 +28,6 @@ import warnings
 import zipfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from xml.etree import ElementTree
 
 from quadcosim.errors import UserError
 from quadcosim.fmus.build import FMUS
@@ -289,35 +288,33 @@ def resolve(document: ScenarioDocument, overrides: Sequence[str] = (),
     return scenario
 
 
-def fmu_flavour(path: str | Path) -> tuple[str | None, str | None]:
-    """Which flavour and FMI version an FMU file is.
+def fmu_flavour(path: str | Path, fmi_version: str) -> str | None:
+    """Which flavour an FMU file is.
 
     Parameters
     ----------
     path : str or Path
         An ``.fmu`` file.
+    fmi_version : str
+        Its FMI version (``FmuDescription.fmi_version``, read with its model description).
 
     Returns
     -------
-    flavour : str or None
+    str or None
         One of :data:`FLAVOURS` for a project FMU (from its build record,
-        ``resources/quadcosim_build.json``), None for any other FMU.
-    fmi_version : str or None
-        Its model description's ``fmiVersion`` (None when the file cannot be read).
+        ``resources/quadcosim_build.json``), None for any other FMU or an unreadable record.
     """
     try:
         with zipfile.ZipFile(path) as archive:
-            version = ElementTree.fromstring(archive.read("modelDescription.xml")).get(
-                "fmiVersion")
             names = set(archive.namelist())
             info = json.loads(archive.read(_BUILD_INFO)) if _BUILD_INFO in names else {}
-    except (OSError, KeyError, ValueError, zipfile.BadZipFile, ElementTree.ParseError):
-        return None, None
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+        return None
     if not isinstance(info, dict) or info.get("fmu") not in PROJECT_FMUS:
-        return None, version
+        return None
     if info.get("flavour") == "native":
-        return ("native-fmi3" if str(version).startswith("3.") else "native"), version
-    return ("pythonfmu" if "pythonfmu_version" in info else None), version
+        return "native-fmi3" if fmi_version == "3.0" else "native"
+    return "pythonfmu" if "pythonfmu_version" in info else None
 
 
 def fmu_flavours(scenario: Scenario) -> dict[str, dict]:
@@ -333,13 +330,13 @@ def fmu_flavours(scenario: Scenario) -> dict[str, dict]:
     dict of str to dict
         Instance → ``{"flavour": …, "fmi_version": …}`` (:func:`fmu_flavour`).
     """
-    found: dict[Path, tuple] = {}
+    found: dict[Path, str | None] = {}
     out = {}
     for name, inst in scenario.instances.items():
         path = Path(inst.fmu.path)
         if path not in found:
-            found[path] = fmu_flavour(path)
-        out[name] = dict(zip(("flavour", "fmi_version"), found[path]))
+            found[path] = fmu_flavour(path, inst.fmu.fmi_version)
+        out[name] = {"flavour": found[path], "fmi_version": inst.fmu.fmi_version}
     return out
 
 
