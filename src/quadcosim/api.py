@@ -165,9 +165,9 @@ def _load(source: Path, changes: tuple[str, ...], algorithm: str | None,
 
 
 def _check_fmus(fmus: str | None) -> str | None:
-    if fmus is not None and fmus not in FLAVOURS:
-        raise UserError(f"fmus: expected one of {', '.join(map(repr, FLAVOURS))}, got {fmus!r}")
-    return fmus
+    from .paper.project import check_flavour
+
+    return None if fmus is None else check_flavour(fmus, "fmus")
 
 
 def load_scenario(name_or_path: str | Path, *, algorithm: str | None = None,
