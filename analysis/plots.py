@@ -1,25 +1,27 @@
-"""Figures of the stability report, each returned as PNG bytes (matplotlib, Agg backend).
+"""Figures of the stability report, each returned as PNG bytes (matplotlib, drawn by Agg).
 
 Every function takes the analysis results (no recomputation of the control design) and
 returns the encoded image, so that the report writer can store it atomically or embed it.
+
+The figures are standalone Figures on an Agg canvas
+(:func:`quadcosim.paper.figures.new_subplots`), each drawn in the report's :data:`STYLE`
+(``matplotlib.rc_context``): neither the caller's backend nor its ``rcParams`` change.
 """
 
 from __future__ import annotations
 
 import math
 
+import control
 import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
+from quadcosim.figures import DPI, figure_png
+from quadcosim.paper.figures import new_subplots
 
-import control  # noqa: E402
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from quadcosim.figures import DPI, figure_png  # noqa: E402
-
-plt.rcParams.update({"figure.dpi": DPI, "axes.grid": True, "grid.alpha": 0.3,
-                     "font.size": 9, "axes.titlesize": 10, "legend.fontsize": 8})
+#: The report's figure style (matplotlib rcParams), in force while each figure is drawn.
+STYLE = {"figure.dpi": DPI, "axes.grid": True, "grid.alpha": 0.3, "font.size": 9,
+         "axes.titlesize": 10, "legend.fontsize": 8}
 
 LOOP_TITLES = {"height": "height loop (eq. 22)", "xy": "x–y loop (eq. 23), x channel"}
 LOOP_COLOURS = {"height": "tab:blue", "xy": "tab:orange"}
@@ -31,6 +33,7 @@ def _png(fig) -> bytes:
     return figure_png(fig)
 
 
+@matplotlib.rc_context(STYLE)
 def esspc_pole_zero(loops: dict) -> bytes:
     """z-plane: open-loop poles, zeros of L(z) and closed-loop poles, full and zoomed.
 
@@ -40,7 +43,7 @@ def esspc_pole_zero(loops: dict) -> bytes:
         ``height`` and ``xy`` → :func:`quadcosim.analysis.esspc_loops.analyse_loop`'s
         result; one column of the figure per loop (the x channel of the x–y loop).
     """
-    fig, axes = plt.subplots(2, 2, figsize=(9, 8))
+    fig, axes = new_subplots(2, 2, figsize=(9, 8))
     circle = np.exp(1j * np.linspace(0, 2 * math.pi, 400))
     for column, (name, analysis) in enumerate(loops.items()):
         L = analysis.loop_transfer
@@ -77,6 +80,7 @@ def esspc_pole_zero(loops: dict) -> bytes:
     return _png(fig)
 
 
+@matplotlib.rc_context(STYLE)
 def esspc_bode(loops: dict) -> bytes:
     """Bode plot of L(z) broken at the plant input (loop-at-a-time) and |S| for both loops.
 
@@ -86,7 +90,7 @@ def esspc_bode(loops: dict) -> bytes:
         Loop name → its analysis; the first input channel of each is drawn (the other
         closed), from 0.01 rad/s to the Nyquist frequency π/T.
     """
-    fig, axes = plt.subplots(3, 1, figsize=(8, 8.5), sharex=True)
+    fig, axes = new_subplots(3, 1, figsize=(8, 8.5), sharex=True)
     for name, analysis in loops.items():
         L = analysis.loop_transfer
         T = L.dt
@@ -128,6 +132,7 @@ def esspc_bode(loops: dict) -> bytes:
     return _png(fig)
 
 
+@matplotlib.rc_context(STYLE)
 def esspc_steps(loops: dict) -> bytes:
     """Position response to a unit reference-position step (error feedback only).
 
@@ -137,7 +142,7 @@ def esspc_steps(loops: dict) -> bytes:
         Loop name → its analysis, whose ``step`` holds the response (s, m) and its
         ``step_info`` figures (Values).
     """
-    fig, ax = plt.subplots(figsize=(8, 3.6))
+    fig, ax = new_subplots(figsize=(8, 3.6))
     for name, analysis in loops.items():
         step = analysis.step
         info = step["info"]
@@ -154,6 +159,7 @@ def esspc_steps(loops: dict) -> bytes:
     return _png(fig)
 
 
+@matplotlib.rc_context(STYLE)
 def spectral_radius_along_run(frozen, attitude_run: dict | None = None) -> bytes:
     """Spectral radius of both E-SSPC loops along the run, with its parameters below.
 
@@ -167,7 +173,7 @@ def spectral_radius_along_run(frozen, attitude_run: dict | None = None) -> bytes
         already divided by γ; adds a third panel.
     """
     rows = 3 if attitude_run is not None else 2
-    fig, axes = plt.subplots(rows, 1, figsize=(8, 2.6 * rows + 0.6), sharex=True)
+    fig, axes = new_subplots(rows, 1, figsize=(8, 2.6 * rows + 0.6), sharex=True)
     for name in ("height", "xy"):
         worst = frozen.worst(name)
         axes[0].plot(frozen.time, frozen.radius[name], color=LOOP_COLOURS[name],
@@ -196,6 +202,7 @@ def spectral_radius_along_run(frozen, attitude_run: dict | None = None) -> bytes
     return _png(fig)
 
 
+@matplotlib.rc_context(STYLE)
 def envelope(result, visited: dict | None = None) -> bytes:
     """Spectral radius of the height loop over tilt and of the x–y loop over thrust.
 
@@ -207,7 +214,7 @@ def envelope(result, visited: dict | None = None) -> bytes:
     visited : dict, optional
         ``tilt_deg_max`` (deg), ``U1_min`` and ``U1_max`` (N) of the recorded run, shaded.
     """
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6))
+    fig, axes = new_subplots(1, 2, figsize=(9, 3.6))
     axes[0].plot(np.degrees(result.tilt), result.radius_height, color=LOOP_COLOURS["height"])
     axes[0].set_xlabel("tilt, arccos(cos φ cos θ) (deg)")
     axes[0].set_ylabel("spectral radius")
@@ -226,6 +233,7 @@ def envelope(result, visited: dict | None = None) -> bytes:
     return _png(fig)
 
 
+@matplotlib.rc_context(STYLE)
 def sample_time_sweep(sample_times, rates: dict, default_T: float, table: dict,
                       tracking_rmse: dict) -> bytes:
     """Decay rate −ln ρ / T of the dominant pole against T, with the paper-notes table, and
@@ -244,7 +252,7 @@ def sample_time_sweep(sample_times, rates: dict, default_T: float, table: dict,
     tracking_rmse : dict of float to float
         T (s) → 3-D position RMSE of the in-process run at that T (m).
     """
-    fig, axes = plt.subplots(2, 1, figsize=(8, 6.4), sharex=True,
+    fig, axes = new_subplots(2, 1, figsize=(8, 6.4), sharex=True,
                              gridspec_kw={"height_ratios": [1.6, 1]})
     ax = axes[0]
     for name, values in rates.items():
@@ -271,6 +279,7 @@ def sample_time_sweep(sample_times, rates: dict, default_T: float, table: dict,
     return _png(fig)
 
 
+@matplotlib.rc_context(STYLE)
 def attitude_poles(cases: list, analytic: np.ndarray) -> bytes:
     """s-plane poles of the attitude loop, nominal and ±20 % inertia, against the analytic roots.
 
@@ -281,7 +290,7 @@ def attitude_poles(cases: list, analytic: np.ndarray) -> bytes:
     analytic : array of complex
         :func:`quadcosim.analysis.attitude.analytic_poles` of the nominal loop (1/s).
     """
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.8), gridspec_kw={"width_ratios": [1.4, 1]})
+    fig, axes = new_subplots(1, 2, figsize=(9, 3.8), gridspec_kw={"width_ratios": [1.4, 1]})
     for ax, (lo, hi) in zip(axes, ((-700, -150), (-12, 0))):
         mask = (analytic.real >= lo) & (analytic.real <= hi)
         ax.plot(analytic.real[mask], analytic.imag[mask], "o", ms=12, mfc="none",
@@ -301,6 +310,7 @@ def attitude_poles(cases: list, analytic: np.ndarray) -> bytes:
     return _png(fig)
 
 
+@matplotlib.rc_context(STYLE)
 def attitude_sigma(systems: dict, gamma: float, angle_systems: dict,
                    systems_peaks: dict | None = None) -> bytes:
     """Largest singular value of ω → z (against γ, ``systems_peaks``: label -> H∞ norm) and
@@ -318,7 +328,7 @@ def attitude_sigma(systems: dict, gamma: float, angle_systems: dict,
     systems_peaks : dict of str to Value, optional
         Case label → its ‖T_zω‖∞, written in the legend.
     """
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.8))
+    fig, axes = new_subplots(1, 2, figsize=(9, 3.8))
     w = np.geomspace(1e-2, 1e4, 500)
     for label, sys in systems.items():
         sigma = control.singular_values_response(sys, w).magnitude[0].ravel()
@@ -340,6 +350,7 @@ def attitude_sigma(systems: dict, gamma: float, angle_systems: dict,
     return _png(fig)
 
 
+@matplotlib.rc_context(STYLE)
 def attitude_sampled(steps, radii: dict, largest: dict, run_step: float) -> bytes:
     """Spectral radius of the sampled attitude loop against the step, with the limits.
 
@@ -354,7 +365,7 @@ def attitude_sampled(steps, radii: dict, largest: dict, run_step: float) -> byte
     run_step : float
         The run's attitude step (s), marked.
     """
-    fig, ax = plt.subplots(figsize=(8, 3.8))
+    fig, ax = new_subplots(figsize=(8, 3.8))
     for label, values in radii.items():
         colour = CASE_COLOURS.get(label)
         limit = largest[label].scaled(1e3)

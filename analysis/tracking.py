@@ -455,12 +455,8 @@ def figures(runs: dict[str, dict]) -> dict[str, bytes]:
     dict of str to bytes
         File name in docs/tracking/ (``figure-eight.png`` …) → PNG content.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     from quadcosim.figures import figure_png
+    from quadcosim.paper.figures import new_subplots  # Agg: no pyplot, no backend chosen
     from quadcosim.paper.metrics import reference_trajectory
     from quadcosim.paper.project import load
 
@@ -474,7 +470,7 @@ def figures(runs: dict[str, dict]) -> dict[str, bytes]:
 
     out = {}
     # figure-eight: path and error, paper vs enhanced
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2))
+    fig, (a1, a2) = new_subplots(1, 2, figsize=(11, 4.2))
     ref_run = runs["tracking/figure-eight-paper.toml"]
     traj = trajectory_of(ref_run["scenario"])
     ts = np.linspace(10, 40, 600)
@@ -494,7 +490,7 @@ def figures(runs: dict[str, dict]) -> dict[str, bytes]:
     out["figure-eight.png"] = png(fig)
 
     # feed-forward error |E(ω)|
-    fig, ax = plt.subplots(figsize=(6.5, 4))
+    fig, ax = new_subplots(figsize=(6.5, 4))
     w = np.geomspace(0.1, 10, 300)
     for label, esspc in (("paper (T = 0.2 s, no lead)", ESSPCParameters()),
                          ("enhanced (T = 0.1 s, lead 0.1 s)", ENHANCED)):
@@ -509,7 +505,7 @@ def figures(runs: dict[str, dict]) -> dict[str, bytes]:
     out["feedforward-error.png"] = png(fig)
 
     # limits: the figure-eight in rotor mode, three H∞ variants
-    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
+    fig, axes = new_subplots(1, 3, figsize=(13, 3.8))
     for key, label in (("limits/figure-eight-rotor-unlimited.toml", "H∞ unsaturated"),
                        ("limits/figure-eight-rotor-windup.toml", "saturated, no anti-windup"),
                        ("limits/figure-eight-rotor.toml", "saturated + anti-windup")):
@@ -528,7 +524,7 @@ def figures(runs: dict[str, dict]) -> dict[str, bytes]:
     out["limits-antiwindup.png"] = png(fig)
 
     # step with and without the thrust/tilt QP
-    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
+    fig, axes = new_subplots(1, 3, figsize=(13, 3.8))
     for key, label in (("limits/step-rotor.toml", "unconstrained"),
                        ("limits/step-rotor-qp.toml", "thrust/tilt QP")):
         run = runs[key]
@@ -550,7 +546,7 @@ def figures(runs: dict[str, dict]) -> dict[str, bytes]:
     out["limits-step-qp.png"] = png(fig)
 
     # lost rotor
-    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
+    fig, axes = new_subplots(1, 2, figsize=(11, 3.8))
     for key, label in (("limits/lost-rotor-half.toml", "rotor 1 at 50 %"),
                        ("limits/lost-rotor.toml", "rotor 1 lost")):
         run = runs[key]
@@ -569,7 +565,7 @@ def figures(runs: dict[str, dict]) -> dict[str, bytes]:
     out["limits-lost-rotor.png"] = png(fig)
 
     # wind
-    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
+    fig, axes = new_subplots(1, 2, figsize=(11, 3.8))
     run = runs["tracking/helix-wind-enhanced.toml"]
     for a in "xyz":
         axes[0].plot(run["time"], run["columns"][f"wind.wind_{a}"], lw=0.8, label=f"wind {a}")

@@ -249,10 +249,7 @@ def write_plots(plan, result) -> list[str]:
         Names of the PNG files written: ``metrics.png``, ``metrics_vs_parameters.png`` and,
         with trajectories, ``trajectory_envelope.png``; none without a successful sample.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from quadcosim.paper.figures import new_subplots  # Agg: no pyplot, no backend chosen
 
     campaign = plan.campaign
     ok = [r for r in result.rows if r["status"] == "ok"]
@@ -260,7 +257,7 @@ def write_plots(plan, result) -> list[str]:
         return []
     files = []
     metrics = campaign.metrics
-    fig, axes = plt.subplots(len(metrics), 2, figsize=(10, 2.4 * len(metrics)), squeeze=False)
+    fig, axes = new_subplots(len(metrics), 2, figsize=(10, 2.4 * len(metrics)), squeeze=False)
     for i, metric in enumerate(metrics):
         values = _floats([r[metric] for r in ok])
         values = values[np.isfinite(values)]
@@ -285,7 +282,7 @@ def write_plots(plan, result) -> list[str]:
 
     shown = metrics[:MAX_SCATTER_METRICS]
     params = campaign.parameters
-    fig, axes = plt.subplots(len(shown), len(params),
+    fig, axes = new_subplots(len(shown), len(params),
                              figsize=(3.2 * len(params), 2.4 * len(shown)), squeeze=False)
     for i, metric in enumerate(shown):
         for j, p in enumerate(params):
@@ -314,7 +311,7 @@ def write_plots(plan, result) -> list[str]:
         names = [a for a in ("x", "y", "z", "error") if all(a in t for t in series)]
         # left: the signals; right: their spread about the median, which is often far too
         # small to see on the left
-        fig, axes = plt.subplots(len(names), 2, figsize=(13, 2.2 * len(names)), sharex=True,
+        fig, axes = new_subplots(len(names), 2, figsize=(13, 2.2 * len(names)), sharex=True,
                                  squeeze=False)
         for (ax, dev), name in zip(axes, names):
             values = np.array([t[name][:n] for t in series])

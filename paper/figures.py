@@ -1,5 +1,11 @@
 """The paper's figures of a run (Figs. 2–4, plus inputs and disturbances) as PNG files.
 
+The figures that are written to files are standalone :class:`matplotlib.figure.Figure`
+objects on an Agg canvas (:func:`new_figure`): no pyplot, no backend selected, nothing left
+in the caller's matplotlib state, so that a notebook's ``%matplotlib inline`` (or a script's
+interactive backend) stays as it was. :meth:`quadcosim.Result.plot` asks for pyplot
+figures instead, made in whatever backend the caller uses, so that a notebook shows them.
+
 The figures are drawn after the run from a decimated copy of the recorded rows kept while it
 runs (:class:`RunFigures`): at most :data:`MAX_POINTS` points per curve (every m-th row, m
 the smallest that fits), so that memory and drawing time do not grow with the run's length.
@@ -81,15 +87,66 @@ def plot_results(out_dir: Path, time: np.ndarray, columns: dict[str, np.ndarray]
     list of str
         Names of the files written (a figure whose columns are missing is skipped).
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
     figures = paper_figures(time, columns, trajectory, plant, mpc, hinf)
     return [save_figure(fig, out_dir / f"{name}.png") for name, fig in figures.items()]
 
 
+def new_figure(figsize: tuple[float, float], *, pyplot: bool = False):
+    """An empty matplotlib figure, drawn by Agg unless ``pyplot`` asks for the caller's
+    backend.
+
+    Parameters
+    ----------
+    figsize : tuple of float
+        Width and height (inches).
+    pyplot : bool
+        False: a standalone :class:`matplotlib.figure.Figure` on a ``FigureCanvasAgg``,
+        for a file (``savefig``); pyplot is not involved, no backend is selected and the
+        figure is freed with its last reference. True: ``matplotlib.pyplot.figure``, in the
+        backend the caller has (shown inline in a notebook, by ``plt.show()`` in a script).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    if pyplot:
+        import matplotlib.pyplot as plt
+
+        return plt.figure(figsize=figsize)
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def new_subplots(*grid: int, figsize: tuple[float, float], pyplot: bool = False, **options):
+    """A figure of :func:`new_figure` and its grid of axes, as ``matplotlib.pyplot.subplots``.
+
+    Parameters
+    ----------
+    *grid : int
+        Rows and columns (default one axes).
+    figsize : tuple of float
+        Width and height (inches).
+    pyplot : bool
+        As for :func:`new_figure`.
+    **options
+        ``sharex``, ``squeeze``, ``gridspec_kw`` … of ``Figure.subplots``.
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    axes : matplotlib.axes.Axes or array of Axes
+    """
+    fig = new_figure(figsize, pyplot=pyplot)
+    return fig, fig.subplots(*grid, **options)
+
+
 def paper_figures(time: np.ndarray, columns: dict[str, np.ndarray], trajectory=None,
-                  plant: str = "plant", mpc: str = "mpc", hinf: str = "hinf") -> dict:
+                  plant: str = "plant", mpc: str = "mpc", hinf: str = "hinf", *,
+                  pyplot: bool = False) -> dict:
     """The figures of :func:`plot_results` as matplotlib Figures, by file stem.
 
     Parameters
@@ -100,6 +157,9 @@ def paper_figures(time: np.ndarray, columns: dict[str, np.ndarray], trajectory=N
         The reference (see :func:`plot_results`).
     plant, mpc, hinf : str
         Instance names.
+    pyplot : bool
+        Make them with pyplot, in the caller's backend (:func:`new_figure`); default
+        standalone Agg figures.
 
     Returns
     -------
@@ -107,8 +167,6 @@ def paper_figures(time: np.ndarray, columns: dict[str, np.ndarray], trajectory=N
         ``fig2_path_3d``, ``fig3_positions``, ``fig4_attitudes``,
         ``fig5_inputs_disturbances``: those whose columns the table has.
     """
-    import matplotlib.pyplot as plt
-
     def col(instance: str, name: str):
         return columns.get(f"{instance}.{name}")
 
@@ -124,7 +182,7 @@ def paper_figures(time: np.ndarray, columns: dict[str, np.ndarray], trajectory=N
         reference = [col(mpc, f"{a}_ref") for a in "xyz"]
         ref_label = "E-SSPC reference (held)"
 
-    fig = plt.figure(figsize=(7, 6))
+    fig = new_figure((7, 6), pyplot=pyplot)
     ax = fig.add_subplot(projection="3d")
     if reference[0] is not None:
         ax.plot(*reference, "--", color="tab:red", lw=1.2, label=ref_label)
@@ -137,7 +195,7 @@ def paper_figures(time: np.ndarray, columns: dict[str, np.ndarray], trajectory=N
     ax.legend(loc="upper left")
     figures["fig2_path_3d"] = fig
 
-    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    fig, axes = new_subplots(3, 1, figsize=(8, 7), sharex=True, pyplot=pyplot)
     for ax, axis, actual, ref in zip(axes, "xyz", position, reference):
         if ref is not None:
             ax.plot(time, ref, "--", color="tab:red", lw=1.2, label=ref_label)
@@ -152,7 +210,7 @@ def paper_figures(time: np.ndarray, columns: dict[str, np.ndarray], trajectory=N
 
     angles = [col(plant, a) for a in ("phi", "theta", "psi")]
     if all(a is not None for a in angles):
-        fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+        fig, axes = new_subplots(3, 1, figsize=(8, 7), sharex=True, pyplot=pyplot)
         for ax, name, actual in zip(axes, ("phi", "theta", "psi"), angles):
             filtered, held = col(hinf, f"{name}_d"), col(mpc, f"{name}_ref")
             if held is not None:
@@ -173,7 +231,7 @@ def paper_figures(time: np.ndarray, columns: dict[str, np.ndarray], trajectory=N
     torques = {name: col(hinf, name) for name in ("tau_phi", "tau_theta", "tau_psi")}
     disturbances = {name: col(plant, name) for name in DISTURBANCES}
     if thrust is not None or any(v is not None for v in torques.values()):
-        fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+        fig, axes = new_subplots(3, 1, figsize=(8, 7), sharex=True, pyplot=pyplot)
         if thrust is not None:
             axes[0].plot(time, thrust, color="tab:blue", lw=1.0)
         axes[0].set_ylabel("U1 (N)")
@@ -199,4 +257,5 @@ def paper_figures(time: np.ndarray, columns: dict[str, np.ndarray], trajectory=N
     return figures
 
 
-__all__ = ["MAX_POINTS", "RunFigures", "paper_figures", "plot_results"]
+__all__ = ["MAX_POINTS", "RunFigures", "new_figure", "new_subplots", "paper_figures",
+           "plot_results"]

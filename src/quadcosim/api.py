@@ -26,9 +26,7 @@ of the project (lazily, so that ``import quadcosim`` stays light).
 
 from __future__ import annotations
 
-import contextlib
 import math
-import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -291,6 +289,10 @@ class Result:
     def plot(self) -> dict:
         """The paper's figures of this run as matplotlib Figures (shown inline in a notebook).
 
+        They are made with ``matplotlib.pyplot`` in the backend the caller has, which is
+        left as it is: a notebook's ``%matplotlib inline`` shows them, a script shows them
+        with ``plt.show()`` or saves them with ``fig.savefig``.
+
         Returns
         -------
         dict of str to matplotlib.figure.Figure
@@ -300,29 +302,7 @@ class Result:
         """
         from .paper.figures import paper_figures
 
-        return paper_figures(self.time, self.columns, self._trajectory)
-
-
-@contextlib.contextmanager
-def _backend_kept():
-    """matplotlib's backend as the caller had it after the block.
-
-    The project's figure writers (the PNGs of ``plots``, the report's figures) select Agg,
-    which is right for the command line but would leave a notebook's ``%matplotlib inline``
-    (or a script's interactive backend) switched to Agg: no later figure would be shown.
-    """
-    import matplotlib
-
-    before = dict.__getitem__(matplotlib.rcParams, "backend")  # unresolved: may be "auto"
-    try:
-        yield
-    finally:
-        if dict.__getitem__(matplotlib.rcParams, "backend") != before:
-            pyplot = sys.modules.get("matplotlib.pyplot")
-            if pyplot is not None:
-                pyplot.switch_backend(before)
-            else:
-                dict.__setitem__(matplotlib.rcParams, "backend", before)
+        return paper_figures(self.time, self.columns, self._trajectory, pyplot=True)
 
 
 def _reference(structure):
@@ -381,9 +361,8 @@ def simulate(scenario: Scenario | str | Path, fmus: str | None = None, *,
                          scenario.algorithm_choice if algorithm is None else algorithm,
                          scenario.fmus_choice if fmus is None else fmus)
     structure = scenario.structure
-    with _backend_kept():
-        done = run(structure, out=out, progress=progress, plots=plots and out is not None,
-                   write=out is not None, collect=True)
+    done = run(structure, out=out, progress=progress, plots=plots and out is not None,
+               write=out is not None, collect=True)
     return Result(structure.name, done.time, dict(done.columns), done.summary, done.out_dir,
                   list(done.files), done.complete, _reference(structure))
 
@@ -489,8 +468,7 @@ def sweep(campaign: str | Path, *, workers: int | None = None, scheduler: str | 
     spec = load_campaign(find(campaign, kind="campaign"), samples=samples, seed=seed,
                          fmus=_check_fmus(fmus))
     plan = prepare(spec)
-    with tempfile.TemporaryDirectory(prefix="quadcosim-sweep-") as temporary, \
-            _backend_kept():
+    with tempfile.TemporaryDirectory(prefix="quadcosim-sweep-") as temporary:
         folder = Path(out) if out is not None else Path(temporary) / spec.name
         done = run_campaign(plan, folder, scheduler=scheduler, n_workers=workers,
                             resume=resume, progress=progress, plots=plots and out is not None)
@@ -654,20 +632,19 @@ def report(scenario: Scenario | str | Path = "paper", variants: Sequence = (
     """
     if format not in ("md", "html"):
         raise UserError(f"format: expected 'md' or 'html', got {format!r}")
-    with _backend_kept():  # analysis.plots selects Agg when imported
-        from .analysis.cli import report_options
-        from .analysis.report import build_report, write_report
+    from .analysis.cli import report_options
+    from .analysis.report import build_report, write_report
 
-        main = _as_scenario(scenario)
-        others = [_as_scenario(v).structure for v in variants]
-        options = report_options(main.structure, others, thrust=thrust, tilt=tilt,
-                                 gamma=gamma, tilt_limit=tilt_limit, progress=progress)
-        built = build_report(options)
-        if out is not None:
-            from .fileio import check_output_folder
+    main = _as_scenario(scenario)
+    others = [_as_scenario(v).structure for v in variants]
+    options = report_options(main.structure, others, thrust=thrust, tilt=tilt,
+                             gamma=gamma, tilt_limit=tilt_limit, progress=progress)
+    built = build_report(options)
+    if out is not None:
+        from .fileio import check_output_folder
 
-            check_output_folder(Path(out))
-            write_report(built, Path(out), format)
+        check_output_folder(Path(out))
+        write_report(built, Path(out), format)
     return built
 
 
