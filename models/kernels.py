@@ -191,6 +191,7 @@ def _declare(lib: ctypes.CDLL) -> None:
         "qc_esspc_compute": (ctypes.c_int, [pointer, double, pointer, pointer]),
         "qc_esspc_compute_io": (ctypes.c_int, [pointer, double, pointer, pointer]),
         "qc_trajectory_evaluate": (None, [pointer, double, pointer]),
+        "qc_trajectory_positions": (None, [pointer, ctypes.c_size_t, pointer, pointer]),
         "qc_spline_second_derivatives": (None, [ctypes.c_int, pointer, pointer, pointer,
                                                 pointer]),
     }
@@ -829,6 +830,36 @@ class CompiledTrajectory(Trajectory):
                    IndexError("the way-point spline has no segment at t = nan"))
         return TrajectoryPoint(tuple(o.position), tuple(o.velocity), tuple(o.acceleration),
                                o.yaw)
+
+
+    def positions(self, time: np.ndarray) -> np.ndarray:
+        """The positions of :meth:`evaluate` at many instants, in one C call.
+
+        Parameters
+        ----------
+        time : array of shape (n,)
+            Instants (s), finite.
+
+        Returns
+        -------
+        ndarray of shape (n, 3)
+            Reference (x, y, z) at each instant (m), the bits of ``evaluate(t).position``.
+
+        Raises
+        ------
+        ValueError, IndexError
+            Where :meth:`evaluate` raises for one of the instants.
+        """
+        time = np.ascontiguousarray(time, dtype=np.float64)
+        out = np.empty((time.size, 3))
+        c = self._c
+        c.error = 0
+        self._lib.qc_trajectory_positions(ctypes.addressof(c), time.size, time.ctypes.data,
+                                          out.ctypes.data)
+        if c.error:
+            raise (ValueError("math domain error") if c.error == 1 else
+                   IndexError("the way-point spline has no segment at t = nan"))
+        return out
 
 
 def esspc_controller(params: ESSPCParameters, trajectory: Trajectory,

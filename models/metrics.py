@@ -220,7 +220,15 @@ def reference_positions(trajectory: Trajectory, time: np.ndarray) -> np.ndarray:
     -------
     array of shape (n, 3)
         Reference (x, y, z) at each instant (m).
+
+    Notes
+    -----
+    A :class:`~.kernels.CompiledTrajectory` evaluates them in one C call (the same bits).
     """
+    from .kernels import CompiledTrajectory  # the kernels import this module's neighbours
+
+    if isinstance(trajectory, CompiledTrajectory):
+        return trajectory.positions(time)
     return np.array([trajectory.evaluate(float(t)).position for t in time])
 
 

@@ -114,6 +114,7 @@ typedef struct {
     long ratio;
     double step;
     int publish_now;
+    int sampled_data; /* publishes at once (publish_now) or at the end (deferred) */
     Py_ssize_t n_in, n_out, out_offset;
     Py_buffer in_vr, in_src, in_buf, out_vr, out_buf;
     double fmu_time;
@@ -219,6 +220,7 @@ static PyObject *prepare(PyObject *self, PyObject *args) {
                 PyErr_SetString(PyExc_ValueError, "input slot outside the bus");
                 goto fail;
             }
+        p->sampled_data = p->publish_now || deferred;
         if (deferred) s->deferred[s->n_deferred++] = i;
     }
     return capsule;
@@ -265,6 +267,8 @@ static int exchange3(Port *p, double t, double *in, double *out) {
     return 0;
 }
 
+static long step_once(Stepper *s, long k, double t);
+
 /* do_step(stepper, k, t) -> -1, or FAILURE(function, status) + PORT_FACTOR * port:
  * function 1 set, 2 step, 3 get (which returned a status above fmi2Warning / fmi3Warning),
  * 4 an FMI 3.0 step that asked to terminate the simulation, 5 one that returned early
@@ -280,6 +284,21 @@ static PyObject *do_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs
     long k = PyLong_AsLong(args[1]);
     double t = PyFloat_AsDouble(args[2]);
     if (PyErr_Occurred()) return NULL;
+    return PyLong_FromLong(step_once(s, k, t));
+}
+
+/* The publish of the continuous instances' outputs that belong to t_k (algorithm.publish). */
+static void publish_continuous(Stepper *s, long k) {
+    double *bus = s->bus.buf;
+    for (Py_ssize_t i = 0; i < s->n; i++) {
+        Port *p = &s->ports[i];
+        if (!p->sampled_data && k % p->ratio == 0)
+            memcpy(bus + p->out_offset, p->out_buf.buf, (size_t)p->n_out * sizeof(double));
+    }
+}
+
+/* One macro step k at t (do_step's work): -1, or do_step's failure code. */
+static long step_once(Stepper *s, long k, double t) {
     double *bus = s->bus.buf;
     for (Py_ssize_t i = 0; i < s->n; i++) {
         Port *p = &s->ports[i];
@@ -291,7 +310,7 @@ static PyObject *do_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs
         int failure = p->fmi == 3 ? exchange3(p, t, in, out) : exchange2(p, t, in, out);
         p->fmu_time += now() - start;
         p->calls += 1;
-        if (failure) return PyLong_FromLong((long)failure + PORT_FACTOR * (long)i);
+        if (failure) return (long)failure + PORT_FACTOR * (long)i;
         if (p->publish_now) memcpy(bus + p->out_offset, out, (size_t)p->n_out * sizeof(double));
     }
     for (Py_ssize_t d = 0; d < s->n_deferred; d++) {
@@ -299,7 +318,86 @@ static PyObject *do_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs
         if (k % p->ratio == 0)
             memcpy(bus + p->out_offset, p->out_buf.buf, (size_t)p->n_out * sizeof(double));
     }
-    return PyLong_FromLong(-1);
+    return -1;
+}
+
+/* run_steps(stepper, k, k_end, block, filled, record_index, every, start_time, base_step,
+ *           check_finite) -> (k, filled, code)
+ *
+ * Macro steps k, k + 1, ... < k_end exactly as Execution.step does them without manipulators
+ * (the caller knows none acts before k_end) and with the observers' per-step work done here:
+ * step (do_step), record the row of a step with k % every == 0 into block[filled] (t_k, then
+ * the bus slots of record_index), check the bus for NaN/inf, publish the continuous outputs
+ * for t_k+1. Returns at k_end, after a step that filled the block (the caller flushes it), or
+ * at a step k that failed (code: do_step's failure code; the step's row is not recorded) or
+ * left a non-finite value on the bus (code NOT_FINITE; its row is recorded, nothing
+ * published): k is then that step's index, else the next step's; code -1 otherwise.
+ * t_k = start_time + k * base_step, as Scenario.time_at computes it. */
+#define NOT_FINITE (-2)
+static PyObject *run_steps(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 10) {
+        PyErr_SetString(PyExc_TypeError, "run_steps(stepper, k, k_end, block, filled, "
+                                         "record_index, every, start_time, base_step, "
+                                         "check_finite)");
+        return NULL;
+    }
+    Stepper *s = (Stepper *)PyCapsule_GetPointer(args[0], "quadcosim.stepper");
+    if (s == NULL) return NULL;
+    long k = PyLong_AsLong(args[1]), k_end = PyLong_AsLong(args[2]);
+    Py_ssize_t filled = PyLong_AsSsize_t(args[4]);
+    long every = PyLong_AsLong(args[6]);
+    double start_time = PyFloat_AsDouble(args[7]), base_step = PyFloat_AsDouble(args[8]);
+    int check_finite = PyObject_IsTrue(args[9]);
+    if (PyErr_Occurred() || check_finite < 0) return NULL;
+    Py_buffer block, index;
+    if (get_buffer(args[3], &block, sizeof(double)) < 0) return NULL;
+    if (PyObject_GetBuffer(args[5], &index, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0) {
+        PyBuffer_Release(&block);
+        return NULL;
+    }
+    Py_ssize_t n_bus = s->bus.len / (Py_ssize_t)sizeof(double);
+    Py_ssize_t n_rec = index.len / (Py_ssize_t)sizeof(Py_ssize_t);
+    Py_ssize_t width = n_rec + 1;
+    Py_ssize_t rows = block.len / ((Py_ssize_t)sizeof(double) * width);
+    const Py_ssize_t *rec = index.buf;
+    int bad = index.itemsize != (Py_ssize_t)sizeof(Py_ssize_t) || every < 1 || filled < 0 ||
+              filled >= rows || block.ndim != 2 || block.shape[1] != width;
+    for (Py_ssize_t j = 0; !bad && j < n_rec; j++) bad = rec[j] < 0 || rec[j] >= n_bus;
+    if (bad) {
+        PyBuffer_Release(&block);
+        PyBuffer_Release(&index);
+        PyErr_SetString(PyExc_ValueError, "run_steps: block, row or record index out of range");
+        return NULL;
+    }
+    double *bus = s->bus.buf, *rows_buf = block.buf;
+    long code = -1;
+    while (k < k_end) {
+        double t = start_time + (double)k * base_step;
+        code = step_once(s, k, t);
+        if (code >= 0) break;
+        if (k % every == 0) {
+            double *row = rows_buf + filled * width;
+            row[0] = t;
+            for (Py_ssize_t j = 0; j < n_rec; j++) row[j + 1] = bus[rec[j]];
+            filled += 1;
+        }
+        if (check_finite) {
+            /* 0·x is 0 for every finite x, NaN for NaN and ±inf (NonFiniteGuard's test) */
+            double sum = 0.0;
+            for (Py_ssize_t j = 0; j < n_bus; j++) sum += 0.0 * bus[j];
+            if (sum != 0.0 || sum != sum) {
+                code = NOT_FINITE;
+                break;
+            }
+        }
+        publish_continuous(s, k + 1);
+        k += 1;
+        if (filled == rows) break;
+    }
+    PyBuffer_Release(&block);
+    PyBuffer_Release(&index);
+    return Py_BuildValue("(lnl)", k, filled, code);
 }
 
 /* stats(stepper) -> [(fmu_time_s, calls), ...] in port order */
@@ -318,6 +416,9 @@ static PyMethodDef methods[] = {
     {"prepare", prepare, METH_VARARGS, "prepare(ports, bus) -> stepper (see the C source)."},
     {"do_step", (PyCFunction)(void (*)(void))do_step, METH_FASTCALL,
      "do_step(stepper, k, t) -> -1, or the failure (see the C source)."},
+    {"run_steps", (PyCFunction)(void (*)(void))run_steps, METH_FASTCALL,
+     "run_steps(stepper, k, k_end, block, filled, record_index, every, start_time, base_step,"
+     " check_finite) -> (k, filled, code) (see the C source)."},
     {"stats", stats, METH_O, "stats(stepper) -> [(fmu_time_s, calls)] per port."},
     {"csv_from_json", csv_from_json, METH_O,
      "CSV lines (bytes) from orjson's text of a 2-D float64 array, floats spelled as repr."},

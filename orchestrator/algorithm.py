@@ -49,8 +49,12 @@ from quadcosim.errors import UserError
 
 from . import _speedups
 from ._speedups import do_step as _step_compiled
+from ._speedups import run_steps as _run_steps_compiled
 from .slave import SlaveProtocol
 from .structure import Scenario, event_parameters
+
+#: :meth:`FixedStepAlgorithm.run_steps`' code for a step that left a NaN or inf on the bus.
+NOT_FINITE = -2
 
 
 def stepping_order(scenario: Scenario) -> tuple[list[str], list[str]]:
@@ -354,6 +358,65 @@ class FixedStepAlgorithm:
             if k % p.ratio == 0:
                 bus[p.out_slice] = p.out_buf
 
+    @property
+    def compiled(self) -> bool:
+        """True when the steps run in compiled code (every instance an FMU, no connection
+        manipulated): :meth:`run_steps` is then available."""
+        return self._stepper is not None and not self._faults
+
+    def run_steps(self, k: int, k_end: int, block: np.ndarray, filled: int,
+                  record_index: np.ndarray, every: int,
+                  check_finite: bool) -> tuple[int, int, int]:
+        """Macro steps k … k_end − 1 in compiled code, with their recording (requires
+        :attr:`compiled`).
+
+        Each step is what the execution does with this algorithm when no manipulator acts
+        and no observer watches single steps: :meth:`do_step` (k), the row of t_k recorded
+        when k % ``every`` == 0, the bus checked for NaN and inf (``check_finite``), then
+        :meth:`publish` (k + 1). The same bits as those calls one by one (tested).
+
+        Parameters
+        ----------
+        k, k_end : int
+            First step and the step to stop before.
+        block : ndarray of shape (rows, 1 + len(record_index))
+            Rows of recorded values: t_k, then the bus slots ``record_index``.
+        filled : int
+            Rows of ``block`` already used (< rows).
+        record_index : ndarray of intp
+            Bus slots recorded, in column order.
+        every : int
+            Record every ``every``-th communication point.
+        check_finite : bool
+            Stop at a step whose bus holds a NaN or an infinity.
+
+        Returns
+        -------
+        k : int
+            The next step to take; at a stop, the step that stopped (not published).
+        filled : int
+            Rows of ``block`` used now; the steps end early when it is full.
+        code : int
+            -1; :data:`NOT_FINITE` (the step's row is recorded); or ≥ 0: an FMI call of step
+            k failed (its row is not recorded), to be raised by :meth:`raise_failure`.
+        """
+        return _run_steps_compiled(self._stepper, k, k_end, block, filled, record_index,
+                                   every, self.scenario.start_time, self.scenario.base_step,
+                                   check_finite)
+
+    def raise_failure(self, code: int, t: float) -> None:
+        """Raise the SimulationError of a failure of :meth:`run_steps`: the error the Python
+        loop raises for that call.
+
+        Parameters
+        ----------
+        code : int
+            The failure code :meth:`run_steps` returned (≥ 0).
+        t : float
+            The failing step's communication point (s).
+        """
+        self._raise(code, t)
+
     def _raise(self, failure: int, t: float) -> None:
         """The SimulationError of a failure the compiled stepper reported: the one the
         Python loop raises (``_speedups.c``'s do_step documents the code)."""
@@ -379,4 +442,4 @@ class FixedStepAlgorithm:
                 bus[p.out_slice] = p.out_buf
 
 
-__all__ = ["Bus", "FixedStepAlgorithm", "Port", "stepping_order"]
+__all__ = ["NOT_FINITE", "Bus", "FixedStepAlgorithm", "Port", "stepping_order"]

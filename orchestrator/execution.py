@@ -13,6 +13,13 @@ manipulators, then the algorithm, then the observers::
         self.algorithm.publish(k + 1)            # continuous outputs now belong to t_k+1
         self.k = k + 1
 
+:meth:`Execution.run` takes these steps one by one while a manipulator acts at every step or
+an observer watches every step (``step_complete``). Otherwise it hands the runs of steps in
+between to the algorithm's compiled :meth:`~.algorithm.FixedStepAlgorithm.run_steps`, which
+does the same work (recording into the block and the check for NaN and inf included) without
+the interpreter between steps, up to the next step at which a manipulator acts
+(:meth:`~.manipulators.Manipulator.next_step`) or a full block: the same bits (tested).
+
 :func:`run` is the Python API behind ``quadcosim run``: it instantiates the FMUs of a
 resolved :class:`~.structure.Scenario`, runs the execution with the standard observers
 (results table, progress bar, non-finite guard) and the caller's, and leaves
@@ -38,7 +45,7 @@ from quadcosim import signals
 from quadcosim.errors import Interrupted, SimulationError, UserError, exception_line
 from quadcosim.fileio import check_output_folder, json_ready, write_json_atomic
 
-from .algorithm import FixedStepAlgorithm, stepping_order
+from .algorithm import NOT_FINITE, FixedStepAlgorithm, stepping_order
 from .manipulators import Manipulator, ScenarioEvents
 from .observers import NonFiniteGuard, Observer, ProgressBar, TableCollector, TableRecorder
 from .slave import Slave, SlaveProtocol
@@ -76,6 +83,8 @@ class Execution:
         self.manipulators = [self.events, *manipulators]
         self.observers = list(observers)
         self.stepping = [o for o in self.observers if _overrides(o, "step_complete")]
+        self.advancing = [o for o in self.observers if _overrides(o, "advanced")]
+        self.finite_watchers = [o for o in self.observers if _overrides(o, "not_finite")]
         self.recording = [o for o in self.observers if _overrides(o, "recorded")]
         self.columns = list(scenario.recording.columns)
         self.n_rows = scenario.n_steps // scenario.recording.every + 1
@@ -88,6 +97,7 @@ class Execution:
         self._block_time = self._block[:, 0]
         self._every = scenario.recording.every
         self._bus_values = bus.values  # the one array of the bus (the compiled stepper's too)
+        self._zeros = np.zeros(bus.values.size)
         self._filled = 0
         self.rows = 0
         self.k = 0
@@ -100,6 +110,7 @@ class Execution:
 
     def start(self) -> None:
         """Attach the manipulators and start the observers (the instances are initialised)."""
+        self._due = [self.k] * len(self.manipulators)  # each one's next step (_run_steps)
         for manipulator in self.manipulators:
             manipulator.attach(self)
         for observer in self.observers:
@@ -126,8 +137,46 @@ class Execution:
             self.rows += 1
             if filled + 1 == BLOCK_ROWS:
                 self.flush()
+        # 0·x is 0 for every finite x and NaN for NaN and ±inf: one dot product per step
+        if self.finite_watchers and bus.dot(self._zeros) != 0.0:
+            self._not_finite(k, t)
         for observer in self.stepping:
             observer.step_complete(k, t, bus)
+
+    def _not_finite(self, k: int, t: float) -> None:
+        for observer in self.finite_watchers:
+            observer.not_finite(k, t, self._bus_values)
+
+    def _run_steps(self, n: int) -> None:
+        """Steps from k: the manipulators at t_k, then compiled steps until a manipulator
+        acts again, the block is full or t_n (the module docstring)."""
+        k, due = self.k, self._due
+        for i, manipulator in enumerate(self.manipulators):
+            if due[i] <= k:
+                manipulator.step_commencing(k, self.scenario.time_at(k))
+                due[i] = manipulator.next_step(k + 1)
+        algorithm = self.algorithm
+        if not algorithm.compiled:  # a manipulator has just altered a connection
+            t = self.scenario.time_at(k)
+            algorithm.do_step(k, t)
+            self._observe(k, t)
+            algorithm.publish(k + 1)
+            self.k = k + 1
+            return
+        end = min(n, k + BLOCK_ROWS, *due)
+        k, filled, code = algorithm.run_steps(k, max(end, k + 1), self._block, self._filled,
+                                              self._record_index, self._every,
+                                              bool(self.finite_watchers))
+        self.rows += filled - self._filled
+        self._filled, self.k = filled, k
+        if filled == BLOCK_ROWS:
+            self.flush()
+        if code == NOT_FINITE:  # step k is recorded; its observers, then its publish
+            self._not_finite(k, self.scenario.time_at(k))
+            algorithm.publish(k + 1)
+            self.k = k + 1
+        elif code >= 0:
+            algorithm.raise_failure(code, self.scenario.time_at(k))
 
     def flush(self) -> None:
         """Hand the recorded rows not yet seen to the observers (each one's time is kept in
@@ -153,12 +202,19 @@ class Execution:
     def run(self) -> None:
         """Step to the stop time. SIGINT/SIGTERM stop it at a step boundary (Interrupted)."""
         n = self.scenario.n_steps
-        step, check, time_at = self.step, signals.check, self.scenario.time_at
-        # invalid="ignore": the non-finite guard's 0·x is NaN for x = ±inf, which it reports
+        check, time_at, advancing = signals.check, self.scenario.time_at, self.advancing
+        step = self.step if self.stepping or not self.algorithm.compiled else None
+        # invalid="ignore": the non-finite check's 0·x is NaN for x = ±inf, which it reports
         with signals.deferred(), np.errstate(invalid="ignore"):
             while self.k < n:
-                step()
-                check(time_at(self.k))  # self.time, without the property's call
+                if step is None:
+                    self._run_steps(n)
+                else:
+                    step()
+                t = time_at(self.k)  # self.time, without the property's call
+                for observer in advancing:
+                    observer.advanced(self.k, t)
+                check(t)
             self.finish()
         check(self.time)
 

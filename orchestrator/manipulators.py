@@ -45,7 +45,9 @@ class Manipulator:
     """Base of the manipulators: no-op hooks a subclass overrides.
 
     ``attach`` is called once, after the instances are initialised; ``step_commencing``
-    at every communication point t_k (k = 0 … n), before the instances due at t_k step.
+    at the communication points t_k (k = 0 … n) before the instances due at t_k step: at
+    every one, unless :meth:`next_step` says that the manipulator does nothing before a later
+    one (the steps in between then run in compiled code).
     """
 
     def attach(self, execution: Execution) -> None:
@@ -53,6 +55,17 @@ class Manipulator:
 
     def step_commencing(self, k: int, t: float) -> None:
         """Called at t_k (s), before the algorithm's step k."""
+
+    def next_step(self, k: int) -> int:
+        """The first step index ≥ k at which :meth:`step_commencing` may act (called after
+        the call for k − 1; default k: every step).
+
+        Parameters
+        ----------
+        k : int
+            The next communication point's index.
+        """
+        return k
 
 
 @dataclass
@@ -152,6 +165,7 @@ class ScenarioEvents(Manipulator):
         self._steps = [event_step(e, scenario.start_time, scenario.base_step)
                        for e in self._events]
         self._next = 0
+        self._never = scenario.n_steps + 1  # next_step when no event is left
         self._bus = bus
         self._algorithm = execution.algorithm
         self._ports = execution.algorithm.ports
@@ -179,6 +193,11 @@ class ScenarioEvents(Manipulator):
         self._slot_manipulation = {target: self._manipulations[key]
                                    for key, (kind, target) in self._targets.items()
                                    if kind == "slot"}
+
+    def next_step(self, k: int) -> int:
+        if self._ramping:
+            return k
+        return max(k, self._steps[self._next]) if self._next < len(self._steps) else self._never
 
     def step_commencing(self, k: int, t: float) -> None:
         if not self._ramping and (self._next >= len(self._steps) or self._steps[self._next] > k):

@@ -6,8 +6,15 @@ subclass overrides, so an unused hook costs nothing per step):
 ``started(execution)``
     once, after the instances are initialised;
 ``step_complete(k, t, bus)``
-    after every macro step at t_k, with the bus (the algorithm's signals; read only) — keep
-    it cheap, it runs 40 000 times in the paper's scenario;
+    after every macro step at t_k, with the bus (the algorithm's signals; read only). An
+    observer that has it makes the execution take every step in Python (a few µs each, the
+    paper's 40 000 steps); prefer the hooks below, which leave the steps in compiled code;
+``advanced(k, t)``
+    after the run has advanced to t_k (k steps taken): after each step, or each run of
+    compiled steps (at least every :data:`~.execution.BLOCK_ROWS` steps) — progress;
+``not_finite(k, t, bus)``
+    after the first step at t_k whose bus holds a NaN or an infinity (the execution checks
+    every step); raise to stop the run;
 ``recorded(rows)``
     with each block of recorded rows (``time`` then the recorded columns, the order of
     ``execution.columns``; a view valid only during the call: copy what you keep);
@@ -42,6 +49,12 @@ class Observer:
 
     def step_complete(self, k: int, t: float, bus: np.ndarray) -> None:
         """Called after the macro step at t_k (and once at the stop time, k = n)."""
+
+    def advanced(self, k: int, t: float) -> None:
+        """Called when the run has reached t_k (s), after one step or a run of steps."""
+
+    def not_finite(self, k: int, t: float, bus: np.ndarray) -> None:
+        """Called after a step at t_k (s) whose bus holds a NaN or an infinity."""
 
     def recorded(self, rows: np.ndarray) -> None:
         """Called with each block of recorded rows."""
@@ -166,13 +179,9 @@ class NonFiniteGuard(Observer):
     def started(self, execution: Execution) -> None:
         bus = execution.algorithm.bus
         self._names = list(bus.index)  # (instance, variable) of each slot: index is in slot order
-        self._zeros = np.zeros(len(bus.index))
         self._origin = execution.scenario.origin
 
-    def step_complete(self, k: int, t: float, bus: np.ndarray) -> None:
-        # 0·x is 0 for every finite x and NaN for NaN and ±inf: one dot product per step
-        if bus.dot(self._zeros) == 0.0:
-            return
+    def not_finite(self, k: int, t: float, bus: np.ndarray) -> None:
         slot = int(np.argmax(~np.isfinite(bus)))
         instance, variable = self._names[slot]
         raise SimulationError(f"{self._origin}: the co-simulation diverged: {instance}.{variable}"
@@ -197,16 +206,17 @@ class ProgressBar(Observer):
 
         sc = execution.scenario
         self._every = max(1, sc.n_steps // 500)
+        self._next = self._every
         self._done = sc.start_time
         self.bar = tqdm(total=sc.stop_time - sc.start_time, desc=sc.name, unit="s sim",
                         leave=False, mininterval=0.1, smoothing=0.05, file=self.file,
                         bar_format="{desc}: {percentage:3.0f}%|{bar}| t = {n:.2f}/"
                                    "{total:.2f} s [{elapsed}<{remaining}, {rate_fmt}]")
 
-    def step_complete(self, k: int, t: float, bus: np.ndarray) -> None:
-        if self.bar is not None and k % self._every == 0:
+    def advanced(self, k: int, t: float) -> None:
+        if self.bar is not None and k >= self._next:
             self.bar.update(t - self._done)
-            self._done = t
+            self._done, self._next = t, k + self._every
 
     def finished(self, execution: Execution, complete: bool) -> None:
         if self.bar is not None:

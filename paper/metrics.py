@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from quadcosim.errors import UserError
+from quadcosim.models import kernels
 from quadcosim.models.metrics import (
     ANGLES,
     CHANNEL_AXIS,
@@ -243,6 +244,14 @@ class _Response:
         return response
 
 
+def compiled_reference(trajectory):
+    """``trajectory`` on the kernels when they evaluate it (same bits, one C call per block of
+    rows), else ``trajectory`` itself."""
+    if kernels.use_compiled() and kernels.CompiledTrajectory.supports(trajectory):
+        return kernels.CompiledTrajectory(trajectory)
+    return trajectory
+
+
 class TrackingMetrics(Observer):
     """tracking_metrics of the run, from the recorded rows as they come (module docstring).
 
@@ -274,6 +283,7 @@ class TrackingMetrics(Observer):
         sc, r = execution.scenario, self.roles
         every, n = sc.recording.every, execution.n_rows
         self.n = n
+        self._reference = compiled_reference(self.trajectory)
         time_of = self.time_of = lambda j: sc.time_at(j * every)
         t0, t_last = time_of(0), time_of(n - 1)
         self._col = {name: execution.columns.index(name) for name in needed_columns(r)}
@@ -337,7 +347,7 @@ class TrackingMetrics(Observer):
         lo, hi = max(p0, first), min(p1, first + m)
         if lo < hi:
             part = rows[lo - first:hi - first]
-            ref = reference_positions(self.trajectory, part[:, 0])
+            ref = reference_positions(self._reference, part[:, 0])
             err = np.stack([part[:, col[f"{r.plant}.{a}"]] for a in "xyz"], axis=1) - ref
             norm = np.linalg.norm(err, axis=1)
             self.sum_norm2.add(norm ** 2)

@@ -54,6 +54,8 @@ typedef struct {
 } qc_trajectory_point;
 
 void qc_trajectory_evaluate(qc_trajectory *tr, double t, qc_trajectory_point *out);
+/* The positions of qc_trajectory_evaluate at n instants t: xyz (n x 3, row-major, m). */
+void qc_trajectory_positions(qc_trajectory *tr, size_t n, const double *t, double *xyz);
 void qc_spline_second_derivatives(int n, const double *times, const double *positions,
                                   double *work, double *second_derivatives);
 

@@ -11,6 +11,7 @@
  * compiled_base.c computes it.
  */
 #include <math.h>
+#include <string.h>
 
 #include "quadcosim_kernels.h"
 
@@ -149,6 +150,14 @@ void qc_trajectory_evaluate(qc_trajectory *tr, double t, qc_trajectory_point *ou
         out->position[2] = tr->z0;
         for (int c = 0; c < 3; c++) out->velocity[c] = out->acceleration[c] = 0.0;
         out->yaw = tr->yaw;
+    }
+}
+
+void qc_trajectory_positions(qc_trajectory *tr, size_t n, const double *t, double *xyz) {
+    qc_trajectory_point point;
+    for (size_t i = 0; i < n; i++) {
+        qc_trajectory_evaluate(tr, t[i], &point);
+        memcpy(xyz + 3 * i, point.position, sizeof point.position);
     }
 }
 

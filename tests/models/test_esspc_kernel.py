@@ -18,6 +18,7 @@ import pytest
 from quadcosim.models import esspc, kernels
 from quadcosim.models.closed_loop import ClosedLoopConfig, simulate
 from quadcosim.models.esspc import ESSPCController
+from quadcosim.models.metrics import reference_positions
 from quadcosim.models.parameters import (
     MAX_HORIZON,
     ESSPCParameters,
@@ -78,6 +79,10 @@ def test_trajectory_evaluation_is_bit_identical(name):
     for t in map(float, times):
         assert np.array_equal(point_bits(trajectory.evaluate(t)),
                               point_bits(compiled.evaluate(t))), t
+    # the positions of many instants in one call (the tracking metrics' reference)
+    python = np.array([trajectory.evaluate(float(t)).position for t in times])
+    assert np.array_equal(bits(compiled.positions(times)), bits(python))
+    assert np.array_equal(bits(reference_positions(compiled, times)), bits(python))
 
 
 @pytest.mark.parametrize("name", [n for n in TRAJECTORIES if n.startswith("waypoints")])
@@ -98,6 +103,10 @@ def test_trajectory_errors_are_the_pythons():
         spline.evaluate(math.nan)
     with pytest.raises(IndexError):
         kernels.CompiledTrajectory(spline).evaluate(math.nan)
+    with pytest.raises(IndexError):
+        kernels.CompiledTrajectory(spline).positions(np.array([0.0, math.nan]))
+    with pytest.raises(ValueError, match="math domain error"):
+        kernels.CompiledTrajectory(Helix()).positions(np.array([math.inf]))
     assert kernels.CompiledTrajectory(spline).evaluate(math.inf) == spline.evaluate(math.inf)
     with pytest.raises(TypeError, match="cannot evaluate"):
         kernels.CompiledTrajectory(type("Custom", (Helix,), {})())
