@@ -22,15 +22,17 @@ _COMBINE = -1
 
 
 def _plan(n: int) -> Iterator[int]:
-    """numpy's summation tree of n values in post-order: leaf sizes, and _COMBINE."""
-    if n <= PAIRWISE_BLOCK:
-        yield n
-        return
-    half = n // 2
-    half -= half % 8
-    yield from _plan(half)
-    yield from _plan(n - half)
-    yield _COMBINE
+    """numpy's summation tree of n values in post-order: leaf sizes, and _COMBINE (walked with
+    an explicit stack: O(log n) memory, no generator per level)."""
+    stack = [n]
+    while stack:
+        size = stack.pop()
+        if size == _COMBINE or size <= PAIRWISE_BLOCK:
+            yield size
+            continue
+        half = size // 2
+        half -= half % 8
+        stack += (_COMBINE, size - half, half)  # popped: the first half, the second, combine
 
 
 class PairwiseSum:
@@ -67,6 +69,9 @@ class PairwiseSum:
         while start < values.size:
             if self.count >= self.n:
                 raise ValueError(f"more than the announced {self.n} values")
+            if self._filled == 0 and values.size - start >= 2 * self._size:
+                start = self._whole_leaves(values, start)
+                continue
             take = min(self._size - self._filled, values.size - start)
             self._leaf[self._filled:self._filled + take] = values[start:start + take]
             self._filled += take
@@ -75,10 +80,30 @@ class PairwiseSum:
             if self._filled == self._size:
                 self._leaf_done()
 
+    def _whole_leaves(self, values: np.ndarray, start: int) -> int:
+        """The leaves of the current size that ``values[start:]`` holds whole, summed in one
+        numpy call (each row of a C-contiguous 2-D array is reduced as that 1-D leaf is:
+        the same bits, tested); returns the first value not used."""
+        size = self._size
+        leaves = (values.size - start) // size
+        block = np.ascontiguousarray(values[start:start + leaves * size])
+        rows = np.add.reduce(block.reshape(leaves, size), axis=1)
+        used = 0
+        for leaf_sum in rows.tolist():
+            if self._size != size:  # the plan moved on to another leaf size
+                break
+            self._push_leaf(leaf_sum)
+            used += 1
+        self.count += used * size
+        return start + used * size
+
     def _leaf_done(self) -> None:
         # numpy sums a block of at most 128 values as the leaf of the whole array's tree
-        self._stack.append(float(np.sum(self._leaf[:self._size])))
         self._filled = 0
+        self._push_leaf(float(np.sum(self._leaf[:self._size])))
+
+    def _push_leaf(self, leaf_sum: float) -> None:
+        self._stack.append(leaf_sum)
         for op in self._plan:
             if op != _COMBINE:
                 self._size = op
