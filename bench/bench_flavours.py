@@ -4,11 +4,14 @@
 
 For each flavour, measured in this one run, as medians of ``--repeat``:
 
-* the co-simulation loop of ``scenarios/paper.toml`` (40 s, three FMUs, results.csv and the
-  tracking metrics recorded as ``quadcosim run`` records them) in our master: loop time, its
-  real-time factor, µs per 1 ms macro step, and the time inside the FMUs (their FMI calls);
-* that loop against the compiled in-process loop of the same models
-  (``models.closed_loop.simulate``, no FMI): the cost of co-simulation;
+* the co-simulation loop of ``scenarios/paper.toml`` (40 s, three FMUs) in our master, three
+  ways: the master alone (``orchestrator.run`` without files: every step's row recorded into
+  the master's blocks, the NaN check); the rows kept in memory with the tracking metrics
+  (``paper.run.run(write=False, collect=True)``, what ``quadcosim.simulate`` does); and as
+  ``quadcosim run`` records it (results.csv and the tracking metrics). Loop time, its
+  real-time factor, µs per 1 ms macro step, the time inside the FMUs (their FMI calls);
+* those loops against the compiled in-process loop of the same models
+  (``models.closed_loop.simulate``, no FMI, its arrays in memory): the cost of co-simulation;
 * the whole command ``quadcosim run --no-plots --no-html --fmus FLAVOUR`` as a subprocess
   (start-up, FMU loading, loop, files), and its ratio to the pythonfmu flavour's;
 * campaign throughput: ``--samples`` samples of the paper's campaign shortened to 10 s, on one
@@ -33,6 +36,7 @@ from child import run_child
 
 from quadcosim.campaigns.execute import prepare, run_campaign
 from quadcosim.models.closed_loop import ClosedLoopConfig, simulate
+from quadcosim.orchestrator import run as run_scenario
 from quadcosim.paper.project import FLAVOURS, build_fmus, load
 from quadcosim.paper.run import run
 
@@ -41,15 +45,23 @@ SCENARIO = ROOT / "scenarios" / "paper.toml"
 SIMULATED, STEPS = 40.0, 40_000
 
 
+LOOPS = ("master", "memory", "files")
+
+
 def loop(flavour: str, repeat: int) -> dict:
-    """The co-simulation loop of the paper's scenario with ``flavour``'s FMUs."""
+    """The co-simulation loops of the paper's scenario with ``flavour``'s FMUs: way (LOOPS) →
+    median loop time (s) and median time in the FMUs (s)."""
     scenario = load(SCENARIO, fmus=flavour)
-    runs = []
+    runs: dict[str, list] = {way: [] for way in LOOPS}
     with tempfile.TemporaryDirectory() as out:
         for _ in range(repeat):
-            runs.append(run(scenario, out=Path(out), plots=False, html=False).summary["run"])
-    return {"loop": median(r["loop_time_s"] for r in runs),
-            "fmus": median(sum(r["fmu_time_s"].values()) for r in runs)}
+            runs["master"].append(run_scenario(scenario, write=False).summary["run"])
+            runs["memory"].append(run(scenario, write=False, collect=True, plots=False,
+                                      html=False).summary["run"])
+            runs["files"].append(run(scenario, out=Path(out), plots=False,
+                                     html=False).summary["run"])
+    return {way: (median(r["loop_time_s"] for r in runs[way]),
+                  median(r["fmu_time_total_s"] for r in runs[way])) for way in LOOPS}
 
 
 def command(flavour: str, repeat: int) -> float:
@@ -95,13 +107,19 @@ def main() -> None:
 
     print(f"\nin-process compiled loop (no FMI): {in_process:.3f} s, real-time factor "
           f"{SIMULATED / in_process:.0f}")
-    print("\nflavour       loop s   real-time factor   µs/step   in FMUs µs/step   "
-          "loop / in-process   quadcosim run s   run / pythonfmu run   samples/min/worker")
+    names = {"master": "master alone", "memory": "rows in memory + metrics",
+             "files": "results.csv + metrics"}
+    print("\nflavour       loop                       loop s   real-time factor   µs/step   "
+          "in FMUs µs/step   loop / in-process")
     for f in FLAVOURS:
-        lp, fm = loops[f]["loop"], loops[f]["fmus"]
-        print(f"{f:12s} {lp:7.3f}   {SIMULATED / lp:16.0f}   {lp / STEPS * 1e6:7.2f}   "
-              f"{fm / STEPS * 1e6:15.2f}   {lp / in_process:17.2f}   {commands[f]:15.2f}   "
-              f"{commands[f] / commands['pythonfmu']:19.2f}   {rates[f]:18.1f}")
+        for way in LOOPS:
+            lp, fm = loops[f][way]
+            print(f"{f:12s}  {names[way]:24s} {lp:7.3f}   {SIMULATED / lp:16.0f}   "
+                  f"{lp / STEPS * 1e6:7.2f}   {fm / STEPS * 1e6:15.2f}   {lp / in_process:17.2f}")
+    print("\nflavour       quadcosim run s   run / pythonfmu run   samples/min/worker")
+    for f in FLAVOURS:
+        print(f"{f:12s}  {commands[f]:15.2f}   {commands[f] / commands['pythonfmu']:19.2f}   "
+              f"{rates[f]:18.1f}")
     after = os.getloadavg()
     print(f"\nload average after: {after[0]:.2f} {after[1]:.2f} {after[2]:.2f}")
 
