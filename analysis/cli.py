@@ -122,14 +122,12 @@ def report_options(scenario, variants=(), *, thrust: float | None = None, tilt: 
 
 
 def main(args: argparse.Namespace) -> int:
-    from quadcosim.api import load_scenario, report
-    from quadcosim.fileio import check_output_folder
+    from quadcosim.api import report
     from quadcosim.paper.inprocess import DEFAULT_SCENARIOS
     from quadcosim.places import results_root
 
     out = args.out if args.out is not None else results_root() / "report"
-    check_output_folder(out)  # before the analysis, which takes a while
-    main_scenario, *variants = [load_scenario(p) for p in args.scenarios or DEFAULT_SCENARIOS]
+    main_scenario, *variants = args.scenarios or DEFAULT_SCENARIOS
     built = report(main_scenario, variants, format=args.format, out=out,
                    thrust=args.thrust, tilt=math.radians(args.tilt), gamma=args.gamma,
                    tilt_limit=math.radians(args.tilt_limit), progress=not args.no_progress)

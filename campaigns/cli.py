@@ -1,5 +1,8 @@
 """``quadcosim sweep``: a robustness campaign of many co-simulations on Dask.
 
+The command parses its options and runs :func:`quadcosim.sweep` with them (the same checks,
+the same files); it prints the summary of the campaign that function returns.
+
 Examples::
 
     quadcosim sweep scenarios/campaigns/paper-inertia.toml
@@ -88,68 +91,34 @@ def main(args: argparse.Namespace) -> int:
 
 
 def _main(args: argparse.Namespace) -> int:
-    import math
-
-    from quadcosim.errors import UserError
-
-    from .execute import CONNECT_TIMEOUT_S, prepare, run_campaign
-    from .spec import parse_distribution_option
-
-    for name, value in (("--samples", args.samples), ("--workers", args.workers)):
-        if value is not None and value <= 0:
-            raise UserError(f"{name}: expected an integer > 0, got {value}")
-    if args.allowed_failures is not None and args.allowed_failures < 0:
-        raise UserError(f"--allowed-failures: expected an integer >= 0, got "
-                        f"{args.allowed_failures}")
-    if args.retry_failed and not args.resume:
-        raise UserError("--retry-failed: only with --resume")
-    if args.resume and args.force:
-        raise UserError("--resume and --force exclude each other")
-    if args.campaign is None and args.scenario is None:
-        raise UserError("give a campaign file or --scenario with --param and --samples")
-    timeout = CONNECT_TIMEOUT_S if args.connect_timeout is None else args.connect_timeout
-    if not (math.isfinite(timeout) and 0 < timeout <= 3600):
-        raise UserError(f"--connect-timeout: expected a number of seconds in (0, 3600], got "
-                        f"{args.connect_timeout}")
-    tls = {"ca_file": args.tls_ca_file, "cert": args.tls_cert, "key": args.tls_key}
-    if any(tls.values()) and not (args.scheduler or "").startswith("tls://"):
-        raise UserError("--tls-ca-file/--tls-cert/--tls-key: only with a tls:// --scheduler")
-    if args.scheduler is not None and args.workers is not None:
-        raise UserError("--workers sizes the embedded cluster; an existing --scheduler has "
-                        "its own workers")
-    from .spec import load_campaign
-
-    params = dict(parse_distribution_option(text) for text in args.params)
-    from quadcosim.paper.catalogue import find
-    from quadcosim.places import results_root
-
-    path = find(args.campaign, kind="campaign") if args.campaign is not None else None
-    campaign = load_campaign(path, scenario=args.scenario, parameters=params,
-                             samples=args.samples, sampling=args.sampling, seed=args.seed,
-                             metrics=args.metrics or None, overrides=args.overrides,
-                             fmus=args.fmus)
-    out = args.out or campaign.out or results_root() / "campaigns" / campaign.name
-    from quadcosim.fileio import check_output_folder
-
-    check_output_folder(out)  # before anything is computed
-    plan = prepare(campaign)
+    """The campaign of the command's options, run by :func:`quadcosim.sweep`."""
     import logging
 
     import distributed  # noqa: F401 - its logging configuration, adjusted here
 
+    from quadcosim.api import sweep
+
+    from .spec import parse_distribution_option
+
+    parameters = dict(parse_distribution_option(text) for text in args.params)
     # distributed logs to stderr itself (a lost scheduler: its reconnection errors, with
     # tracebacks); while samples run its records go to the campaign's log file instead
     # (execute.logging_to), and a failure is reported by quadcosim's own line
     for handler in logging.getLogger("distributed").handlers:
         handler.setLevel(logging.CRITICAL + 1)
-    result = run_campaign(plan, out, scheduler=args.scheduler, connect_timeout=timeout,
-                          tls=tls, n_workers=args.workers,
-                          allowed_failures=args.allowed_failures, resume=args.resume,
-                          force=args.force, retry_failed=args.retry_failed,
-                          progress=not args.no_progress and sys.stderr.isatty(),
-                          plots=not args.no_plots)
-    print(format_summary(result.summary))
-    print(f"results in {out}/: {', '.join(result.files)}")
+    tls = {"ca_file": args.tls_ca_file, "cert": args.tls_cert, "key": args.tls_key}
+    samples = sweep(args.campaign, scenario=args.scenario, parameters=parameters,
+                    samples=args.samples, sampling=args.sampling, seed=args.seed,
+                    metrics=args.metrics, overrides=args.overrides, fmus=args.fmus,
+                    workers=args.workers, scheduler=args.scheduler,
+                    connect_timeout=args.connect_timeout, tls=tls,
+                    allowed_failures=args.allowed_failures,
+                    out=True if args.out is None else args.out, resume=args.resume,
+                    retry_failed=args.retry_failed, force=args.force,
+                    progress=not args.no_progress and sys.stderr.isatty(),
+                    plots=not args.no_plots)
+    print(format_summary(samples.attrs["summary"]))
+    print(f"results in {samples.attrs['out_dir']}/: {', '.join(samples.attrs['files'])}")
     return 0
 
 

@@ -3,7 +3,7 @@
 Writes ``results.csv`` (or ``.parquet``), ``summary.json``, the PNG plots and the interactive
 ``results.html`` into the output folder, prints the tracking table and the run statistics.
 Bad input is a one-line error and exit code 2, a failed run exit code 3 (handled by
-``quadcosim.cli``).
+``quadcosim.cli``). The run is :func:`quadcosim.simulate` of :func:`quadcosim.load_scenario`.
 """
 
 from __future__ import annotations
@@ -61,13 +61,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def print_report(result) -> None:
-    """The tracking table and the run statistics of a RunResult, on stdout.
+    """The tracking table and the run statistics of a run, on stdout.
 
     Parameters
     ----------
-    result : RunResult
-        A finished run (``quadcosim.orchestrator.RunResult``): its summary's metrics and
-        timing statistics (s), and the files written.
+    result : quadcosim.Result or RunResult
+        A finished run (:func:`quadcosim.simulate`'s, or ``quadcosim.orchestrator.run``'s):
+        its summary's metrics and timing statistics (s), its folder and the files written.
     """
     from quadcosim.models.metrics import tracking_table
 
@@ -93,13 +93,15 @@ def print_report(result) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from .catalogue import default_scenario, find
-    from .project import load
-    from .run import run
+    from quadcosim.api import load_scenario, simulate
 
-    scenario = load(find(args.scenario) if args.scenario is not None else default_scenario(),
-                    args.overrides, args.algorithm, fmus=args.fmus)
-    result = run(scenario, out=args.out, progress=not args.no_progress and sys.stderr.isatty(),
-                 plots=False if args.no_plots else None, html=args.html)
+    from .catalogue import DEFAULT_NAME
+
+    scenario = load_scenario(DEFAULT_NAME if args.scenario is None else args.scenario,
+                             args.overrides, algorithm=args.algorithm, fmus=args.fmus)
+    result = simulate(scenario, out=True if args.out is None else args.out,
+                      progress=not args.no_progress and sys.stderr.isatty(),
+                      plots=False if args.no_plots else None, html=args.html,
+                      table=False)  # streamed to results.csv: memory bounded for any length
     print_report(result)
     return 0

@@ -182,11 +182,9 @@ def run_inprocess(scenario) -> InprocessRun:
 def main(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
+    from quadcosim.api import inprocess, load_scenario
     from quadcosim.fileio import check_output_file, write_json_atomic
     from quadcosim.models.metrics import tracking_table
-
-    from .catalogue import find
-    from .project import load
 
     if args.fmus is not None:
         from quadcosim.errors import UserError
@@ -196,19 +194,18 @@ def main(args: argparse.Namespace) -> int:
                         f"chooses the FMUs of a co-simulation")
     if args.json:
         check_output_file(args.json, "--json")
-    paths = [find(p) for p in args.scenarios or DEFAULT_SCENARIOS]
     cases = {}
-    for path in paths:
-        scenario = load(path)
+    for text in args.scenarios or DEFAULT_SCENARIOS:
+        scenario = load_scenario(text)
         if scenario.name in cases:
-            raise_duplicate(scenario.name, path)
-        closed_loop_config(scenario)  # every scenario checked before the first run
+            raise_duplicate(scenario.name, scenario.structure.origin)
+        closed_loop_config(scenario.structure)  # every scenario checked before the first run
         cases[scenario.name] = scenario
     metrics, wall = {}, {}
     for name, scenario in tqdm(cases.items(), desc="in-process runs", unit="run", delay=1.0,
                                file=sys.stderr):
-        done = run_inprocess(scenario)
-        metrics[name], wall[name] = done.metrics, done.wall_time_s
+        done = inprocess(scenario)
+        metrics[name], wall[name] = done.summary["metrics"], done.summary["wall_time_s"]
     print(tracking_table(metrics))
     print("\nwall time per run: " + ", ".join(f"{k} {v:.2f} s" for k, v in wall.items()))
     if args.json:

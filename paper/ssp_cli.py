@@ -2,7 +2,8 @@
 
 The archive holds ``SystemStructure.ssd`` (components, connectors, connections, units,
 default experiment, quadcosim's multi-rate and scenario annotations), one ``.ssv`` parameter
-set per instance with parameters, and the FMUs under ``resources/``. Bad input is a one-line
+set per instance with parameters, and the FMUs under ``resources/``
+(:func:`quadcosim.export_ssp` of :func:`quadcosim.load_scenario`). Bad input is a one-line
 error and exit code 2 (handled by ``quadcosim.cli``).
 """
 
@@ -18,8 +19,9 @@ CONNECTOR_MODES = ("all", "connected")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("scenario", type=Path,
-                        help="scenario file (TOML, or an .ssp archive to re-export)")
+    parser.add_argument("scenario",
+                        help="scenario file (TOML, or an .ssp archive to re-export), or the "
+                             "name of a packaged scenario ('quadcosim scenarios')")
     parser.add_argument("-o", "--output", type=Path, metavar="FILE.ssp",
                         help="archive to write (default: <scenario name>.ssp in the working "
                              "folder)")
@@ -37,19 +39,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    from quadcosim.api import export_ssp, load_scenario
     from quadcosim.errors import UserError
-    from quadcosim.interop.export import export_ssp
 
-    from .project import load
-
-    if args.fmus == "native-fmi3":
+    if args.fmus == "native-fmi3":  # refused before any FMI 3.0 FMU is built for nothing
         raise UserError("--fmus native-fmi3: an SSP 1.0 archive holds FMI 1.0 and 2.0 FMUs "
                         "only (FMI 3.0 came with SSP 2.0; libcosim and FMPy's SSP master do not "
                         "run FMI 3.0 FMUs); --fmus native exports the same native models as "
                         "FMI 2.0")
-    scenario = load(args.scenario, args.overrides, args.algorithm, fmus=args.fmus)
-    out = args.output if args.output is not None else Path(f"{scenario.name}.ssp")
-    export_ssp(scenario, out, connectors=args.connectors)
+    scenario = load_scenario(args.scenario, args.overrides, algorithm=args.algorithm,
+                             fmus=args.fmus)
+    out = export_ssp(scenario, args.output, connectors=args.connectors)
     steps = ", ".join(f"{name} {inst.step:g} s" for name, inst in scenario.instances.items())
     print(f"wrote {out}: {len(scenario.instances)} components, {len(scenario.connections)} "
           f"connections, {len(scenario.events)} events (annotation), steps {steps}")

@@ -15,6 +15,8 @@ linear_models
     The error models and the attitude loop as python-control systems.
 report
     The linear stability report.
+export_ssp
+    The scenario as an SSP 1.0 archive for other FMI tools.
 UserError, SimulationError
     What the functions raise for bad input and for a run that fails.
 
@@ -39,6 +41,7 @@ _API = {
     "load_scenario": "quadcosim.api", "simulate": "quadcosim.api",
     "inprocess": "quadcosim.api", "sweep": "quadcosim.api",
     "linear_models": "quadcosim.api", "report": "quadcosim.api",
+    "export_ssp": "quadcosim.api",
     "Scenario": "quadcosim.api", "Result": "quadcosim.api", "LinearModels": "quadcosim.api",
     "UserError": "quadcosim.errors", "SimulationError": "quadcosim.errors",
     "QuadcosimError": "quadcosim.errors",

@@ -15,6 +15,15 @@ files (the files are written too when ``out`` is given)::
     quadcosim.inprocess(scenario)                              # the same loop without FMI
     models = quadcosim.linear_models(scenario)                 # python-control systems
     quadcosim.report(scenario)                                 # the stability report
+    quadcosim.sweep("paper-inertia", samples=8)                # a Dask campaign: a DataFrame
+    quadcosim.export_ssp(scenario, "paper.ssp")                # for other FMI tools
+
+Each command of the command line is a thin layer over one of these functions (``run`` →
+:func:`simulate`, ``inprocess`` → :func:`inprocess`, ``report`` → :func:`report`, ``sweep``
+→ :func:`sweep`, ``export-ssp`` → :func:`export_ssp`, every scenario through
+:func:`load_scenario`): it parses its options, calls the function and prints what it returns,
+so the two cannot disagree. ``out=True`` asks :func:`simulate` and :func:`sweep` for the
+folder their command writes to by default (it depends on the scenario or campaign loaded).
 
 Errors are the command line's exception classes: :class:`quadcosim.UserError` (bad input:
 the command's exit code 2), :class:`quadcosim.SimulationError` (a run that fails: 3), never
@@ -113,15 +122,17 @@ class Scenario:
         except KeyError:
             raise UserError(f"{name}: {instance} has no variable {variable!r}") from None
 
-    def with_changes(self, changes: Mapping[str, Any] | None = None, **fields) -> Scenario:
+    def with_changes(self, changes: Mapping[str, Any] | Sequence[str] | None = None,
+                     **fields) -> Scenario:
         """A copy with parameters, start values or top-level fields changed.
 
         Parameters
         ----------
-        changes : mapping, optional
+        changes : mapping or sequence of str, optional
             ``{"plant.Ixx": 0.005, "mpc.sample_time": 0.1, "stop_time": 20.0,
             "events": []}``: instance values by ``instance.variable``, top-level fields by
-            name, each as ``quadcosim run --set`` takes them.
+            name, each as ``quadcosim run --set`` takes them; or the texts of ``--set``
+            themselves, ``["plant.Ixx=0.005", "stop_time=20"]`` (a TOML value after ``=``).
         **fields
             Top-level fields as keywords (``stop_time=20.0``).
 
@@ -135,13 +146,21 @@ class Scenario:
         UserError
             An unknown name or a value out of range.
         """
-        return _load(self.source, self.changes + _change_texts({**(changes or {}), **fields}),
+        return _load(self.source, self.changes + _change_texts(changes) + _change_texts(fields),
                      self.algorithm_choice, self.fmus_choice)
 
 
-def _change_texts(changes: Mapping[str, Any]) -> tuple[str, ...]:
+def _change_texts(changes: Mapping[str, Any] | Sequence[str] | None) -> tuple[str, ...]:
+    """Changes as the texts of ``--set`` (``name=TOML literal``), in their order."""
     from .orchestrator.parse import toml_literal
 
+    if changes is None:
+        return ()
+    if not isinstance(changes, Mapping):
+        if isinstance(changes, str) or not all(isinstance(c, str) for c in changes):
+            raise UserError(f"changes: expected a mapping of name to value or a sequence of "
+                            f"'name=value' texts, got {changes!r}")
+        return tuple(changes)
     texts = []
     for name, value in changes.items():
         if isinstance(value, np.generic):
@@ -168,8 +187,10 @@ def _check_fmus(fmus: str | None) -> str | None:
     return None if fmus is None else check_flavour(fmus, "fmus")
 
 
-def load_scenario(name_or_path: str | Path, *, algorithm: str | None = None,
-                  fmus: str | None = None, **changes) -> Scenario:
+def load_scenario(name_or_path: str | Path,
+                  changes: Mapping[str, Any] | Sequence[str] | None = None, *,
+                  algorithm: str | None = None, fmus: str | None = None,
+                  **fields) -> Scenario:
     """A scenario file, or a packaged scenario by name, resolved as ``quadcosim run`` does.
 
     Parameters
@@ -177,14 +198,18 @@ def load_scenario(name_or_path: str | Path, *, algorithm: str | None = None,
     name_or_path : str or Path
         A TOML scenario, an SSP archive, or a name that ``quadcosim scenarios`` lists
         (``"paper"``, ``"enhanced"``, ``"tracking/circle-enhanced"``).
+    changes : mapping or sequence of str, optional
+        Parameters, start values or top-level fields to change, as for
+        :meth:`Scenario.with_changes` (``{"plant.Ixx": 0.005}``, or the texts of
+        ``quadcosim run --set``: ``["plant.Ixx=0.005"]``); applied before the scenario is
+        resolved, as ``--set`` is.
     algorithm : str, optional
         ``"gauss-seidel"`` or ``"jacobi"`` (default: the file's).
     fmus : str, optional
         The FMUs' flavour, one of :data:`FLAVOURS` (default: the file's ``fmus`` field, else
         ``"pythonfmu"``); only that flavour is built. :func:`simulate` can run another.
-    **changes
-        Top-level fields to change (``stop_time=10.0``); instance values with
-        :meth:`Scenario.with_changes`.
+    **fields
+        Top-level fields to change (``stop_time=10.0``).
 
     Returns
     -------
@@ -198,7 +223,8 @@ def load_scenario(name_or_path: str | Path, *, algorithm: str | None = None,
     """
     from .paper.catalogue import find
 
-    return _load(find(name_or_path), _change_texts(changes), algorithm, _check_fmus(fmus))
+    return _load(find(name_or_path), _change_texts(changes) + _change_texts(fields), algorithm,
+                 _check_fmus(fmus))
 
 
 def _as_scenario(scenario: Scenario | str | Path) -> Scenario:
@@ -314,9 +340,21 @@ def _reference(structure):
         return None  # not the paper's instances: the figures draw the held references
 
 
+def _output_folder(out, default) -> Path | None:
+    """``out`` as a folder: None or False for none, True for ``default()`` (the command's)."""
+    if out is None or out is False:
+        return None
+    if out is True:
+        return Path(default())
+    if isinstance(out, (str, Path)):
+        return Path(out)
+    raise UserError(f"out: expected a folder (str or Path), True or None, got {out!r}")
+
+
 def simulate(scenario: Scenario | str | Path, fmus: str | None = None, *,
-             algorithm: str | None = None, out: str | Path | None = None,
-             progress: bool = False, plots: bool = False) -> Result:
+             algorithm: str | None = None, out: str | Path | bool | None = None,
+             progress: bool = False, plots: bool | None = False,
+             html: bool | None = None, table: bool = True) -> Result:
     """Co-simulate a scenario through its FMUs, as ``quadcosim run`` does.
 
     Parameters
@@ -331,23 +369,35 @@ def simulate(scenario: Scenario | str | Path, fmus: str | None = None, *,
         file's ``fmus`` field, else ``"pythonfmu"``).
     algorithm : str, optional
         ``"gauss-seidel"`` or ``"jacobi"`` (default: the scenario's).
-    out : str or Path, optional
-        Also write ``results.csv``, ``summary.json`` (and with ``plots`` the PNG figures)
-        into this folder, as ``quadcosim run --out`` does; by default nothing is written.
+    out : str, Path or bool, optional
+        Also write ``results.csv`` and ``summary.json`` (and, with ``plots`` and ``html``,
+        the PNG figures and ``results.html``) into this folder, as ``quadcosim run --out``
+        does; True: into the folder ``quadcosim run`` writes to by default (the scenario's
+        ``out``, else ``results/<name>/``, in the user's data folder outside a project
+        folder). By default nothing is written.
     progress : bool
         A progress bar on stderr.
-    plots : bool
-        Write the PNG figures into ``out``.
+    plots : bool or None
+        Write the PNG figures into ``out``; None: as the scenario's ``record.plots`` (what
+        ``quadcosim run`` does without ``--no-plots``).
+    html : bool, optional
+        Write the interactive page ``results.html`` into ``out``; default the scenario's
+        ``record.html``, else as ``plots``.
+    table : bool
+        Keep the recorded table in the Result (the default). False, with ``out``, for a run
+        whose table would not fit in memory: it streams to the folder's ``results.csv``
+        only (as ``quadcosim run`` does), and the Result has the summary but no rows.
 
     Returns
     -------
     Result
-        Every recorded row; the same values as the command's ``results.csv``.
+        Every recorded row (with ``table``); the same values as the command's
+        ``results.csv``.
 
     Raises
     ------
     UserError
-        Bad input (an unknown flavour, a bad scenario).
+        Bad input (an unknown flavour, a bad scenario, an output folder that cannot be one).
     SimulationError
         An FMU failed during the run, or a value became non-finite.
     """
@@ -361,8 +411,12 @@ def simulate(scenario: Scenario | str | Path, fmus: str | None = None, *,
                          scenario.algorithm_choice if algorithm is None else algorithm,
                          scenario.fmus_choice if fmus is None else fmus)
     structure = scenario.structure
-    done = run(structure, out=out, progress=progress, plots=plots and out is not None,
-               write=out is not None, collect=True)
+    folder = _output_folder(out, structure.output_folder)
+    written = folder is not None
+    if not table and not written:
+        raise UserError("table: False only with out (the table then goes to the folder only)")
+    done = run(structure, out=folder, progress=progress, plots=plots if written else False,
+               html=html if written else False, write=written, collect=table)
     return Result(structure.name, done.time, dict(done.columns), done.summary, done.out_dir,
                   list(done.files), done.complete, _reference(structure))
 
@@ -400,36 +454,86 @@ def inprocess(scenario: Scenario | str | Path) -> Result:
                   _trajectory=done.config.trajectory)
 
 
-def sweep(campaign: str | Path, *, workers: int | None = None, scheduler: str | None = None,
-          client=None, samples: int | None = None, seed: int | None = None,
-          fmus: str | None = None, out: str | Path | None = None, resume: bool = False,
-          progress: bool = False, plots: bool = False):
+#: The keys of :func:`sweep`'s ``tls`` (PEM files of a ``tls://`` scheduler).
+_TLS_KEYS = ("ca_file", "cert", "key")
+
+
+def _positive_int(name: str, value, minimum: int = 1) -> None:
+    if value is not None and (isinstance(value, bool) or not isinstance(value, int)
+                              or value < minimum):
+        raise UserError(f"{name}: expected an integer {'> 0' if minimum == 1 else '>= 0'}, "
+                        f"got {value!r}")
+
+
+def sweep(campaign: str | Path | None = None, *, scenario: str | Path | None = None,
+          parameters: Mapping[str, Mapping[str, Any]] | None = None,
+          samples: int | None = None, sampling: str | None = None, seed: int | None = None,
+          metrics: Sequence[str] | None = None, overrides: Sequence[str] = (),
+          fmus: str | None = None, workers: int | None = None, scheduler: str | None = None,
+          client=None, connect_timeout: float | None = None,
+          tls: Mapping[str, str | Path] | None = None, allowed_failures: int | None = None,
+          out: str | Path | bool | None = None, resume: bool = False,
+          retry_failed: bool = False, force: bool = False, progress: bool = False,
+          plots: bool = False):
     """A robustness campaign on Dask, as ``quadcosim sweep`` runs it: the samples' table.
+
+    The campaign is a campaign file, or a base scenario with uncertain parameters and a
+    number of samples; the other arguments override the file's fields (docs/campaigns.md).
 
     Parameters
     ----------
-    campaign : str or Path
+    campaign : str or Path, optional
         A campaign file (TOML, docs/campaigns.md) or a packaged campaign's name
         (``"paper-inertia"``).
-    workers : int, optional
-        Worker processes of an embedded local cluster (default: the CPU count).
-    scheduler : str, optional
-        Address of a running Dask scheduler (``tcp://HOST:PORT``, ``tls://HOST:PORT``)
-        instead of an embedded cluster.
-    client : dask.distributed.Client, optional
-        A client of yours: the campaign runs on its scheduler (and its workers), which it
-        leaves running.
+    scenario : str or Path, optional
+        The base scenario file (``--scenario``), instead of the campaign file's.
+    parameters : mapping, optional
+        Uncertain parameters added to (or replacing) the file's, as its ``[parameters]``
+        tables: ``{"plant.Ixx": {"distribution": "uniform", "relative": 0.2}}``,
+        ``{"plant.m": {"distribution": "normal", "std": 0.02}}``, or an event's field
+        (``"events[1].time"``).
     samples, seed : int, optional
-        Override the file's number of samples and seed.
+        Override the file's number of samples and seed of the sampling.
+    sampling : str, optional
+        ``"lhs"`` (Latin hypercube, the default) or ``"monte-carlo"``.
+    metrics : sequence of str, optional
+        The metrics collected (default: the file's, else the headline metrics).
+    overrides : sequence of str
+        Fixed changes of the base scenario in every sample, as ``--set`` texts
+        (``"stop_time=20"``), after the file's ``overrides``.
     fmus : str, optional
         The FMUs' flavour every sample runs (one of :data:`FLAVOURS`, as ``quadcosim sweep
         --fmus``); default the campaign file's ``fmus``, else the base scenario's, else
         ``"pythonfmu"``. ``campaign.json`` records it (``fmus``).
-    out : str or Path, optional
+    workers : int, optional
+        Worker processes of an embedded local cluster (default: the CPU count).
+    scheduler : str, optional
+        Address of a running Dask scheduler (``tcp://HOST:PORT``, ``tls://HOST:PORT``)
+        instead of an embedded cluster; ``tcp://`` is not authenticated
+        (docs/reliability.md).
+    client : dask.distributed.Client, optional
+        A client of yours: the campaign runs on its scheduler (and its workers), which it
+        leaves running.
+    connect_timeout : float, optional
+        Time allowed to reach ``scheduler`` and to see its first worker (s; default 5).
+    tls : mapping, optional
+        PEM files of a ``tls://`` scheduler: ``ca_file``, ``cert`` and ``key`` (default:
+        dask's ``distributed.comm.tls`` settings).
+    allowed_failures : int, optional
+        Worker deaths a sample may cause before it is reported failed (default 0 on the
+        embedded cluster, the scheduler's own setting on an existing one).
+    out : str, Path or bool, optional
         Keep the campaign's files there (``samples.csv``, ``campaign.json``, the log, with
-        ``plots`` the plots); by default they go to a temporary folder, removed afterwards.
+        ``plots`` the plots and ``campaign.html``); True: where ``quadcosim sweep`` writes
+        them by default (the campaign file's ``out``, else ``results/campaigns/<name>/``,
+        in the user's data folder outside a project folder). By default they go to a
+        temporary folder, removed afterwards.
     resume : bool
         With ``out``: keep the rows it holds and run only the missing samples.
+    retry_failed : bool
+        With ``resume``: run the failed samples again too.
+    force : bool
+        Discard a table that ``out`` holds and start over.
     progress : bool
         A progress bar on stderr.
     plots : bool
@@ -440,40 +544,80 @@ def sweep(campaign: str | Path, *, workers: int | None = None, scheduler: str | 
     pandas.DataFrame
         One row per sample, indexed by ``sample``: its key, status, parameter values and
         metrics (None/NaN where a metric is unavailable, with the reason in
-        ``campaign.json``).
+        ``campaign.json``). Its ``attrs`` hold ``summary`` (what ``campaign.json`` holds:
+        the metrics' percentiles, the failures, the worst samples, the run's statistics),
+        ``out_dir`` (the folder, None when it was temporary) and ``files`` (the files
+        written there).
 
     Raises
     ------
     UserError
-        Bad input (the campaign file, the options, an unreachable scheduler).
+        Bad input (the campaign file, the options, the output folder).
+    SimulationError
+        The campaign could not run (a scheduler that cannot be reached, no worker).
     """
+    import math
     import tempfile
 
     import pandas as pd
 
-    from .campaigns.execute import prepare, run_campaign
+    from .campaigns.execute import CONNECT_TIMEOUT_S, prepare, run_campaign
     from .campaigns.spec import load_campaign
+    from .fileio import check_output_folder
     from .paper.catalogue import find
+    from .places import results_root
 
     chosen = [x for x in (workers, scheduler, client) if x is not None]
     if len(chosen) > 1:
         raise UserError("workers, scheduler and client exclude each other: workers sizes the "
                         "embedded cluster, a scheduler or a client brings its own workers")
-    if workers is not None and (not isinstance(workers, int) or workers < 1):
-        raise UserError(f"workers: expected an integer >= 1, got {workers!r}")
-    if resume and out is None:
+    _positive_int("samples", samples)
+    _positive_int("workers", workers)
+    _positive_int("allowed_failures", allowed_failures, minimum=0)
+    if retry_failed and not resume:
+        raise UserError("retry_failed: only with resume")
+    if resume and force:
+        raise UserError("resume and force exclude each other")
+    if resume and (out is None or out is False):
         raise UserError("resume: only with out (the folder whose table is resumed)")
+    if campaign is None and scenario is None:
+        raise UserError("give a campaign (a file or a packaged campaign's name), or a base "
+                        "scenario with parameters and samples")
+    timeout = CONNECT_TIMEOUT_S if connect_timeout is None else connect_timeout
+    if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not (
+            math.isfinite(timeout) and 0 < timeout <= 3600):
+        raise UserError(f"connect_timeout: expected a number of seconds in (0, 3600], got "
+                        f"{connect_timeout!r}")
     if client is not None:
         scheduler = client.scheduler.address
-    spec = load_campaign(find(campaign, kind="campaign"), samples=samples, seed=seed,
-                         fmus=_check_fmus(fmus))
+    tls = dict(tls or {})
+    if set(tls) - set(_TLS_KEYS):
+        raise UserError(f"tls: unknown key {sorted(set(tls) - set(_TLS_KEYS))[0]!r} "
+                        f"(expected {', '.join(_TLS_KEYS)})")
+    tls = {k: None if v is None else str(v) for k, v in tls.items()}
+    if any(tls.values()) and not (scheduler or "").startswith("tls://"):
+        raise UserError("tls: only with a tls:// scheduler")
+    spec = load_campaign(find(campaign, kind="campaign") if campaign is not None else None,
+                         scenario=scenario, parameters=dict(parameters or {}),
+                         samples=samples, sampling=sampling, seed=seed,
+                         metrics=list(metrics) if metrics else None,
+                         overrides=list(overrides), fmus=_check_fmus(fmus))
+    folder = _output_folder(out, lambda: spec.out or results_root() / "campaigns" / spec.name)
+    if folder is not None:
+        check_output_folder(folder)  # before anything is computed
     plan = prepare(spec)
     with tempfile.TemporaryDirectory(prefix="quadcosim-sweep-") as temporary:
-        folder = Path(out) if out is not None else Path(temporary) / spec.name
-        done = run_campaign(plan, folder, scheduler=scheduler, n_workers=workers,
-                            resume=resume, progress=progress, plots=plots and out is not None)
+        done = run_campaign(plan, folder if folder is not None else Path(temporary) / spec.name,
+                            scheduler=scheduler, connect_timeout=timeout, tls=tls or None,
+                            n_workers=workers, allowed_failures=allowed_failures,
+                            resume=resume, force=force, retry_failed=retry_failed,
+                            progress=progress, plots=plots and folder is not None)
     frame = pd.DataFrame(done.rows)
-    return frame.set_index("sample") if "sample" in frame.columns else frame
+    if "sample" in frame.columns:
+        frame = frame.set_index("sample")
+    frame.attrs.update(summary=done.summary, out_dir=folder,
+                       files=list(done.files) if folder is not None else [])
+    return frame
 
 
 @dataclass(frozen=True)
@@ -628,25 +772,66 @@ def report(scenario: Scenario | str | Path = "paper", variants: Sequence = (
     Raises
     ------
     UserError
-        Bad input (format, operating point, scenarios).
+        Bad input (format, operating point, scenarios, an output folder that cannot be
+        one).
     """
-    if format not in ("md", "html"):
-        raise UserError(f"format: expected 'md' or 'html', got {format!r}")
     from .analysis.cli import report_options
     from .analysis.report import build_report, write_report
+    from .fileio import check_output_folder
 
+    if format not in ("md", "html"):
+        raise UserError(f"format: expected 'md' or 'html', got {format!r}")
+    folder = None if out is None else Path(out)
+    if folder is not None:
+        check_output_folder(folder)  # before the analysis, which takes a while
     main = _as_scenario(scenario)
     others = [_as_scenario(v).structure for v in variants]
     options = report_options(main.structure, others, thrust=thrust, tilt=tilt,
                              gamma=gamma, tilt_limit=tilt_limit, progress=progress)
     built = build_report(options)
-    if out is not None:
-        from .fileio import check_output_folder
-
-        check_output_folder(Path(out))
-        write_report(built, Path(out), format)
+    if folder is not None:
+        write_report(built, folder, format)
     return built
 
 
-__all__ = ["FLAVOURS", "LinearModels", "Result", "Scenario", "inprocess", "linear_models",
-           "load_scenario", "report", "simulate", "sweep"]
+def export_ssp(scenario: Scenario | str | Path, path: str | Path | None = None, *,
+               connectors: str = "all") -> Path:
+    """The scenario as an SSP 1.0 archive for other FMI tools, as ``quadcosim export-ssp``
+    writes it (docs/interop.md).
+
+    The archive holds ``SystemStructure.ssd`` (components, connectors, connections, units,
+    the default experiment, quadcosim's multi-rate and scenario annotations), one ``.ssv``
+    parameter set per instance, and the FMUs under ``resources/``.
+
+    Parameters
+    ----------
+    scenario : Scenario, str or Path
+        From :func:`load_scenario` (its changes, algorithm and FMUs' flavour are exported),
+        or what it takes. Its FMUs must be FMI 2.0 (``fmus="pythonfmu"`` or ``"native"``):
+        SSP 1.0 holds no FMI 3.0 FMU.
+    path : str or Path, optional
+        The archive to write (replaced atomically); default ``<scenario name>.ssp`` in the
+        working folder.
+    connectors : str
+        ``"all"``: every input, output and parameter of each FMU; ``"connected"``: the
+        unconnected inputs left out (as FMPy 0.3.32's SSP simulation needs).
+
+    Returns
+    -------
+    Path
+        The archive written.
+
+    Raises
+    ------
+    UserError
+        Bad input (an FMI 3.0 FMU, an unknown connectors mode, a path that is a folder).
+    """
+    from .interop.export import export_ssp as write_archive
+
+    structure = _as_scenario(scenario).structure
+    target = Path(path) if path is not None else Path(f"{structure.name}.ssp")
+    return write_archive(structure, target, connectors=connectors)
+
+
+__all__ = ["FLAVOURS", "LinearModels", "Result", "Scenario", "export_ssp", "inprocess",
+           "linear_models", "load_scenario", "report", "simulate", "sweep"]

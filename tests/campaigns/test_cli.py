@@ -14,7 +14,7 @@ from quadcosim.cli import main
 
 @pytest.mark.parametrize("args, message", [
     (["--param", "plant.Ixx=uniform(relative=0.2)", "--samples", "0"],
-     "--samples: expected an integer > 0"),
+     "samples: expected an integer > 0"),
     (["--param", "plant.Iyy=gamma(k=2)", "--samples", "2"], "expected one of uniform, normal"),
     (["--param", "plant.Ixy=uniform(relative=0.2)", "--samples", "2"],
      "'plant.Ixy' is not a Real parameter"),
@@ -23,6 +23,15 @@ from quadcosim.cli import main
     (["--param", "plant.Ixx=uniform(relative=0.2)", "--samples", "2", "--set", "stop_time=0.8",
       "--metric", "position.rmse_3d_m"],
      "--metric: position.rmse_3d_m is not measured by the runs of "),
+    # the option checks are quadcosim.sweep's own (the command calls it)
+    (["--param", "plant.Ixx=uniform(relative=0.2)", "--samples", "2", "--retry-failed"],
+     "retry_failed: only with resume"),
+    (["--param", "plant.Ixx=uniform(relative=0.2)", "--samples", "2", "--workers", "2",
+      "--scheduler", "tcp://127.0.0.1:1"], "workers, scheduler and client exclude each other"),
+    (["--param", "plant.Ixx=uniform(relative=0.2)", "--samples", "2", "--tls-ca-file",
+      "ca.pem"], "tls: only with a tls:// scheduler"),
+    (["--param", "plant.Ixx=uniform(relative=0.2)", "--samples", "2", "--connect-timeout",
+      "0"], "connect_timeout: expected a number of seconds in (0, 3600], got 0.0"),
 ])
 def test_bad_input_exits_2_with_one_line(short_scenario, capsys, args, message):
     assert main(["sweep", "--scenario", str(short_scenario), *args]) == 2

@@ -4,8 +4,11 @@ computations (closed-form poles, the report's numbers), and its errors."""
 
 from __future__ import annotations
 
+import json
+import re
 import subprocess
 import sys
+from pathlib import Path
 
 import control
 import numpy as np
@@ -50,6 +53,23 @@ def test_load_scenario_by_name_and_path_and_change_it(short):
     assert heavier.stop_time == 2.0 and short.value("plant.Ixx") == 0.004  # unchanged
     assert heavier.with_changes({"events": []}).events == ()
     assert "changes=" in repr(heavier) and "paper" in repr(heavier)
+
+
+def test_changes_may_be_the_texts_of_set(short):
+    """``quadcosim run --set`` texts, as the command passes them, mean what the mapping
+    means; a bad one is reported naming it."""
+    texts = quadcosim.load_scenario("paper", ["plant.Ixx=0.005", "mpc.N2_xy=5",
+                                              "stop_time=3.0"])
+    mapping = quadcosim.load_scenario("paper", {"plant.Ixx": 0.005, "mpc.N2_xy": 5},
+                                      stop_time=3.0)
+    assert texts.changes == mapping.changes
+    assert texts.value("plant.Ixx") == mapping.value("plant.Ixx") == 0.005
+    assert texts.value("mpc.N2_xy") == 5 and texts.stop_time == 3.0
+    assert short.with_changes(["plant.m=0.8"]).value("plant.m") == 0.8
+    with pytest.raises(quadcosim.UserError, match="the run length 0.5 s is not an integer"):
+        quadcosim.load_scenario("paper", ["stop_time=0.5"])  # the E-SSPC's step is 0.2 s
+    with pytest.raises(quadcosim.UserError, match="changes: expected a mapping"):
+        short.with_changes("plant.m=0.8")  # one text, not a sequence of them
 
 
 def test_with_changes_works_after_a_change_of_folder(short, tmp_path, monkeypatch):
@@ -99,6 +119,39 @@ def test_simulate_writes_the_commands_files_when_asked(short, tmp_path):
     assert result.out_dir == tmp_path / "run"
     assert {"results.csv", "summary.json", "fig2_path_3d.png"} <= set(result.files)
     assert result.summary["algorithm"] == "jacobi"
+
+
+def test_simulate_into_the_commands_folder_without_keeping_the_table(short, tmp_path):
+    """``out=True``: the folder quadcosim run writes to by default (here the scenario's
+    ``out``); ``table=False`` streams the table to results.csv only, as the command does."""
+    scenario = short.with_changes({"out": str(tmp_path / "own"), "stop_time": 0.4})
+    kept = quadcosim.simulate(scenario, out=tmp_path / "kept")
+    streamed = quadcosim.simulate(scenario, out=True, table=False, plots=None)
+    assert streamed.out_dir == tmp_path / "own" and streamed.time.size == 0
+    assert streamed.columns == {} and "rows" in repr(streamed)
+    assert "fig3_positions.png" in streamed.files  # plots=None: the scenario's record.plots
+    assert (tmp_path / "own" / "results.csv").read_bytes() == \
+        (tmp_path / "kept" / "results.csv").read_bytes()
+    assert streamed.summary["metrics"] == kept.summary["metrics"]
+    assert set(kept.files) == {"results.csv", "summary.json"}  # plots=False by default
+    with pytest.raises(quadcosim.UserError, match="table: False only with out"):
+        quadcosim.simulate(scenario, table=False)
+    with pytest.raises(quadcosim.UserError, match="out: expected a folder"):
+        quadcosim.simulate(scenario, out=3)
+
+
+def test_export_ssp_writes_the_commands_archive(short, tmp_path, monkeypatch):
+    import zipfile
+
+    path = quadcosim.export_ssp(short, tmp_path / "short.ssp", connectors="connected")
+    assert path == tmp_path / "short.ssp"
+    with zipfile.ZipFile(path) as archive:
+        assert "SystemStructure.ssd" in archive.namelist()
+    monkeypatch.chdir(tmp_path)
+    assert quadcosim.export_ssp(short) == Path("paper.ssp")  # the command's default name
+    assert (tmp_path / "paper.ssp").is_file()
+    with pytest.raises(quadcosim.UserError, match="connectors: expected one of all"):
+        quadcosim.export_ssp(short, tmp_path / "x.ssp", connectors="some")
 
 
 def test_inprocess_is_the_co_simulation_without_fmi(short):
@@ -165,6 +218,11 @@ def test_sweep_returns_the_commands_samples_and_uses_a_client_as_is(tmp_path):
     _, rows = read_samples(tmp_path / "cli" / "samples.csv")
     embedded = quadcosim.sweep("paper-inertia", samples=2, workers=1)
     assert list(embedded.index) == [0, 1] and list(embedded["status"]) == ["ok", "ok"]
+    # the summary the command prints (its campaign.json), and no folder kept
+    assert embedded.attrs["out_dir"] is None and embedded.attrs["files"] == []
+    written = json.loads((tmp_path / "cli" / "campaign.json").read_text(encoding="utf-8"))
+    assert embedded.attrs["summary"]["metrics"] == written["metrics"]
+    assert embedded.attrs["summary"]["ok"] == written["ok"] == 2
     for row in rows:
         for name in ("plant.Ixx", "position.rmse_3d_m", "effort.integral_U1_squared_N2s"):
             assert embedded.loc[row["sample"], name] == row[name], name
@@ -173,6 +231,32 @@ def test_sweep_returns_the_commands_samples_and_uses_a_client_as_is(tmp_path):
         mine = quadcosim.sweep("paper-inertia", samples=2, client=client, out=tmp_path / "c")
         assert client.status == "running" and len(client.scheduler_info()["workers"]) == 1
     assert (tmp_path / "c" / "samples.csv").is_file()
+    assert mine.attrs["out_dir"] == tmp_path / "c"
+    assert {"samples.csv", "campaign.json"} <= set(mine.attrs["files"])
     assert mine["position.rmse_3d_m"].tolist() == embedded["position.rmse_3d_m"].tolist()
     with pytest.raises(quadcosim.UserError, match="exclude each other"):
         quadcosim.sweep("paper-inertia", workers=1, scheduler="tcp://127.0.0.1:1")
+
+
+@pytest.mark.parametrize("options, message", [
+    ({"samples": 0}, "samples: expected an integer > 0, got 0"),
+    ({"workers": 0}, "workers: expected an integer > 0, got 0"),
+    ({"allowed_failures": -1}, "allowed_failures: expected an integer >= 0, got -1"),
+    ({"retry_failed": True}, "retry_failed: only with resume"),
+    ({"resume": True, "force": True, "out": "x"}, "resume and force exclude each other"),
+    ({"resume": True}, "resume: only with out"),
+    ({"campaign": None}, "give a campaign (a file or a packaged campaign's name), or a base"),
+    ({"connect_timeout": 0}, "connect_timeout: expected a number of seconds in (0, 3600]"),
+    ({"tls": {"ca_file": "ca.pem"}}, "tls: only with a tls:// scheduler"),
+    ({"tls": {"ca": "ca.pem"}, "scheduler": "tls://127.0.0.1:1"}, "tls: unknown key 'ca'"),
+    ({"out": 2.5}, "out: expected a folder"),
+    ({"parameters": {"plant.Ixy": {"distribution": "uniform", "relative": 0.2}}},
+     "'plant.Ixy' is not a Real parameter"),
+])
+def test_sweep_refuses_bad_input_before_any_cluster(options, message):
+    """The checks the command's options get are the function's own (quadcosim sweep calls
+    it): a UserError naming the argument, before a cluster starts."""
+    arguments = {"campaign": "paper-inertia", **options}
+    with pytest.raises(quadcosim.UserError, match=re.escape(message)):
+        quadcosim.sweep(arguments.pop("campaign"), **arguments)
+

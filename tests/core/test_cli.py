@@ -88,3 +88,59 @@ def test_a_closed_stdout_ends_quietly_not_in_an_internal_error():
     process.stdout.close()  # before it writes: its first write meets a closed pipe
     stderr = process.stderr.read().decode()
     assert process.wait(timeout=60) == 141 and stderr == "", stderr
+
+
+class _ThroughTheAPI(Exception):
+    pass
+
+
+@pytest.mark.parametrize("argv, calls", [
+    (["run", "paper", "--set", "stop_time=0.4", "--no-plots"],
+     {"load_scenario": (("paper", ["stop_time=0.4"]), {"algorithm": None, "fmus": None}),
+      "simulate": ((), {"out": True, "plots": False, "html": None, "table": False})}),
+    (["run"], {"load_scenario": (("paper", []), {})}),
+    (["inprocess", "paper-inertia-plus20"],
+     {"load_scenario": (("paper-inertia-plus20",), {}), "inprocess": ((), {})}),
+    (["report", "paper", "--format", "html", "--tilt", "10"],
+     {"report": (("paper", []), {"format": "html", "tilt": 0.17453292519943295})}),
+    (["sweep", "paper-inertia", "--samples", "2", "--no-plots"],
+     {"sweep": (("paper-inertia",), {"samples": 2, "out": True, "plots": False})}),
+    (["export-ssp", "paper", "--connectors", "connected"],
+     {"load_scenario": (("paper", []), {}),
+      "export_ssp": ((), {"connectors": "connected"})}),
+])
+def test_every_command_is_a_call_of_the_api(argv, calls, monkeypatch, capsys):
+    """Each command hands its options to the Python API's function (quadcosim.api), so the
+    two cannot disagree: the functions are replaced here by recorders that let the call
+    through (load_scenario) or stop it (the run itself), and the arguments are compared."""
+    import quadcosim.api as api
+
+    seen = {}
+    last = list(calls)[-1]
+    for name in calls:
+        real = getattr(api, name)
+
+        def recorder(*args, _name=name, _real=real, **kwargs):
+            seen[_name] = (args, kwargs)
+            if _name == last:
+                raise _ThroughTheAPI(_name)
+            return _real(*args, **kwargs)
+
+        monkeypatch.setattr(api, name, recorder)
+    with pytest.raises(_ThroughTheAPI):
+        main_of(argv)
+    for name, (args, kwargs) in calls.items():
+        got_args, got_kwargs = seen[name]
+        assert tuple(got_args[:len(args)]) == args, (name, got_args)
+        for key, value in kwargs.items():
+            assert got_kwargs[key] == value, (name, key, got_kwargs[key])
+
+
+def main_of(argv):
+    """The command's ``main`` without quadcosim.cli.main's error handling (which would turn
+    the recorder's exception into an internal error)."""
+    from quadcosim.cli import build_parser
+
+    args = build_parser().parse_args(argv)
+    return args._main(args)
+
