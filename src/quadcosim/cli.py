@@ -40,6 +40,9 @@ SUBCOMMANDS = {
                   "list the packaged scenarios and campaigns"),
     "init": ("quadcosim.paper.init_cli",
              "copy the packaged scenarios into a folder for editing"),
+    "completion": ("quadcosim.completion",
+                   "print the shell completion script (bash): source <(quadcosim completion "
+                   "bash)"),
 }
 
 
