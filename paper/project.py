@@ -3,8 +3,9 @@
 - :class:`ProjectResolver` — the FMU resolver of ``quadcosim run``: an instance whose ``fmu``
   is one of :data:`PROJECT_FMUS` gets the project's FMU of the chosen flavour, built
   (content-hash cached) into ``build/fmus/`` of the checkout (or the user's cache:
-  ``quadcosim.fmus.build.DEFAULT_OUT``); anything else is a file path, relative to the
-  scenario.
+  ``quadcosim.fmus.build.DEFAULT_OUT``) — except the native ones of an installed wheel,
+  which carries them prebuilt (:func:`prebuilt_fmus`); anything else is a file path,
+  relative to the scenario.
 - the FMUs' flavour (:data:`FLAVOURS`, docs/fmus.md): ``pythonfmu`` (the default),
   ``native`` (the native FMUs as FMI 2.0) or ``native-fmi3`` (as FMI 3.0), chosen by
   ``--fmus`` / ``fmus=`` of the API, else by the scenario's top-level ``fmus`` field, which
@@ -78,7 +79,9 @@ def build_fmus(out_dir: Path | None = None, flavour: str = DEFAULT_FLAVOUR) -> d
         The pythonfmu FMUs' folder; the native ones go into ``out_dir/native/fmi2/`` and
         ``…/fmi3/`` (the layout of ``quadcosim build --out``). Default
         ``quadcosim.fmus.build.DEFAULT_OUT`` and ``quadcosim.fmus.native.build.DEFAULT_OUT``
-        (``build/fmus/`` and ``build/fmus/native/`` of the checkout).
+        (``build/fmus/`` and ``build/fmus/native/`` of the checkout). With no ``out_dir``, an
+        installed wheel's native flavours are its prebuilt FMUs (:func:`prebuilt_fmus`):
+        nothing is compiled.
     flavour : str
         One of :data:`FLAVOURS`. Only that flavour is built: the native build needs a C
         compiler and no pythonfmu, the pythonfmu build no native FMU (a native build makes
@@ -96,10 +99,43 @@ def build_fmus(out_dir: Path | None = None, flavour: str = DEFAULT_FLAVOUR) -> d
         return {name: Path(path) for name, path in build_all(out_dir or DEFAULT_OUT).items()}
     from quadcosim.fmus.native import build as native
 
+    packaged = prebuilt_fmus(flavour) if out_dir is None else None
+    if packaged is not None:
+        return packaged
     built = native.build_native(Path(out_dir) / "native" if out_dir is not None
                                 else native.DEFAULT_OUT)
     return {name: Path(path) for (name, version), path in built.items()
             if version == FMI_VERSIONS[flavour]}
+
+
+def prebuilt_fmus(flavour: str) -> dict[str, Path] | None:
+    """The native FMUs of ``flavour`` that an installed wheel carries prebuilt
+    (:func:`quadcosim.places.prebuilt_native`), which :func:`build_fmus` runs outside a
+    checkout instead of compiling.
+
+    Parameters
+    ----------
+    flavour : str
+        ``native`` or ``native-fmi3``.
+
+    Returns
+    -------
+    dict of str to Path or None
+        FMU name → its packaged ``.fmu``; None in a checkout (it builds its own, on demand),
+        for the pythonfmu flavour (built on first use from the wheel's compiled shim), or
+        when the package lacks one of the flavour's FMUs.
+    """
+    from quadcosim.fmus.build import IN_CHECKOUT
+    from quadcosim.places import prebuilt_native
+
+    folder = prebuilt_native()
+    if IN_CHECKOUT or folder is None or flavour == "pythonfmu":
+        return None
+    from quadcosim.fmus.native import build as native
+
+    found = {name: path for (name, version), path in native.fmu_paths(folder).items()
+             if version == FMI_VERSIONS[flavour]}
+    return found if all(path.is_file() for path in found.values()) else None
 
 
 class ProjectResolver:
@@ -360,5 +396,5 @@ def scenario_flavour(flavours: Mapping[str, Mapping]) -> str | None:
 
 __all__ = ["DEFAULT_FLAVOUR", "FLAVOURS", "FLAVOUR_FIELD", "FMI_VERSIONS", "PATH_PARAMETERS",
            "PROJECT_FMUS", "ProjectResolver", "absolute_paths", "build_fmus", "check_flavour",
-           "fmu_flavour", "fmu_flavours", "load", "parse", "resolve", "scenario_flavour",
-           "take_flavour"]
+           "fmu_flavour", "fmu_flavours", "load", "parse", "prebuilt_fmus", "resolve",
+           "scenario_flavour", "take_flavour"]

@@ -8,8 +8,12 @@
 * **Built FMUs**: ``build/fmus/`` of the source checkout the package runs from, else the
   user's cache, ``$XDG_CACHE_HOME/quadcosim/fmus`` (by default ``~/.cache/quadcosim/fmus``)
   (``quadcosim.fmus.build.DEFAULT_OUT``).
+* **Prebuilt native FMUs**: an installed wheel carries the native FMUs (FMI 2.0 and 3.0)
+  compiled when the wheel was built, in the package (:data:`PREBUILT_NATIVE`,
+  :func:`prebuilt_native`); ``--fmus native`` / ``native-fmi3`` run those outside a checkout
+  and compile nothing. A checkout builds its own into ``build/fmus/native/``.
 
-docs/scenarios.md documents both.
+docs/scenarios.md documents them.
 """
 
 from __future__ import annotations
@@ -17,6 +21,18 @@ from __future__ import annotations
 import os
 import tomllib
 from pathlib import Path
+
+#: Where a wheel carries the native FMUs prebuilt, relative to the ``quadcosim`` package:
+#: ``fmi2/<FMU>.fmu`` and ``fmi3/<FMU>.fmu``, the layout of the checkout's
+#: ``build/fmus/native/`` (setup.py puts them there when it builds the wheel).
+PREBUILT_NATIVE = "fmus/native/prebuilt"
+
+
+def prebuilt_native() -> Path | None:
+    """The folder of the native FMUs this installed package carries prebuilt
+    (:data:`PREBUILT_NATIVE`), or None: a checkout, or a package built without them."""
+    folder = Path(__file__).resolve().parent / PREBUILT_NATIVE
+    return folder if folder.is_dir() else None
 
 
 def is_project_folder(folder: Path) -> bool:
