@@ -1,8 +1,7 @@
 """``quadcosim completion bash``: print the shell completion script of the command line.
 
-Load it into the current shell with ``source <(quadcosim completion bash)``, or keep it where
-bash-completion finds it: ``quadcosim completion bash >
-~/.local/share/bash-completion/completions/quadcosim`` (docs/cli.md). It completes the
+Load it into the current shell with ``source <(quadcosim completion bash)`` (a line of
+``~/.bashrc`` for every new one; docs/cli.md). It completes the
 commands, each command's options, the values of options with a fixed set of them
 (``--fmus``, ``--algorithm`` …), folders and files where an option or argument takes one, and
 the names of the scenarios and campaigns (``quadcosim run en`` → ``enhanced``), which it asks
