@@ -473,7 +473,7 @@ def _attribute_crashes(dask_scheduler, allowed_failures: int) -> None:
 
 
 def run_campaign(plan: Plan, out_dir: str | Path, *, scheduler: str | None = None,
-                 connect_timeout: float = CONNECT_TIMEOUT_S, tls: dict | None = None,
+                 client=None, connect_timeout: float = CONNECT_TIMEOUT_S, tls: dict | None = None,
                  n_workers: int | None = None, allowed_failures: int | None = None,
                  resume: bool = False, force: bool = False, retry_failed: bool = False,
                  progress: bool = True, plots: bool = True, report: bool = True,
@@ -491,6 +491,9 @@ def run_campaign(plan: Plan, out_dir: str | Path, *, scheduler: str | None = Non
     scheduler : str, optional
         Address of an existing Dask scheduler (``tcp://HOST:PORT`` or ``tls://HOST:PORT``);
         default an embedded ``LocalCluster`` of ``n_workers`` processes.
+    client : distributed.Client, optional
+        A connected client of the caller's, used as it is (its scheduler, workers and
+        security) and left open; instead of ``scheduler``.
     connect_timeout : float
         Time allowed to reach ``scheduler`` and to see its first worker (s).
     tls : dict, optional
@@ -524,16 +527,21 @@ def run_campaign(plan: Plan, out_dir: str | Path, *, scheduler: str | None = Non
 
     out_dir = Path(out_dir)
     check_output_folder(out_dir)
-    security = scheduler_security(scheduler, tls) if scheduler is not None else None
+    if client is not None:
+        if scheduler is not None:
+            raise UserError("scheduler and client exclude each other")
+        scheduler = client.scheduler.address  # for the log; the client is used as it is
+    security = scheduler_security(scheduler, tls) if scheduler is not None and client is None \
+        else None
     with locked_output_folder(out_dir):
         return _run_campaign_in(plan, out_dir, scheduler, security, connect_timeout,
                                 n_workers, allowed_failures, resume, force, retry_failed,
-                                progress, plots, report, on_result)
+                                progress, plots, report, on_result, client)
 
 
 def _run_campaign_in(plan, out_dir, scheduler, security, connect_timeout, n_workers,
                      allowed_failures, resume, force, retry_failed, progress, plots, report,
-                     on_result) -> CampaignResult:
+                     on_result, client) -> CampaignResult:
     table_path = out_dir / TABLE_NAME
     traj_path = out_dir / TRAJECTORIES_NAME
     if table_path.is_file() and not (resume or force):
@@ -568,7 +576,8 @@ def _run_campaign_in(plan, out_dir, scheduler, security, connect_timeout, n_work
     try:
         return _run_and_report(plan, out_dir, table_path, traj_path, columns, todo, done,
                                scheduler, security, connect_timeout, n_workers,
-                               allowed_failures, progress, plots, report, on_result, discard)
+                               allowed_failures, progress, plots, report, on_result, discard,
+                               client)
     except OSError as exc:  # what was written stays, and --resume goes on from it
         if exc.errno is not None:  # a file: a full disk, a quota
             what = f"cannot write the campaign's files ({exc.strerror or exc})"
@@ -580,7 +589,7 @@ def _run_campaign_in(plan, out_dir, scheduler, security, connect_timeout, n_work
 
 def _run_and_report(plan, out_dir, table_path, traj_path, columns, todo, done, scheduler,
                     security, connect_timeout, n_workers, allowed_failures, progress, plots,
-                    report, on_result, discard) -> CampaignResult:
+                    report, on_result, discard, client) -> CampaignResult:
     result = CampaignResult(out_dir, [])
     if todo:
         _run_samples(plan, todo, table_path, traj_path, columns, result, scheduler=scheduler,
@@ -588,7 +597,7 @@ def _run_and_report(plan, out_dir, table_path, traj_path, columns, todo, done, s
                      n_workers=n_workers, allowed_failures=allowed_failures,
                      progress=progress, already=len(done),
                      already_failed=sum(r["status"] != "ok" for r in done.values()),
-                     on_result=on_result, discard=discard)
+                     on_result=on_result, discard=discard, client=client)
 
     _, rows = read_samples(table_path) if table_path.is_file() else ([], [])
     latest = {}
@@ -614,7 +623,7 @@ def _run_and_report(plan, out_dir, table_path, traj_path, columns, todo, done, s
 def _run_samples(plan: Plan, todo: list[Sample], table_path: Path, traj_path: Path,
                  columns: list[str], result: CampaignResult, *, scheduler, security,
                  connect_timeout, n_workers, allowed_failures, progress, already,
-                 already_failed, on_result, discard=()) -> None:
+                 already_failed, on_result, discard=(), client=None) -> None:
     from distributed import Client, as_completed
     from tqdm import tqdm
 
@@ -628,7 +637,9 @@ def _run_samples(plan: Plan, todo: list[Sample], table_path: Path, traj_path: Pa
     # workers, then its scheduler), with SIGINT/SIGTERM held until all have run.
     with _HeldExitStack() as stack:
         cluster = None
-        if scheduler is None:
+        if client is not None:  # the caller's: used as it is, and left open
+            stack.enter_context(logging_to(log_file))
+        elif scheduler is None:
             cluster = stack.enter_context(local_cluster(
                 n_workers, 0 if allowed_failures is None else allowed_failures, log_file))
             with signals.held():  # a Client() cut short would go on connecting

@@ -512,8 +512,8 @@ def sweep(campaign: str | Path | None = None, *, scenario: str | Path | None = N
         instead of an embedded cluster; ``tcp://`` is not authenticated
         (docs/reliability.md).
     client : dask.distributed.Client, optional
-        A client of yours: the campaign runs on its scheduler (and its workers), which it
-        leaves running.
+        A client of yours, used as it is (its scheduler, workers and security settings):
+        the campaign runs on it and leaves it, its scheduler and workers running.
     connect_timeout : float, optional
         Time allowed to reach ``scheduler`` and to see its first worker (s; default 5).
     tls : mapping, optional
@@ -588,8 +588,6 @@ def sweep(campaign: str | Path | None = None, *, scenario: str | Path | None = N
             math.isfinite(timeout) and 0 < timeout <= 3600):
         raise UserError(f"connect_timeout: expected a number of seconds in (0, 3600], got "
                         f"{connect_timeout!r}")
-    if client is not None:
-        scheduler = client.scheduler.address
     tls = dict(tls or {})
     if set(tls) - set(_TLS_KEYS):
         raise UserError(f"tls: unknown key {sorted(set(tls) - set(_TLS_KEYS))[0]!r} "
@@ -608,7 +606,8 @@ def sweep(campaign: str | Path | None = None, *, scenario: str | Path | None = N
     plan = prepare(spec)
     with tempfile.TemporaryDirectory(prefix="quadcosim-sweep-") as temporary:
         done = run_campaign(plan, folder if folder is not None else Path(temporary) / spec.name,
-                            scheduler=scheduler, connect_timeout=timeout, tls=tls or None,
+                            scheduler=scheduler, client=client, connect_timeout=timeout,
+                            tls=tls or None,
                             n_workers=workers, allowed_failures=allowed_failures,
                             resume=resume, force=force, retry_failed=retry_failed,
                             progress=progress, plots=plots and folder is not None)

@@ -209,6 +209,7 @@ def test_sweep_returns_the_commands_samples_and_uses_a_client_as_is(tmp_path):
     """Two samples of the packaged inertia campaign: the API's DataFrame has the command's
     rows (samples.csv), on an embedded cluster and on a client's cluster left running."""
     from distributed import Client, LocalCluster
+    from distributed.security import Security
 
     from quadcosim.campaigns.files import read_samples
 
@@ -226,10 +227,16 @@ def test_sweep_returns_the_commands_samples_and_uses_a_client_as_is(tmp_path):
     for row in rows:
         for name in ("plant.Ixx", "position.rmse_3d_m", "effort.integral_U1_squared_N2s"):
             assert embedded.loc[row["sample"], name] == row[name], name
-    with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=None) as cluster, \
-            Client(cluster) as client:
+    # a client is used as it is: this cluster speaks TLS with throw-away certificates that
+    # only the client holds (a new client made from the scheduler's address could not connect)
+    security = Security.temporary()
+    with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=None,
+                      protocol="tls", security=security) as cluster, \
+            Client(cluster, security=security) as client:
+        assert client.scheduler.address.startswith("tls://")
         mine = quadcosim.sweep("paper-inertia", samples=2, client=client, out=tmp_path / "c")
         assert client.status == "running" and len(client.scheduler_info()["workers"]) == 1
+        assert client.submit(sum, [1, 2]).result() == 3  # still the caller's, still open
     assert (tmp_path / "c" / "samples.csv").is_file()
     assert mine.attrs["out_dir"] == tmp_path / "c"
     assert {"samples.csv", "campaign.json"} <= set(mine.attrs["files"])
