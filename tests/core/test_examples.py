@@ -157,10 +157,11 @@ def test_notebook_runs_and_draws_its_figures(path, kernel_specs, project_fmus):
 
 
 def test_the_api_leaves_the_callers_matplotlib_backend_alone(tmp_path, project_fmus):
-    """The figure writers behind ``plots=True`` (and the report's, on import) select Agg; the
-    API switches back, so a notebook's inline figures (here: the svg backend, as a
+    """The figure writers behind ``plots=True`` draw on Figures of their own Agg canvases and
+    never switch the backend, so a notebook's inline figures (here: the svg backend, as a
     stand-in that needs no kernel) keep being shown after the call. The report and the sweep
-    are checked in the notebooks (04, 03): cells after them draw figures."""
+    are checked in the notebooks (04, 03): cells after them draw figures; every writer in
+    tests/core/test_figures_backend.py."""
     code = f"""
 import matplotlib
 matplotlib.use("svg")
