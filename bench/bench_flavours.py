@@ -65,11 +65,13 @@ def loop(flavour: str, repeat: int) -> dict:
 
 
 def command(flavour: str, repeat: int) -> float:
-    """Median wall time (s) of the whole ``quadcosim run`` process."""
+    """Median wall time (s) of the whole ``quadcosim run`` process, after one untimed run (the
+    bytecode caches written, as on a user's machine)."""
     walls = []
     with tempfile.TemporaryDirectory() as out:
         argv = [sys.executable, "-m", "quadcosim", "run", str(SCENARIO), "--no-plots",
                 "--no-html", "--no-progress", "--fmus", flavour, "--out", out]
+        run_child(argv)
         for _ in range(repeat):
             walls.append(run_child(argv)[0])
     return median(walls)
