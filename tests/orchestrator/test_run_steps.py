@@ -21,6 +21,7 @@ from quadcosim.orchestrator.algorithm import FixedStepAlgorithm
 from quadcosim.orchestrator.execution import BLOCK_ROWS, Execution
 from quadcosim.orchestrator.manipulators import Manipulator
 from quadcosim.orchestrator.observers import Observer
+from quadcosim.orchestrator import slave
 from quadcosim.orchestrator.slave import Slave
 from quadcosim.paper.project import load
 
@@ -154,7 +155,9 @@ def test_divergence_stops_at_the_same_step_with_the_same_rows(write_scenario, wa
 @pytest.mark.parametrize("stop", ["0.5", "6.0"])
 def test_a_failing_fmu_keeps_every_row_before_its_step(write_scenario, way, stop):
     """The failure at t = 0.49 s (row 49 kept, 50 not) and, with 600 rows, after the first
-    full block was handed over: the partial table has all rows before the failing step."""
+    full block was handed over: the partial table has all rows before the failing step.
+    The FMU fails with fmi2Discard: pythonfmu's fmi2Fatal (mode "raise") leaves the shared
+    interpreter damaged, and is tested in a process of its own (test_errors)."""
     fail_at = float(stop) - 0.01
     path = write_scenario(f"""
         stop_time = {float(stop) + 1.0}
@@ -162,10 +165,12 @@ def test_a_failing_fmu_keeps_every_row_before_its_step(write_scenario, way, stop
         [instances.src]
         fmu = "{{failing}}"
         sampled_data = true
-        parameters = {{ fail_at = {fail_at} }}
+        parameters = {{ fail_at = {fail_at}, mode = "discard" }}
         """)
-    with pytest.raises(SimulationError, match=f"at t = {fail_at:g} s") as info:
+    with pytest.raises(SimulationError, match=f"at t = {fail_at:g} s returned fmi2Discard") \
+            as info:
         run(load_scenario(path), write=False, collect=True, observers=observers(way))
+    assert not slave.FATAL_IN_PROCESS
     partial = info.value.result
     rows = round(fail_at / 0.01)
     assert rows > BLOCK_ROWS or stop == "0.5"
