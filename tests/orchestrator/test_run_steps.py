@@ -16,12 +16,11 @@ import numpy as np
 import pytest
 
 from quadcosim.errors import SimulationError
-from quadcosim.orchestrator import load_scenario, run
+from quadcosim.orchestrator import load_scenario, run, slave
 from quadcosim.orchestrator.algorithm import FixedStepAlgorithm
 from quadcosim.orchestrator.execution import BLOCK_ROWS, Execution
 from quadcosim.orchestrator.manipulators import Manipulator
 from quadcosim.orchestrator.observers import Observer
-from quadcosim.orchestrator import slave
 from quadcosim.orchestrator.slave import Slave
 from quadcosim.paper.project import load
 
@@ -211,5 +210,5 @@ def test_a_single_step_is_the_libcosim_contract(project_fmus):
         execution.step()
         assert execution.k == 1 and execution.rows == 1
     finally:
-        for slave in slaves.values():
-            slave.free()
+        for instance in slaves.values():
+            instance.free()
