@@ -136,7 +136,8 @@ def format_summary(summary: dict) -> str:
     if run["samples"]:
         rate = run["samples_per_minute"]
         fmus = f" ({run['fmus']} FMUs)" if run.get("fmus") else ""
-        lines.append(f"ran {run['samples']} samples{fmus} on {run['workers']} workers in "
+        workers = f"{run['workers']} worker{'' if run['workers'] == 1 else 's'}"
+        lines.append(f"ran {run['samples']} samples{fmus} on {workers} in "
                      f"{run['wall_time_s']:.1f} s ({rate:.1f} samples/min)")
     lines.append(f"{'metric':44s} {'p5':>11s} {'p50':>11s} {'p95':>11s} {'max':>11s}")
     for name, stats in summary["metrics"].items():

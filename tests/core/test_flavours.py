@@ -276,7 +276,7 @@ def test_a_native_sweep_of_four_samples_records_the_flavour(tmp_path, native_fmu
                  "--out", str(out), "--no-plots", "--no-progress"]) == 0
     printed = capsys.readouterr().out
     assert "4 ok, 0 failed of 4 (lhs, seed 0)" in printed
-    assert "ran 4 samples (native FMUs) on 1 workers in " in printed
+    assert "ran 4 samples (native FMUs) on 1 worker in " in printed
     summary = json.loads((out / "campaign.json").read_text())
     assert summary["fmus"] == "native" and summary["run"]["fmus"] == "native"
     worst = summary["worst"]["effort.integral_U1_squared_N2s"][0]["command"]
