@@ -620,6 +620,13 @@ def _run_and_report(plan, out_dir, table_path, traj_path, columns, todo, done, s
     return result
 
 
+def _unregister_plugin(client) -> None:
+    """Remove the campaign's FMU plugin from a scheduler that is not ours (its workers keep
+    the FMUs they extracted; workers joining later no longer get this campaign's)."""
+    with contextlib.suppress(Exception):  # a lost scheduler: nothing left to clean
+        client.unregister_worker_plugin(PLUGIN_NAME)
+
+
 def _run_samples(plan: Plan, todo: list[Sample], table_path: Path, traj_path: Path,
                  columns: list[str], result: CampaignResult, *, scheduler, security,
                  connect_timeout, n_workers, allowed_failures, progress, already,
@@ -679,6 +686,8 @@ def _run_samples(plan: Plan, todo: list[Sample], table_path: Path, traj_path: Pa
         bar.set_postfix(failed=failed)
         result.workers = len(client.scheduler_info(n_workers=-1)["workers"])
         client.register_plugin(FMUCachePlugin(plan.bundle), name=PLUGIN_NAME)
+        if cluster is None:  # a scheduler that outlives the campaign: take the plugin back
+            stack.callback(_unregister_plugin, client)
         by_key = {}
         start = time.perf_counter()
         run_id = uuid.uuid4().hex[:8]

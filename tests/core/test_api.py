@@ -211,6 +211,7 @@ def test_sweep_returns_the_commands_samples_and_uses_a_client_as_is(tmp_path):
     from distributed import Client, LocalCluster
     from distributed.security import Security
 
+    from quadcosim.campaigns.execute import PLUGIN_NAME
     from quadcosim.campaigns.files import read_samples
 
     assert main(["sweep", "scenarios/campaigns/paper-inertia.toml", "--samples", "2",
@@ -237,6 +238,9 @@ def test_sweep_returns_the_commands_samples_and_uses_a_client_as_is(tmp_path):
         mine = quadcosim.sweep("paper-inertia", samples=2, client=client, out=tmp_path / "c")
         assert client.status == "running" and len(client.scheduler_info()["workers"]) == 1
         assert client.submit(sum, [1, 2]).result() == 3  # still the caller's, still open
+        plugins = client.run_on_scheduler(lambda dask_scheduler: list(
+            dask_scheduler.worker_plugins))
+        assert PLUGIN_NAME not in plugins  # the campaign's FMU plugin is taken back
     assert (tmp_path / "c" / "samples.csv").is_file()
     assert mine.attrs["out_dir"] == tmp_path / "c"
     assert {"samples.csv", "campaign.json"} <= set(mine.attrs["files"])
