@@ -25,6 +25,7 @@ from quadcosim.orchestrator.slave import Slave
 from quadcosim.paper.project import load
 
 from ..conftest import SCENARIOS, assert_same_run, simulate
+from .conftest import GAIN_LOOP
 
 WAYS = ["runs", "steps", "python"]
 
@@ -133,17 +134,7 @@ def test_manipulators_are_called_where_they_say_they_act(project_fmus):
 
 def test_divergence_stops_at_the_same_step_with_the_same_rows(write_scenario, way):
     """y = k x overflows at the second step (the test FMUs; see test_master's mock twin)."""
-    path = write_scenario("""
-        stop_time = 1.0
-        step = 0.01
-        connections = ["int.x -> gain.u", "gain.y -> int.u"]
-        [instances.int]
-        fmu = "{integrator}"
-        [instances.gain]
-        fmu = "{gain}"
-        sampled_data = true
-        parameters = { k = 1e308 }
-        """)
+    path = write_scenario(GAIN_LOOP + "    parameters = { k = 1e308 }\n")
     with pytest.raises(SimulationError, match=r"diverged: gain.y = inf at t = 0.01 s") as info:
         run(load_scenario(path), write=False, collect=True, observers=observers(way))
     partial = info.value.result
