@@ -337,7 +337,7 @@ class FixedStepAlgorithm:
         if self._stepper is not None and not self._faults:
             failure = _step_compiled(self._stepper, k, t)
             if failure >= 0:
-                self._raise(failure, t)
+                self.raise_failure(failure, t)
             return
         bus = self.bus.values
         perf = _time.perf_counter
@@ -404,22 +404,18 @@ class FixedStepAlgorithm:
                                    every, self.scenario.start_time, self.scenario.base_step,
                                    check_finite)
 
-    def raise_failure(self, code: int, t: float) -> None:
-        """Raise the SimulationError of a failure of :meth:`run_steps`: the error the Python
-        loop raises for that call.
+    def raise_failure(self, failure: int, t: float) -> None:
+        """Raise the SimulationError of a failure of the compiled steps (:meth:`do_step`,
+        :meth:`run_steps`): the error the Python loop raises for that call
+        (``_speedups.c``'s do_step documents the code).
 
         Parameters
         ----------
-        code : int
-            The failure code :meth:`run_steps` returned (≥ 0).
+        failure : int
+            The failure code the compiled steps returned (≥ 0).
         t : float
             The failing step's communication point (s).
         """
-        self._raise(code, t)
-
-    def _raise(self, failure: int, t: float) -> None:
-        """The SimulationError of a failure the compiled stepper reported: the one the
-        Python loop raises (``_speedups.c``'s do_step documents the code)."""
         port = self._ports[failure // 2048]
         slave = port.slave
         status, function = (failure % 2048) // 8, failure % 8

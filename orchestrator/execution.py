@@ -122,6 +122,10 @@ class Execution:
         t = self.scenario.time_at(k)
         for manipulator in self.manipulators:
             manipulator.step_commencing(k, t)
+        self._step_instances(k, t)
+
+    def _step_instances(self, k: int, t: float) -> None:
+        """Step k after its manipulators: algorithm → observers → publish for t_k+1."""
         self.algorithm.do_step(k, t)
         self._observe(k, t)
         self.algorithm.publish(k + 1)
@@ -157,11 +161,7 @@ class Execution:
                 due[i] = manipulator.next_step(k + 1)
         algorithm = self.algorithm
         if not algorithm.compiled:  # a manipulator has just altered a connection
-            t = self.scenario.time_at(k)
-            algorithm.do_step(k, t)
-            self._observe(k, t)
-            algorithm.publish(k + 1)
-            self.k = k + 1
+            self._step_instances(k, self.scenario.time_at(k))
             return
         end = min(n, k + BLOCK_ROWS, *due)
         k, filled, code = algorithm.run_steps(k, max(end, k + 1), self._block, self._filled,
