@@ -862,6 +862,23 @@ class CompiledTrajectory(Trajectory):
         return out
 
 
+def compiled_trajectory(trajectory: Trajectory, compiled: bool | None = None) -> Trajectory:
+    """``trajectory`` as a :class:`CompiledTrajectory` (the same bits, and
+    :meth:`CompiledTrajectory.positions` of many instants in one C call) when
+    :func:`use_compiled` decides so and the kernels evaluate its kind; else ``trajectory``.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+        The reference.
+    compiled : bool or None
+        See :func:`use_compiled`.
+    """
+    if use_compiled(compiled) and CompiledTrajectory.supports(trajectory):
+        return CompiledTrajectory(trajectory)
+    return trajectory
+
+
 def esspc_controller(params: ESSPCParameters, trajectory: Trajectory,
                      compiled: bool | None = None) -> ESSPCController:
     """An :class:`~.esspc.ESSPCController`, on the kernels as :func:`use_compiled` decides and
@@ -1078,5 +1095,6 @@ class CompiledESSPC(ESSPCController):
 __all__ = ["ABI_VERSION", "COMPILE_FLAGS", "CompiledESSPC", "CompiledHinf", "CompiledPlant",
            "CompiledTrajectory", "CompiledWind", "ENVIRONMENT_VARIABLE", "ESSPC_ABI_VERSION",
            "ESSPC_HEADER", "LIBRARY", "LOOP_ROW", "SOURCE", "TRAJECTORY_KINDS", "WIND_ABI_VERSION",
-           "closed_loop_run", "esspc_controller", "hinf_controller", "library", "quadrotor_plant",
-           "status", "substeps_usable", "use_compiled", "wind_model"]
+           "closed_loop_run", "compiled_trajectory", "esspc_controller", "hinf_controller",
+           "library", "quadrotor_plant", "status", "substeps_usable", "use_compiled",
+           "wind_model"]

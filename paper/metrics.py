@@ -244,14 +244,6 @@ class _Response:
         return response
 
 
-def compiled_reference(trajectory):
-    """``trajectory`` on the kernels when they evaluate it (same bits, one C call per block of
-    rows), else ``trajectory`` itself."""
-    if kernels.use_compiled() and kernels.CompiledTrajectory.supports(trajectory):
-        return kernels.CompiledTrajectory(trajectory)
-    return trajectory
-
-
 class TrackingMetrics(Observer):
     """tracking_metrics of the run, from the recorded rows as they come (module docstring).
 
@@ -283,7 +275,7 @@ class TrackingMetrics(Observer):
         sc, r = execution.scenario, self.roles
         every, n = sc.recording.every, execution.n_rows
         self.n = n
-        self._reference = compiled_reference(self.trajectory)
+        self._reference = kernels.compiled_trajectory(self.trajectory)  # one C call a block
         time_of = self.time_of = lambda j: sc.time_at(j * every)
         t0, t_last = time_of(0), time_of(n - 1)
         self._col = {name: execution.columns.index(name) for name in needed_columns(r)}
