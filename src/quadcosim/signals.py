@@ -12,13 +12,22 @@ be cut in half (a Dask cluster's start or shut-down) and raises once it is over;
 :func:`interruption` finds the signal behind an exception a library made of it. Once the
 command is over, :func:`ignore` keeps a late signal from turning the interpreter's clean-up
 into a traceback.
+
+A handler's exception can also land where Python cannot raise it: a weakref callback (the
+import system's module locks have one), a ``__del__``, a thread's clean-up. Python prints
+"Exception ignored in ..." and goes on, and the command would finish as if never asked to
+stop. :func:`install` therefore also sets :data:`sys.unraisablehook` to send such a
+swallowed :class:`Interrupted`'s signal again, so that it is raised at the next place that
+can raise it.
 """
 
 from __future__ import annotations
 
+import _thread
 import contextlib
 import os
 import signal
+import sys
 import threading
 
 from .errors import Interrupted
@@ -26,6 +35,7 @@ from .errors import Interrupted
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
 _NAMES = {signal.SIGINT: "SIGINT", signal.SIGTERM: "SIGTERM"}
 _pending: list[int] = []
+_other_unraisable = [sys.unraisablehook]  # the hook :func:`_redeliver` hands the rest to
 
 
 def _raise(signum, frame) -> None:
@@ -50,9 +60,31 @@ def _set(handler) -> None:
             signal.signal(signum, handler)
 
 
+def _redeliver(unraisable) -> None:
+    """:data:`sys.unraisablehook`: an :class:`Interrupted` that could not be raised where the
+    signal's handler ran is not lost but sent again; anything else goes to the hook before.
+    """
+    exc = unraisable.exc_value
+    if isinstance(exc, Interrupted) and exc.signal_number in _NAMES:
+        # As if the signal came again, from a thread of its own: its handler then runs in
+        # the main thread at a bytecode boundary after this hook and the code that called
+        # it have returned. (Tripping it from here, by any call, would run it at once,
+        # inside this hook, where it would be swallowed again.)
+        _thread.start_new_thread(_thread.interrupt_main, (exc.signal_number,))
+        return
+    _other_unraisable[0](unraisable)
+
+
 def install() -> None:
-    """Route SIGINT and SIGTERM to :class:`Interrupted` (the command line does this once)."""
+    """Route SIGINT and SIGTERM to :class:`Interrupted` (the command line does this once).
+
+    Also sets :data:`sys.unraisablehook` (see the module's notes): an interruption raised in
+    a weakref callback or a finaliser is sent again instead of printed and forgotten.
+    """
     _set(_raise)
+    if sys.unraisablehook is not _redeliver:
+        _other_unraisable[0] = sys.unraisablehook
+        sys.unraisablehook = _redeliver
 
 
 def ignore() -> None:

@@ -519,6 +519,49 @@ def test_an_interrupted_import_is_the_interruption(monkeypatch, capfd):
     assert code == 130 and err == "quadcosim sweep: error: interrupted (SIGINT)\n", err
 
 
+def test_an_interruption_raised_where_python_cannot_raise_it_is_not_lost(monkeypatch, capfd):
+    """A signal whose handler runs inside a weakref callback (the import system's module
+    locks have one; a CI run's sweep was killed there) raises :class:`Interrupted` where
+    Python only prints "Exception ignored" and goes on. It is sent again and stops the
+    command at the next place it can be raised: exit 130 and one line, not exit 0 with a
+    traceback on the terminal after a command that ran to its end."""
+    import weakref
+
+    import quadcosim.campaigns.cli as sweep_cli
+    from quadcosim.cli import main
+
+    def interrupted_in_a_callback(args):
+        class Lock:
+            pass
+
+        def callback(_):
+            signal.raise_signal(signal.SIGINT)
+            for _ in range(1000):  # the handler runs here, inside the callback
+                pass
+
+        lock = Lock()
+        ref = weakref.ref(lock, callback)  # noqa: F841 (kept alive until the lock dies)
+        del lock  # the callback runs now
+        deadline = time.monotonic() + 5.0
+        while time.monotonic() < deadline:  # the rest of the command
+            pass
+        return 0
+
+    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    monkeypatch.setattr(sys, "unraisablehook", sys.unraisablehook)
+    monkeypatch.setattr(sweep_cli, "_main", interrupted_in_a_callback)
+    capfd.readouterr()
+    start = time.monotonic()
+    try:
+        code = main(["sweep", "--scenario", "x.toml"])
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+    err = capfd.readouterr().err
+    assert code == 130 and err == "quadcosim sweep: error: interrupted (SIGINT)\n", err
+    assert time.monotonic() - start < 1.0  # stopped right after the callback, not at the end
+
+
 # --------------------------------------------------------------------------- a full disk
 
 def _file_size_limit(limit: int):
