@@ -51,7 +51,7 @@ from xml.etree import ElementTree
 
 from ..errors import UserError
 from ..fileio import write_bytes_atomic
-from ..places import user_folder
+from ..places import CHECKOUT, fmus_folder
 
 FMUS_DIR = Path(__file__).resolve().parent
 SHIM_DIR = FMUS_DIR / "shim"
@@ -66,22 +66,11 @@ ADAPTER_FILES = ("variables.py", "base.py", "plant_fmu.py", "esspc_fmu.py", "hin
 #: The FMI standard's C headers (fmi2*.h, fmi3*.h), as the Modelica Association publishes them.
 FMI_HEADERS = FMUS_DIR / "include"
 #: Whether this package runs from its source checkout (an editable install), not from an
-#: installed wheel: a checkout compiles the C parts of the FMUs from its sources, an installed
-#: package uses the libraries its wheel was built with (no C compiler needed).
-IN_CHECKOUT = (FMUS_DIR.parent / "pyproject.toml").is_file() and \
-    (FMUS_DIR.parent / "models").is_dir()
-
-
-def _default_out() -> Path:
-    """Where the project's FMUs are built unless told otherwise (the one rule for it):
-    ``build/fmus/`` of the source checkout this package runs from, else the user's cache
-    (``$XDG_CACHE_HOME/quadcosim/fmus``, by default ``~/.cache/quadcosim/fmus``)."""
-    if IN_CHECKOUT:
-        return FMUS_DIR.parent / "build" / "fmus"
-    return user_folder("XDG_CACHE_HOME", ".cache") / "fmus"
-
-
-DEFAULT_OUT = _default_out()
+#: installed wheel (:data:`quadcosim.places.CHECKOUT`).
+IN_CHECKOUT = CHECKOUT is not None
+#: Where the project's FMUs are built unless told otherwise
+#: (:func:`quadcosim.places.fmus_folder`: ``build/fmus/`` of a checkout).
+DEFAULT_OUT = fmus_folder()
 
 # FMU name -> adapter module (in fmus/)
 FMUS = {

@@ -7,14 +7,15 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .build import DEFAULT_OUT, build_all
+from ..places import fmus_folder
 
 FLAVOURS = ("all", "pythonfmu", "native")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR",
-                        help=f"destination folder (default: {DEFAULT_OUT}): the pythonfmu FMUs "
+    default = fmus_folder()
+    parser.add_argument("--out", type=Path, default=default, metavar="DIR",
+                        help=f"destination folder (default: {default}): the pythonfmu FMUs "
                              "go there, the native FMUs into DIR/native/fmi2/ and "
                              "DIR/native/fmi3/")
     parser.add_argument("--flavour", choices=FLAVOURS, default="all",
@@ -29,6 +30,8 @@ def main(args: argparse.Namespace) -> int:
 
     check_output_folder(args.out)
     if args.flavour in ("all", "pythonfmu"):
+        from .build import build_all
+
         build_all(args.out, force=args.force, log=print)
     if args.flavour in ("all", "native"):
         from .native.build import build_native

@@ -25,7 +25,7 @@ import argparse
 from pathlib import Path
 
 from ..errors import UserError
-from .build import BUILD_INFO, DEFAULT_OUT, build_all
+from ..places import fmus_folder
 
 
 def archive_checks(path: Path) -> tuple[list[str], object]:
@@ -40,6 +40,8 @@ def archive_checks(path: Path) -> tuple[list[str], object]:
     import zipfile
 
     from fmpy import read_model_description
+
+    from .build import BUILD_INFO
 
     try:
         with zipfile.ZipFile(path) as archive:
@@ -146,7 +148,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                           "test that instantiates and steps each FMU — that runs the FMU's "
                           "code; --no-run makes only the static checks.")
     parser.add_argument("fmus", nargs="*", type=Path, metavar="FMU",
-                        help=f"FMU files (default: the project's FMUs in {DEFAULT_OUT}, "
+                        help=f"FMU files (default: the project's FMUs in {fmus_folder()}, "
                              "built if needed)")
     parser.add_argument("--no-run", action="store_true",
                         help="static checks only: do not load or step the FMU (its code)")
@@ -155,7 +157,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     from fmpy.validation import validate_fmu
 
-    paths = args.fmus or list(build_all(DEFAULT_OUT).values())
+    from .build import build_all
+
+    paths = args.fmus or list(build_all(fmus_folder()).values())
     for path in paths:
         if not path.is_file():
             raise UserError(f"{path}: no such FMU file")

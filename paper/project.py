@@ -31,14 +31,15 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from quadcosim.errors import UserError
-from quadcosim.fmus.build import FMUS
+from quadcosim.fmus.variables import INTERFACES
 from quadcosim.orchestrator.fmu import PathResolver
 from quadcosim.orchestrator.parse import ScenarioDocument, parse_toml, toml_literal
 from quadcosim.orchestrator.resolve import resolve_scenario
 from quadcosim.orchestrator.structure import Scenario
 
-#: The project's FMUs by name (``fmu = "QuadrotorPlant"`` in a scenario): fmus/build.py's table.
-PROJECT_FMUS = tuple(FMUS)
+#: The project's FMUs by name (``fmu = "QuadrotorPlant"`` in a scenario): those of the tables
+#: both flavours are generated from (``quadcosim.fmus.variables.INTERFACES``).
+PROJECT_FMUS = tuple(INTERFACES)
 #: Parameters of the project's FMUs that name files (the paths rule of the module docstring).
 PATH_PARAMETERS = ("waypoints_file",)
 #: The flavours of the project's FMUs a run chooses among: the pythonfmu FMUs (FMI 2.0; they
@@ -84,8 +85,8 @@ def build_fmus(out_dir: Path | None = None, flavour: str = DEFAULT_FLAVOUR) -> d
         nothing is compiled.
     flavour : str
         One of :data:`FLAVOURS`. Only that flavour is built: the native build needs a C
-        compiler and no pythonfmu, the pythonfmu build no native FMU (a native build makes
-        both FMI versions, the one it is asked for among them).
+        compiler and no pythonfmu, the pythonfmu build no native FMU, and a native flavour
+        only the FMUs of its FMI version.
 
     Returns
     -------
@@ -103,9 +104,8 @@ def build_fmus(out_dir: Path | None = None, flavour: str = DEFAULT_FLAVOUR) -> d
     if packaged is not None:
         return packaged
     built = native.build_native(Path(out_dir) / "native" if out_dir is not None
-                                else native.DEFAULT_OUT)
-    return {name: Path(path) for (name, version), path in built.items()
-            if version == FMI_VERSIONS[flavour]}
+                                else native.DEFAULT_OUT, versions=(FMI_VERSIONS[flavour],))
+    return {name: Path(path) for (name, version), path in built.items()}
 
 
 def prebuilt_fmus(flavour: str) -> dict[str, Path] | None:
@@ -125,11 +125,10 @@ def prebuilt_fmus(flavour: str) -> dict[str, Path] | None:
         for the pythonfmu flavour (built on first use from the wheel's compiled shim), or
         when the package lacks one of the flavour's FMUs.
     """
-    from quadcosim.fmus.build import IN_CHECKOUT
-    from quadcosim.places import prebuilt_native
+    from quadcosim.places import CHECKOUT, prebuilt_native
 
     folder = prebuilt_native()
-    if IN_CHECKOUT or folder is None or flavour == "pythonfmu":
+    if CHECKOUT is not None or folder is None or flavour == "pythonfmu":
         return None
     from quadcosim.fmus.native import build as native
 

@@ -41,6 +41,7 @@ from pathlib import Path
 
 from ...errors import UserError
 from ...fileio import write_bytes_atomic
+from ...places import build_folder, fmus_folder
 from ..variables import INTERFACES, Interface
 from . import generate
 from .documentation import fmu_documentation
@@ -48,7 +49,6 @@ from .documentation import fmu_documentation
 NATIVE_DIR = Path(__file__).resolve().parent
 SRC_DIR = NATIVE_DIR / "src"
 INCLUDE_DIR = NATIVE_DIR / "include"
-_ROOT = NATIVE_DIR.parents[1]
 #: The models' C kernels each FMU includes (in ``models/native/``), copied into ``sources/``
 #: as ``<name>.inc``, with the headers of ``models/native/`` they include.
 NATIVE_FMUS = {
@@ -80,27 +80,11 @@ C_FLAGS = ("-std=c99", "-O2")
 _ZIP_TIME = (1980, 1, 1, 0, 0, 0)
 
 
-def _default_out() -> Path:
-    """``build/fmus/native/`` of the source checkout this package runs from, else the user's
-    cache (``$XDG_CACHE_HOME/quadcosim/fmus/native``): beside the pythonfmu FMUs."""
-    if (_ROOT / "pyproject.toml").is_file() and (_ROOT / "models").is_dir():
-        return _ROOT / "build" / "fmus" / "native"
-    cache_home = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(cache_home) / "quadcosim" / "fmus" / "native"
-
-
-DEFAULT_OUT = _default_out()
-
-
-def _default_daqp_cache() -> Path:
-    """``build/daqp/`` of the checkout, else ``$XDG_CACHE_HOME/quadcosim/daqp``."""
-    if (_ROOT / "pyproject.toml").is_file() and (_ROOT / "models").is_dir():
-        return _ROOT / "build" / "daqp"
-    cache_home = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(cache_home) / "quadcosim" / "daqp"
-
-
-DAQP_CACHE = _default_daqp_cache()
+#: Where the native FMUs are built unless told otherwise: beside the pythonfmu FMUs, in
+#: ``native/`` of :func:`quadcosim.places.fmus_folder` (``build/fmus/native/`` of a checkout).
+DEFAULT_OUT = fmus_folder() / "native"
+#: Where DAQP's source distribution is kept and unpacked: ``daqp/`` of the same folder.
+DAQP_CACHE = build_folder() / "daqp"
 
 
 def daqp_sources(cache: Path = DAQP_CACHE, log=None) -> Path | None:
@@ -460,8 +444,9 @@ def pack(folder: Path) -> bytes:
     return out.getvalue()
 
 
-def build_native(out_dir: Path = DEFAULT_OUT, force: bool = False,
-                 log=None) -> dict[tuple[str, str], Path]:
+def build_native(out_dir: Path = DEFAULT_OUT, force: bool = False, log=None,
+                 versions: tuple[str, ...] = generate.FMI_VERSIONS
+                 ) -> dict[tuple[str, str], Path]:
     """Build every native FMU for FMI 2.0 and FMI 3.0 into ``out_dir`` unless up to date.
 
     Parameters
@@ -474,11 +459,14 @@ def build_native(out_dir: Path = DEFAULT_OUT, force: bool = False,
     log : callable, optional
         Called with one line per FMU (built or up to date), and once if no Windows compiler
         was found.
+    versions : tuple of str
+        The FMI versions to build (default both, ``"2.0"`` and ``"3.0"``): a run of one
+        flavour checks only its own four FMUs.
 
     Returns
     -------
     dict
-        (FMU name, FMI version) → path of the ``.fmu`` file.
+        (FMU name, FMI version) → path of the ``.fmu`` file, for the FMI ``versions``.
     """
     out_dir = Path(out_dir)
     found = targets()
@@ -486,7 +474,10 @@ def build_native(out_dir: Path = DEFAULT_OUT, force: bool = False,
         log(f"{WINDOWS_COMPILER} not found: the native FMUs get no Windows binary "
             "(install Debian's gcc-mingw-w64-x86-64)")
     daqp = daqp_sources(log=log) if DAQP_FMU in NATIVE_FMUS else None
-    paths = fmu_paths(out_dir)
+    unknown = sorted(set(versions) - set(generate.FMI_VERSIONS))
+    if unknown:
+        raise ValueError(f"FMI versions {unknown}: expected some of {generate.FMI_VERSIONS}")
+    paths = {key: path for key, path in fmu_paths(out_dir).items() if key[1] in versions}
     stale = {}
     for (name, version), path in paths.items():
         digest = content_hash(name, version, found, daqp)

@@ -5,9 +5,11 @@
   ``quadcosim init`` (it has a ``scenarios/`` folder) — else the user's data folder,
   ``$XDG_DATA_HOME/quadcosim/results`` (by default ``~/.local/share/quadcosim/results``), so
   that a command run from any other folder leaves nothing behind there.
-* **Built FMUs**: ``build/fmus/`` of the source checkout the package runs from, else the
-  user's cache, ``$XDG_CACHE_HOME/quadcosim/fmus`` (by default ``~/.cache/quadcosim/fmus``)
-  (``quadcosim.fmus.build.DEFAULT_OUT``).
+* **Built FMUs** and other build products (:func:`build_folder`): ``build/`` of the source
+  checkout the package runs from (:data:`CHECKOUT`), else the user's cache,
+  ``$XDG_CACHE_HOME/quadcosim`` (by default ``~/.cache/quadcosim``): the FMUs in its
+  ``fmus/`` (``quadcosim.fmus.build.DEFAULT_OUT``), the native ones in ``fmus/native/``, the
+  DAQP sources they compile in ``daqp/``.
 * **Prebuilt native FMUs**: an installed wheel carries the native FMUs (FMI 2.0 and 3.0)
   compiled when the wheel was built, in the package (:data:`PREBUILT_NATIVE`,
   :func:`prebuilt_native`); ``--fmus native`` / ``native-fmi3`` run those outside a checkout
@@ -26,6 +28,34 @@ from pathlib import Path
 #: ``fmi2/<FMU>.fmu`` and ``fmi3/<FMU>.fmu``, the layout of the checkout's
 #: ``build/fmus/native/`` (setup.py puts them there when it builds the wheel).
 PREBUILT_NATIVE = "fmus/native/prebuilt"
+
+
+def _checkout() -> Path | None:
+    root = Path(__file__).resolve().parents[2]  # src/quadcosim/places.py in a checkout
+    return root if (root / "pyproject.toml").is_file() and (root / "models").is_dir() \
+        else None
+
+
+#: The source checkout this package runs from (an editable install: the folder with
+#: ``pyproject.toml`` and ``models/``), or None for an installed wheel. A checkout compiles
+#: the C parts of the FMUs from its sources; an installed package uses those its wheel was
+#: built with (no C compiler needed).
+CHECKOUT = _checkout()
+
+
+def build_folder() -> Path:
+    """Where build products go unless told otherwise (the module's rule): ``build/`` of the
+    checkout (:data:`CHECKOUT`), else ``$XDG_CACHE_HOME/quadcosim`` (:func:`user_folder`)."""
+    if CHECKOUT is not None:
+        return CHECKOUT / "build"
+    return user_folder("XDG_CACHE_HOME", ".cache")
+
+
+def fmus_folder() -> Path:
+    """Where the project's FMUs are built unless told otherwise: ``fmus/`` of
+    :func:`build_folder` (``build/fmus/`` of a checkout); the native ones in its ``native/``.
+    """
+    return build_folder() / "fmus"
 
 
 def prebuilt_native() -> Path | None:

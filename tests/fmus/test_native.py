@@ -904,6 +904,14 @@ def test_the_build_command_is_cached_reproducible_and_validated(native_fmus, tmp
     lines = []
     native_build.build_native(native_build.DEFAULT_OUT, log=lines.append)
     assert all("up to date" in line for line in lines) and len(lines) == len(CASES), lines
+    for version in ("2.0", "3.0"):  # a run of one flavour checks its FMI version's FMUs only
+        lines.clear()
+        paths = native_build.build_native(native_build.DEFAULT_OUT, log=lines.append,
+                                          versions=(version,))
+        assert paths == {key: path for key, path in native_fmus.items() if key[1] == version}
+        assert len(lines) == len(paths) == len(CASES) // 2, lines
+    with pytest.raises(ValueError, match="4.0"):
+        native_build.build_native(native_build.DEFAULT_OUT, versions=("4.0",))
     assert main(["build", "--flavour", "native", "--out", str(tmp_path)]) == 0
     built = capsys.readouterr().out
     assert sum(line.startswith("built ") for line in built.splitlines()) == len(CASES), built
