@@ -87,6 +87,35 @@ DEFAULT_OUT = fmus_folder() / "native"
 DAQP_CACHE = build_folder() / "daqp"
 
 
+def _installed_version(distribution: str) -> str | None:
+    """The version of the installed ``distribution`` (whose top-level module has its name),
+    or None when it is not installed.
+
+    Read from the ``<name>-<version>.dist-info`` folder beside the module, as pip installs a
+    wheel; else from :func:`importlib.metadata.version`. The first way imports nothing: the
+    second imports ``importlib.metadata`` and the e-mail parser it reads metadata with,
+    ≈ 0.025 s of every native run (the build check calls this).
+    """
+    import importlib.util
+
+    spec = importlib.util.find_spec(distribution)
+    if spec is None:
+        return None
+    if spec.origin:  # site-packages/<name>.so, or site-packages/<name>/__init__.py
+        folder = Path(spec.origin).parent
+        if spec.submodule_search_locations is not None:
+            folder = folder.parent
+        found = sorted(folder.glob(f"{distribution}-*.dist-info"))
+        if len(found) == 1:
+            return found[0].name[len(distribution) + 1:-len(".dist-info")]
+    import importlib.metadata
+
+    try:
+        return importlib.metadata.version(distribution)
+    except importlib.metadata.PackageNotFoundError:
+        return None
+
+
 def daqp_sources(cache: Path = DAQP_CACHE, log=None) -> Path | None:
     """The unpacked daqp source distribution whose ``csrc/`` the E-SSPC FMU compiles: that of
     the installed daqp version, from ``$QUADCOSIM_DAQP_SDIST`` (a ``.tar.gz``), else from
@@ -106,14 +135,10 @@ def daqp_sources(cache: Path = DAQP_CACHE, log=None) -> Path | None:
         had (offline): the E-SSPC FMU then carries no QP solver and refuses the constrained
         mode.
     """
-    import importlib.metadata
     import sys
     import tarfile
 
-    try:
-        version = importlib.metadata.version("daqp")
-    except importlib.metadata.PackageNotFoundError:
-        version = None
+    version = _installed_version("daqp")
     if version is None:
         if log:
             log("the daqp package is not installed: the native E-SSPC gets no QP solver")

@@ -938,3 +938,14 @@ def test_generated_files_are_under_the_build_folder_only(native_fmus):
 
 if __name__ == "__main__":  # pragma: no cover
     print(textwrap.dedent(__doc__))
+
+
+def test_the_installed_version_is_read_without_importlib_metadata():
+    """The DAQP version the build check needs comes from the dist-info folder beside the
+    module (a one-file extension module, as daqp is, or a package), the same as
+    importlib.metadata's; None for a distribution that is not installed."""
+    import importlib.metadata
+
+    for name in ("daqp", "numpy", "fmpy"):
+        assert native_build._installed_version(name) == importlib.metadata.version(name), name
+    assert native_build._installed_version("quadcosim_no_such_distribution") is None
