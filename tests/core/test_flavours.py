@@ -263,8 +263,8 @@ def test_export_ssp_of_the_native_fmus_runs_with_the_same_bits(tmp_path, native_
                      "pythonfmu")
     assert done.returncode == 0, done.stderr
     assert done.stderr == f"quadcosim run: warning: fmus = 'pythonfmu': no instance of " \
-        f"{archive} names one of the project's FMUs (QuadrotorPlant, ESSPCController, " \
-        f"HinfAttitudeController, WindDisturbance), so the flavour changes nothing\n"
+        f"{archive} names one of the project's FMUs (QuadrotorPlant, HinfAttitudeController, " \
+        f"ESSPCController, WindDisturbance), so the flavour changes nothing\n"
     assert json.loads((tmp_path / "again" / "summary.json").read_text())["fmus"] == "native"
 
 
