@@ -54,9 +54,13 @@ paper: $(BIN)/.installed
 	$(BIN)/quadcosim run scenarios/paper-inertia-minus20.toml
 	$(BIN)/quadcosim report
 
+# The tests run on TEST_WORKERS pytest-xdist workers, a test file each at a time (its
+# module-scoped fixtures made once), the longest files first (tests/conftest.py LONG_FILES):
+# 12-13 minutes on 2 cores against 15-16 in one process. TEST_WORKERS=0 runs them in this one.
+TEST_WORKERS ?= 2
 test: $(BIN)/.installed chromium native-toolchain native-hosts
 	$(BIN)/ruff check --output-format concise .
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder
 
 # One command for the speed of every layer and of each FMU flavour (docs/performance.md);
 # bench_campaign.py and bench_memory.py measure campaigns and memory.

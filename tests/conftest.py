@@ -23,6 +23,22 @@ from quadcosim.fmus.build import DEFAULT_OUT, build_all
 REPO = Path(__file__).resolve().parents[1]
 SCENARIOS = REPO / "scenarios"
 
+#: The files that take minutes (kill campaigns, the wheel, the native builds), run first:
+#: ``make test`` spreads the files over two xdist workers in this order
+#: (``--dist loadfile --no-loadscope-reorder``), and a long file started last would run alone
+#: at the end while the other worker idles.
+LONG_FILES = ("reliability/test_faults.py", "core/test_installed.py",
+              "reliability/test_generative.py", "fmus/test_native.py")
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    """:data:`LONG_FILES` first, in that order; the others keep theirs."""
+    def rank(item) -> int:
+        path = Path(str(item.path)).resolve().relative_to(REPO / "tests").as_posix()
+        return LONG_FILES.index(path) if path in LONG_FILES else len(LONG_FILES)
+
+    items.sort(key=rank)  # stable: within a rank, the collection order
+
 
 @pytest.fixture(scope="session")
 def project_fmus() -> dict[str, Path]:
