@@ -1,7 +1,8 @@
 """SIGINT and SIGTERM as :class:`~quadcosim.errors.Interrupted`, raised where it is safe.
 
 The command line routes both signals to :class:`Interrupted` (:func:`install`, its first
-statement; SIGTERM then behaves like Ctrl-C). Inside :func:`deferred` a signal only records
+statement; SIGTERM then behaves like Ctrl-C); before it, from the script's first statement,
+they are recorded (:func:`record_until_installed`). Inside :func:`deferred` a signal only records
 the request: the FMUs run Python in this
 interpreter, and an exception raised by a signal handler in the middle of an FMU's code
 would surface as that FMU's fmi2Fatal. The loop calls :func:`check` at each step boundary
@@ -75,16 +76,30 @@ def _redeliver(unraisable) -> None:
     _other_unraisable[0](unraisable)
 
 
+def record_until_installed() -> None:
+    """Until :func:`install`, SIGINT and SIGTERM only record the request.
+
+    The ``quadcosim`` script's first statement (``quadcosim.__main__``): the command line's
+    modules take a tenth of a second to import before :func:`install` runs, and a signal
+    then would end the process in a ``KeyboardInterrupt`` traceback from the middle of an
+    import (SIGTERM: with no line at all). Recorded, it is raised by :func:`install`, where
+    the command line reports it as any interruption.
+    """
+    _set(_record)
+
+
 def install() -> None:
     """Route SIGINT and SIGTERM to :class:`Interrupted` (the command line does this once).
 
-    Also sets :data:`sys.unraisablehook` (see the module's notes): an interruption raised in
-    a weakref callback or a finaliser is sent again instead of printed and forgotten.
+    A signal recorded since :func:`record_until_installed` is raised here. Also sets
+    :data:`sys.unraisablehook` (see the module's notes): an interruption raised in a weakref
+    callback or a finaliser is sent again instead of printed and forgotten.
     """
     _set(_raise)
     if sys.unraisablehook is not _redeliver:
         _other_unraisable[0] = sys.unraisablehook
         sys.unraisablehook = _redeliver
+    check()
 
 
 def ignore() -> None:
@@ -177,4 +192,4 @@ def interruption(exc: BaseException) -> Interrupted | None:
 
 
 __all__ = ["SIGNALS", "check", "deferred", "held", "ignore", "install", "interruption",
-           "pending"]
+           "pending", "record_until_installed"]

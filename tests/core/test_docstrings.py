@@ -13,7 +13,7 @@ Not checked here (``SKIP``): the command-line glue, whose interface is the ``--h
 argparse builds from the ``help=`` strings (``tests/core/test_cli.py`` runs the commands):
 
 * ``quadcosim.cli`` and ``quadcosim.__main__``, the ``quadcosim`` command itself
-  (``__main__`` runs the command on import);
+  (``__main__.main`` is the script's entry point);
 * the sub-command modules ``quadcosim.cli.SUBCOMMANDS`` names, each an
   ``add_arguments(parser)`` / ``main(args)`` pair: today ``quadcosim.fmus.cli`` (build),
   ``quadcosim.fmus.validate_cli`` (validate), ``quadcosim.paper.cli`` (run),

@@ -562,6 +562,31 @@ def test_an_interruption_raised_where_python_cannot_raise_it_is_not_lost(monkeyp
     assert time.monotonic() - start < 1.0  # stopped right after the callback, not at the end
 
 
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_while_the_command_line_is_imported_is_one_line(tmp_path, signum):
+    """The script's first statement records SIGINT and SIGTERM until the command line's
+    handlers are installed: a signal that comes while its modules are imported (here: sent
+    right after that first statement) ends the command with the one line and exit code of
+    any interruption, not a KeyboardInterrupt traceback (SIGTERM: no line at all)."""
+    child = tmp_path / "child.py"
+    child.write_text(
+        "import os, sys\n"
+        "from quadcosim import signals\n"
+        "record = signals.record_until_installed\n"
+        "def record_then_signal():\n"
+        "    record()\n"
+        f"    os.kill(os.getpid(), {int(signum)})\n"
+        "signals.record_until_installed = record_then_signal\n"
+        "sys.argv = ['quadcosim', 'run', 'missing.toml']\n"
+        "from quadcosim.__main__ import main\n"
+        "main()\n")
+    done = subprocess.run([sys.executable, str(child)], capture_output=True, text=True,
+                          cwd=tmp_path, timeout=120)
+    name = signal.Signals(signum).name
+    assert (done.returncode, done.stderr) == \
+        (expected_code(signum), f"quadcosim run: error: interrupted ({name})\n")
+
+
 # --------------------------------------------------------------------------- a full disk
 
 def _file_size_limit(limit: int):
