@@ -79,7 +79,13 @@ def build_native_fmus(package_dir: dict[str, str], build_lib: Path) -> list[Path
                       "for FMUs with Windows binaries.")
 
         out = native.DEFAULT_OUT  # build/fmus/native/ of this tree, as in a checkout
-        if native.daqp_sources(log=log) is None:
+        from quadcosim.errors import UserError
+
+        try:
+            sources = native.daqp_sources(log=log)
+        except UserError as exc:
+            raise SetupError(str(exc)) from None
+        if sources is None:
             raise SetupError(
                 "the native E-SSPC FMU compiles DAQP from its source distribution, which "
                 "could not be had (see above): give its .tar.gz in "

@@ -134,6 +134,12 @@ def daqp_sources(cache: Path = DAQP_CACHE, log=None) -> Path | None:
         The folder holding ``csrc/`` and ``LICENSE``; None when no source distribution can be
         had (offline): the E-SSPC FMU then carries no QP solver and refuses the constrained
         mode.
+
+    Raises
+    ------
+    UserError
+        ``$QUADCOSIM_DAQP_SDIST`` names no file, or the archive is not the installed version's
+        source distribution.
     """
     import sys
     import tarfile
@@ -146,30 +152,57 @@ def daqp_sources(cache: Path = DAQP_CACHE, log=None) -> Path | None:
     folder = Path(cache) / f"daqp-{version}"
     if (folder / "csrc" / "src").is_dir():
         return folder
-    archive = Path(os.environ[DAQP_ENVIRONMENT]) if os.environ.get(DAQP_ENVIRONMENT) \
-        else Path(cache) / f"daqp-{version}.tar.gz"
+    Path(cache).mkdir(parents=True, exist_ok=True)
+    given = os.environ.get(DAQP_ENVIRONMENT)
+    if given:
+        archive = Path(given)
+        if not archive.is_file():
+            raise UserError(f"${DAQP_ENVIRONMENT} = {given}: no such file (expected daqp "
+                            f"{version}'s source distribution, daqp-{version}.tar.gz)")
+    else:
+        archive = Path(cache) / f"daqp-{version}.tar.gz"
     if not archive.is_file():
-        Path(cache).mkdir(parents=True, exist_ok=True)
         if log:
             log(f"downloading the daqp {version} source distribution (its csrc/ for the native "
                 f"E-SSPC) into {cache}")
-        done = subprocess.run([sys.executable, "-m", "pip", "download", "--quiet", "--no-deps",
-                               "--no-binary", ":all:", f"daqp=={version}", "-d", str(cache)],
-                              capture_output=True, text=True, timeout=600)
-        if done.returncode != 0 or not archive.is_file():
-            if log:
-                log(f"no daqp {version} source distribution ({done.stderr.strip()[-200:]}): "
-                    "the native E-SSPC gets no QP solver")
-            return None
-    with tarfile.open(archive) as tar:
-        top = f"daqp-{version}/"
-        members = [m for m in tar.getmembers() if m.isfile() and m.name.startswith(top)
-                   and (m.name.startswith(top + "csrc/") or m.name == top + "LICENSE")
-                   and ".." not in m.name]
-        for member in members:
-            target = folder / member.name[len(top):]
-            target.parent.mkdir(parents=True, exist_ok=True)
-            target.write_bytes(tar.extractfile(member).read())
+        # into a folder of this build's own, then renamed: a build that runs at the same
+        # time (another command, another test worker) never reads a half-written archive
+        with tempfile.TemporaryDirectory(prefix=".daqp-download.", dir=cache) as download:
+            done = subprocess.run([sys.executable, "-m", "pip", "download", "--quiet",
+                                   "--no-deps", "--no-binary", ":all:", f"daqp=={version}",
+                                   "-d", download], capture_output=True, text=True,
+                                  timeout=600)
+            fetched = Path(download) / archive.name
+            if done.returncode != 0 or not fetched.is_file():
+                if log:
+                    log(f"no daqp {version} source distribution "
+                        f"({done.stderr.strip()[-200:]}): the native E-SSPC gets no QP solver")
+                return None
+            os.replace(fetched, archive)
+    # unpacked the same way, so that csrc/src/ is there whole or not at all
+    staging = Path(tempfile.mkdtemp(prefix=f".daqp-{version}.", dir=cache))
+    try:
+        try:
+            with tarfile.open(archive) as tar:
+                top = f"daqp-{version}/"
+                for member in tar.getmembers():
+                    name = member.name
+                    if member.isfile() and name.startswith(top) and ".." not in name and \
+                            (name.startswith(top + "csrc/") or name == top + "LICENSE"):
+                        target = staging / name[len(top):]
+                        target.parent.mkdir(parents=True, exist_ok=True)
+                        target.write_bytes(tar.extractfile(member).read())
+        except (OSError, tarfile.TarError) as exc:
+            raise UserError(f"{archive}: not a readable source distribution ({exc})") from exc
+        if not (staging / "csrc" / "src").is_dir():
+            raise UserError(f"{archive}: holds no daqp-{version}/csrc/src/ (expected daqp "
+                            f"{version}'s source distribution, the installed version)")
+        try:
+            os.replace(staging, folder)
+        except OSError:  # another build unpacked the same archive there first
+            pass
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
     return folder
 
 

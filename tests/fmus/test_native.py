@@ -24,6 +24,7 @@ import os
 import shutil
 import subprocess
 import sys
+import tarfile
 import textwrap
 import zipfile
 from concurrent.futures import ThreadPoolExecutor
@@ -949,3 +950,44 @@ def test_the_installed_version_is_read_without_importlib_metadata():
     for name in ("daqp", "numpy", "fmpy"):
         assert native_build._installed_version(name) == importlib.metadata.version(name), name
     assert native_build._installed_version("quadcosim_no_such_distribution") is None
+
+
+def test_daqp_sources_from_the_named_archive_whole_or_a_clear_error(tmp_path, monkeypatch):
+    """``$QUADCOSIM_DAQP_SDIST`` is unpacked into the cache (two builds at once, as two test
+    workers or two commands run them, each get the whole csrc/); a name with no file, or an
+    archive that is not the installed version's sdist, is a one-line error, not a download
+    whose result is then ignored."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from quadcosim.errors import UserError
+
+    reference = native_build.daqp_sources()
+    version = reference.name.removeprefix("daqp-")
+    archive = reference.parent / f"daqp-{version}.tar.gz"
+    assert archive.is_file()
+    monkeypatch.setenv(native_build.DAQP_ENVIRONMENT, str(archive))
+    cache = tmp_path / "cache"
+    with ThreadPoolExecutor(2) as pool:
+        folders = list(pool.map(lambda _: native_build.daqp_sources(cache), range(2)))
+    assert folders == [cache / reference.name] * 2
+
+    def files(folder):
+        return {p.relative_to(folder).as_posix(): p.read_bytes()
+                for p in folder.rglob("*") if p.is_file()}
+
+    assert files(folders[0]) == files(reference) and "csrc/src/daqp.c" in files(reference)
+    assert sorted(p.name for p in cache.iterdir()) == [reference.name]  # no staging left
+
+    monkeypatch.setenv(native_build.DAQP_ENVIRONMENT, str(tmp_path / "missing.tar.gz"))
+    with pytest.raises(UserError, match=r"QUADCOSIM_DAQP_SDIST = .*missing.tar.gz: no such file"):
+        native_build.daqp_sources(tmp_path / "other")
+    empty = tmp_path / "empty.tar.gz"
+    with tarfile.open(empty, "w:gz"):
+        pass
+    monkeypatch.setenv(native_build.DAQP_ENVIRONMENT, str(empty))
+    with pytest.raises(UserError, match=rf"holds no daqp-{version}/csrc/src/"):
+        native_build.daqp_sources(tmp_path / "other")
+    (tmp_path / "garbage.tar.gz").write_bytes(b"not a tar")
+    monkeypatch.setenv(native_build.DAQP_ENVIRONMENT, str(tmp_path / "garbage.tar.gz"))
+    with pytest.raises(UserError, match="not a readable source distribution"):
+        native_build.daqp_sources(tmp_path / "other")
