@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import sys
 from pathlib import Path
 
 from .fileio import write_bytes_atomic
@@ -20,11 +21,14 @@ def figure_png(fig, dpi: float = DPI) -> bytes:
     dpi : float
         Resolution (dots per inch), default :data:`DPI`.
     """
-    import matplotlib.pyplot as plt
-
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=dpi)
-    plt.close(fig)
+    # quadcosim's own figures are on Agg canvases of their own (paper.figures.new_figure),
+    # freed with their last reference; only a figure pyplot made is pyplot's to close, and
+    # then pyplot is imported already: importing it here would only cost its import
+    pyplot = sys.modules.get("matplotlib.pyplot")
+    if pyplot is not None:
+        pyplot.close(fig)
     return buffer.getvalue()
 
 

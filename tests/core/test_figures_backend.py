@@ -169,3 +169,20 @@ def test_no_library_module_selects_a_backend():
             if needle in text:
                 offenders.append(f"{name}: {needle}")
     assert offenders == []
+
+
+def test_the_figure_files_need_no_pyplot(tmp_path):
+    """A run's PNG files are drawn on Agg canvases of their own: writing them imports no
+    pyplot (≈ 0.02–0.03 s of every ``quadcosim run`` with figures), so nothing of the
+    caller's pyplot state is touched either."""
+    child = (
+        "import sys\n"
+        "import quadcosim\n"
+        "result = quadcosim.simulate(quadcosim.load_scenario('paper', stop_time=2.0),\n"
+        f"                           out={str(tmp_path / 'run')!r}, plots=True)\n"
+        "pngs = [n for n in result.files if n.endswith('.png')]\n"
+        "assert len(pngs) == 4, pngs\n"
+        "assert 'matplotlib.pyplot' not in sys.modules\n")
+    done = subprocess.run([sys.executable, "-c", child], capture_output=True, text=True,
+                          cwd=REPO, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
