@@ -530,6 +530,8 @@ def test_an_interruption_raised_where_python_cannot_raise_it_is_not_lost(monkeyp
     import quadcosim.campaigns.cli as sweep_cli
     from quadcosim.cli import main
 
+    fired = []  # when the callback ran
+
     def interrupted_in_a_callback(args):
         class Lock:
             pass
@@ -542,7 +544,8 @@ def test_an_interruption_raised_where_python_cannot_raise_it_is_not_lost(monkeyp
         lock = Lock()
         ref = weakref.ref(lock, callback)  # noqa: F841 (kept alive until the lock dies)
         del lock  # the callback runs now
-        deadline = time.monotonic() + 5.0
+        fired.append(time.monotonic())
+        deadline = fired[0] + 20.0
         while time.monotonic() < deadline:  # the rest of the command
             pass
         return 0
@@ -551,15 +554,17 @@ def test_an_interruption_raised_where_python_cannot_raise_it_is_not_lost(monkeyp
     monkeypatch.setattr(sys, "unraisablehook", sys.unraisablehook)
     monkeypatch.setattr(sweep_cli, "_main", interrupted_in_a_callback)
     capfd.readouterr()
-    start = time.monotonic()
     try:
         code = main(["sweep", "--scenario", "x.toml"])
     finally:
         for signum, handler in previous.items():
             signal.signal(signum, handler)
+    stopped = time.monotonic()
     err = capfd.readouterr().err
     assert code == 130 and err == "quadcosim sweep: error: interrupted (SIGINT)\n", err
-    assert time.monotonic() - start < 1.0  # stopped right after the callback, not at the end
+    # stopped soon after the callback (milliseconds; seconds on a loaded machine), not at
+    # the command's end 20 s later
+    assert stopped - fired[0] < 10.0
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
