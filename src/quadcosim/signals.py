@@ -2,17 +2,16 @@
 
 The command line routes both signals to :class:`Interrupted` (:func:`install`, its first
 statement; SIGTERM then behaves like Ctrl-C); before it, from the script's first statement,
-they are recorded (:func:`record_until_installed`). Inside :func:`deferred` a signal only records
-the request: the FMUs run Python in this
-interpreter, and an exception raised by a signal handler in the middle of an FMU's code
-would surface as that FMU's fmi2Fatal. The loop calls :func:`check` at each step boundary
-and stops there, so an interruption is reported with the simulated time it reached and
-every recorded row is kept. A second signal while one is recorded ends the process at once
-(an FMU that never returns cannot hold it). :func:`held` holds them over a step that must not
-be cut in half (a Dask cluster's start or shut-down) and raises once it is over;
-:func:`interruption` finds the signal behind an exception a library made of it. Once the
-command is over, :func:`ignore` keeps a late signal from turning the interpreter's clean-up
-into a traceback.
+they are recorded (:func:`record_until_installed`). Inside :func:`deferred` a signal only
+records the request: the FMUs run Python in this interpreter, and an exception raised by a
+signal handler in the middle of an FMU's code would surface as that FMU's fmi2Fatal. The
+loop calls :func:`check` at each step boundary and stops there, so an interruption is
+reported with the simulated time it reached and every recorded row is kept. A second signal
+while one is recorded ends the process at once (an FMU that never returns cannot hold it).
+:func:`held` holds them over a step that must not be cut in half (a Dask cluster's start or
+shut-down) and raises once it is over; :func:`interruption` finds the signal behind an
+exception a library made of it. Once the command is over, :func:`ignore` keeps a late signal
+from turning the interpreter's clean-up into a traceback.
 
 A handler's exception can also land where Python cannot raise it: a weakref callback (the
 import system's module locks have one), a ``__del__``, a thread's clean-up. Python prints
