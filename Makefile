@@ -56,8 +56,11 @@ paper: $(BIN)/.installed
 
 # The tests run on TEST_WORKERS pytest-xdist workers, a test file each at a time (its
 # module-scoped fixtures made once), the longest files first (tests/conftest.py LONG_FILES):
-# 12-13 minutes on 2 cores against 15-16 in one process. TEST_WORKERS=0 runs them in this one.
-TEST_WORKERS ?= 2
+# 12-13 minutes on 2 cores against 15-16 in one process. One worker per core this process may
+# use (nproc), at most 2: on one core a second worker doubles the load of tests that already
+# use both (kill campaigns, Dask clusters) and their clusters' start then times out.
+# TEST_WORKERS=0 runs them in this process.
+TEST_WORKERS ?= $(shell n=$$(nproc 2>/dev/null || echo 1); [ "$$n" -gt 2 ] && n=2; echo $$n)
 test: $(BIN)/.installed chromium native-toolchain native-hosts
 	$(BIN)/ruff check --output-format concise .
 	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder

@@ -327,13 +327,24 @@ def local_cluster(n_workers: int | None = None, allowed_failures: int = 0,
                 # silence_logs=False: distributed leaves the handlers' levels alone (it
                 # would set this process's stderr handler to that level while the cluster
                 # lives); logging_to and CampaignWorker route the records instead.
-                cluster = LocalCluster(
-                    n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1,
-                    processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                    worker_class=functools.partial(Nanny, worker_class=CampaignWorker),
-                    silence_logs=False, env={OUTPUT_ENV: output},
-                    scheduler_kwargs={"allowed_failures": allowed_failures,
-                                      "dashboard": False})
+                try:
+                    cluster = LocalCluster(
+                        n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1,
+                        processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                        worker_class=functools.partial(Nanny, worker_class=CampaignWorker),
+                        silence_logs=False, env={OUTPUT_ENV: output},
+                        scheduler_kwargs={"allowed_failures": allowed_failures,
+                                          "dashboard": False})
+                except Exception as exc:
+                    # distributed's own failures to start (on a machine so loaded that its
+                    # event loop's thread does not start within 10 s, a bare AssertionError)
+                    # are the machine's, not a bug of ours: exit 3 with what it said
+                    reason = exception_line(exc).rstrip(":")
+                    if isinstance(exc, AssertionError) and not str(exc):
+                        reason += " (its event loop did not start in time: an overloaded " \
+                                  "machine)"
+                    raise SimulationError(f"the embedded Dask cluster did not start "
+                                          f"({reason})") from exc
             yield cluster
         finally:
             if cluster is not None:

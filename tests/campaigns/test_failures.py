@@ -137,3 +137,24 @@ def test_trajectories_follow_the_metrics_roles_of_renamed_instances(tmp_path, sh
             for entry in read_trajectories(tmp_path / name / TRAJECTORIES_NAME).values())
     assert len(trajectories["renamed"]) == 2 and trajectories["renamed"][0][1]["error"]
     assert trajectories["renamed"] == trajectories["default"]
+
+
+def test_an_embedded_cluster_that_cannot_start_is_a_failed_run(monkeypatch):
+    """distributed's own failure to start the embedded cluster (on an overloaded machine its
+    event loop's thread did not start within 10 s: a bare ``AssertionError``, seen on one
+    core) is a failed run, exit 3 with what distributed said, not an internal error."""
+    import distributed
+
+    from quadcosim.campaigns.execute import local_cluster
+    from quadcosim.errors import SimulationError
+
+    def cannot_start(*args, **kwargs):
+        raise AssertionError  # distributed.utils.LoopRunner's bare "assert loop is not None"
+
+    monkeypatch.setattr(distributed, "LocalCluster", cannot_start)
+    with pytest.raises(SimulationError, match=r"^the embedded Dask cluster did not start "
+                       r"\(AssertionError \(its event loop did not start in time: an "
+                       r"overloaded machine\)\)$") as failure:
+        with local_cluster(1):
+            pass
+    assert failure.value.exit_code == 3
