@@ -19,7 +19,7 @@ import pytest
 
 from quadcosim.orchestrator.tables import read_table
 
-from .conftest import QUADCOSIM, short_scenario, snapshot, write_campaign, write_toml
+from .conftest import CAMPAIGN_BASE, QUADCOSIM, short_scenario, snapshot, write_campaign, write_toml
 
 REFUSED = "another quadcosim run is writing there"
 
@@ -100,9 +100,14 @@ def test_two_runs_into_one_folder(long_scenario, tmp_path, round_):
 
 
 def campaign_of_8(folder: Path) -> Path:
-    """A campaign of 8 samples of a 2 s run (some 3 s of samples on one worker)."""
+    """A campaign of 8 samples of a 10 s run: some 8 s of samples on one worker, so that
+    the second command meets the lock even when its own start-up (Dask's import, on a
+    machine busy with another test worker) takes seconds. With 2 s samples (3 s in all) a
+    second sweep started under load found the first one already done."""
     return write_campaign(folder, "together", 8, 5,
-                          {"plant.Izz": {"distribution": "uniform", "relative": 0.2}})
+                          {"plant.Izz": {"distribution": "uniform", "relative": 0.2}},
+                          base={**CAMPAIGN_BASE, "stop_time": 10.0,
+                                "metrics": {"window": [0.0, 10.0]}})
 
 
 def test_two_sweeps_into_one_folder(project_fmus, tmp_path):
