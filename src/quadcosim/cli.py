@@ -154,8 +154,8 @@ def main(argv: list[str] | None = None) -> int:
 
 def console_main() -> None:
     """Run the command line and exit with its code: the ``quadcosim`` script and ``python -m
-    quadcosim`` (through :func:`quadcosim.__main__.main`, which records a signal that comes
-    before this module is imported).
+    quadcosim`` (through ``quadcosim.__main__.main``, which records a signal that comes while
+    this module and the commands' modules are imported).
 
     Once the command is over, SIGINT and SIGTERM are ignored: its files are written and its
     exit code decided, and a late signal must not end the interpreter's clean-up in a
