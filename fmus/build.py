@@ -65,9 +65,6 @@ ADAPTER_FILES = ("variables.py", "base.py", "plant_fmu.py", "esspc_fmu.py", "hin
 
 #: The FMI standard's C headers (fmi2*.h, fmi3*.h), as the Modelica Association publishes them.
 FMI_HEADERS = FMUS_DIR / "include"
-#: Whether this package runs from its source checkout (an editable install), not from an
-#: installed wheel (:data:`quadcosim.places.CHECKOUT`).
-IN_CHECKOUT = CHECKOUT is not None
 #: Where the project's FMUs are built unless told otherwise
 #: (:func:`quadcosim.places.fmus_folder`: ``build/fmus/`` of a checkout).
 DEFAULT_OUT = fmus_folder()
@@ -249,7 +246,7 @@ def _compile(command: list[str], folder: Path) -> None:
 
 def _compile_shim(work: Path) -> Path:
     """The status shim: compiled from fmus/shim/ in a checkout, else the wheel's."""
-    if not IN_CHECKOUT:
+    if CHECKOUT is None:  # an installed wheel
         return _prebuilt("_shim")
     compiler = _compiler()
     python_include = Path(sysconfig.get_paths()["include"])
@@ -269,7 +266,7 @@ def _compile_kernels(work: Path) -> Path:
     compiled from models/native/ in a checkout, else the wheel's."""
     from ..models.kernels import COMPILE_FLAGS
 
-    if not IN_CHECKOUT:
+    if CHECKOUT is None:  # an installed wheel
         return _prebuilt("_kernels")
     out = work / "kernels.so"
     sources = _kernel_sources()

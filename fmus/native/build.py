@@ -526,15 +526,15 @@ def build_native(out_dir: Path = DEFAULT_OUT, force: bool = False, log=None,
     dict
         (FMU name, FMI version) → path of the ``.fmu`` file, for the FMI ``versions``.
     """
+    unknown = sorted(set(versions) - set(generate.FMI_VERSIONS))
+    if unknown:
+        raise ValueError(f"FMI versions {unknown}: expected some of {generate.FMI_VERSIONS}")
     out_dir = Path(out_dir)
     found = targets()
     if log and not any(t.platform == "windows" for t in found):
         log(f"{WINDOWS_COMPILER} not found: the native FMUs get no Windows binary "
             "(install Debian's gcc-mingw-w64-x86-64)")
     daqp = daqp_sources(log=log) if DAQP_FMU in NATIVE_FMUS else None
-    unknown = sorted(set(versions) - set(generate.FMI_VERSIONS))
-    if unknown:
-        raise ValueError(f"FMI versions {unknown}: expected some of {generate.FMI_VERSIONS}")
     paths = {key: path for key, path in fmu_paths(out_dir).items() if key[1] in versions}
     stale = {}
     for (name, version), path in paths.items():
